@@ -1,0 +1,45 @@
+"""The vendor SDK: expose capabilities and a Wiring endpoint on your own asyncua server.
+
+    server = await new_server(name="robot")                      # or your own Server
+    host = await ActorHost.attach(server, state_dir=Path("/var/lib/robot"),
+                                  definitions=[GRIPPER])
+    robot = await host.actor(await server.nodes.objects.add_object(idx, "Robot"))
+    await robot.require("GripperClient", GRIPPER.type_uri, on_change=use_gripper)
+    await robot.provide("PickServer", PICK_URI, implemented_by=[pick_method], max_wirings=1)
+    await robot.enable_wiring()
+    async with server:
+        await host.start()                                          # restore wirings
+
+See docs/sdk.md for the whole API.
+"""
+
+from wired.actor.access import Account, UserDirectory, hash_password
+from wired.actor.bootstrap import endpoint_url, new_server, stop_server
+from wired.actor.definitions import CapabilityDefinition, DefinitionRegistry, Member, MemberKind
+from wired.actor.host import ActiveWire, Actor, ActorHost, Capability, OnChange, WiringChange
+from wired.actor.remote import RemoteCapability
+from wired.actor.store import StoreIssue
+from wired.actor.wire import Refused, Wire
+
+__all__ = [
+    "Account",
+    "ActiveWire",
+    "Actor",
+    "ActorHost",
+    "Capability",
+    "CapabilityDefinition",
+    "DefinitionRegistry",
+    "Member",
+    "MemberKind",
+    "OnChange",
+    "Refused",
+    "RemoteCapability",
+    "StoreIssue",
+    "UserDirectory",
+    "Wire",
+    "WiringChange",
+    "endpoint_url",
+    "hash_password",
+    "new_server",
+    "stop_server",
+]

@@ -1,0 +1,257 @@
+"""The internal wiring client: checks the remote end of a wire before the actor records it.
+
+Given a local capability and a proposed wire, it connects to the remote endpoint (bounded
+in time), reads the remote node and accepts it only if it is a capability (of either
+dialect) with the given Id, the opposite direction and a compatible type; for a required
+local capability it also resolves every member the type's definition names, through
+ImplementedBy or by browse name beside the capability. Any failure is a ``Refused``.
+
+This is a client inside the vendor's actor, as in the paper (Figure 1, step 3); it is
+not the daemon's client, which lives in ``wired.opcua``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Awaitable, Callable, Collection, Mapping
+from dataclasses import dataclass
+
+from asyncua import Client, Node, ua
+
+from wired.actor.definitions import DefinitionRegistry, Member
+from wired.actor.wire import Refused, Wire, normalise_endpoint
+from wired.contract import Dialect, Native, Prototype, Refusal
+
+SESSION_TIMEOUT_MS = 30_000
+"""A check lasts seconds; a short session lifetime frees the server if we vanish."""
+
+ClientSetup = Callable[[Client], Awaitable[None]]
+"""Called on each new client before it connects: set security, certificates, a user."""
+
+
+@dataclass(frozen=True, slots=True)
+class LocalCapability:
+    """What the checker needs to know of the local side of a wire."""
+
+    id: str
+    type: str
+    provided: bool
+
+
+@dataclass(frozen=True, slots=True)
+class RemoteCapability:
+    """The remote end of a wire as checked: its facts and its resolved members."""
+
+    node_id: str
+    id: str
+    type: str
+    provided: bool
+    dialect: Dialect
+    members: Mapping[str, str]
+    """Browse name of each member to the NodeId string it resolved to."""
+
+
+class RemoteChecker:
+    """Connects to a wire's remote end and checks it; one short session per check."""
+
+    def __init__(
+        self,
+        *,
+        definitions: DefinitionRegistry,
+        timeout: float = 2.0,
+        allowed_endpoints: Collection[str] | None = None,
+        client_setup: ClientSetup | None = None,
+    ) -> None:
+        self.definitions = definitions
+        self.timeout = timeout
+        self.allowed = (
+            None
+            if allowed_endpoints is None
+            else frozenset(normalise_endpoint(url) for url in allowed_endpoints)
+        )
+        self.client_setup = client_setup
+
+    async def check(self, local: LocalCapability, wire: Wire) -> RemoteCapability:
+        """The checked remote capability, or Refused saying why the wire is not acceptable."""
+        if (
+            self.allowed is not None
+            and normalise_endpoint(wire.remote_endpoint) not in self.allowed
+        ):
+            raise Refused(
+                Refusal.INVALID_ARGUMENT,
+                f"endpoint {wire.remote_endpoint} is not in this actor's allow-list",
+                2,
+            )
+        client = Client(wire.remote_endpoint, timeout=self.timeout)
+        client.session_timeout = SESSION_TIMEOUT_MS
+        if self.client_setup is not None:
+            await self.client_setup(client)
+        try:
+            async with asyncio.timeout(self.timeout):
+                await client.connect()
+        except Exception as exc:  # any failure to reach the remote is one refusal
+            raise Refused(
+                Refusal.COMMUNICATION_ERROR,
+                f"cannot reach {wire.remote_endpoint}: {_describe(exc)}",
+                2,
+            ) from None
+        try:
+            async with asyncio.timeout(self.timeout):
+                return await self._inspect(client, local, wire)
+        except Refused:
+            raise
+        except ua.UaStatusCodeError as exc:
+            if exc.code == ua.StatusCodes.BadNodeIdUnknown:
+                raise Refused(
+                    Refusal.NODE_ID_UNKNOWN,
+                    f"{wire.remote_node_id} does not exist on {wire.remote_endpoint}",
+                    3,
+                ) from None
+            raise Refused(
+                Refusal.COMMUNICATION_ERROR,
+                f"{wire.remote_endpoint} answered {_describe(exc)}",
+                2,
+            ) from None
+        except (TimeoutError, OSError, ua.UaError) as exc:
+            raise Refused(
+                Refusal.COMMUNICATION_ERROR,
+                f"{wire.remote_endpoint} failed during the check: {_describe(exc)}",
+                2,
+            ) from None
+        finally:
+            await _disconnect(client)
+
+    async def _inspect(
+        self, client: Client, local: LocalCapability, wire: Wire
+    ) -> RemoteCapability:
+        node = client.get_node(wire.remote_node_id)
+        where = f"{wire.remote_node_id} on {wire.remote_endpoint}"
+        browse_name = await node.read_browse_name()  # BadNodeIdUnknown when missing
+        children = await _children(node)
+        if {Native.ID, Native.TYPE, Native.PROVIDED} <= children.keys():
+            dialect = Dialect.NATIVE
+            names = (Native.ID, Native.TYPE, Native.PROVIDED)
+        elif (
+            browse_name.Name == Prototype.CAPABILITY
+            and {
+                Prototype.ID,
+                Prototype.TYPE,
+                Prototype.ROLE,
+            }
+            <= children.keys()
+        ):
+            dialect = Dialect.PROTOTYPE
+            names = (Prototype.ID, Prototype.TYPE, Prototype.ROLE)
+        else:
+            raise Refused(Refusal.TYPE_MISMATCH, f"{where} is not a capability", 3)
+        values = await client.read_values(
+            [client.get_node(children[name].NodeId) for name in names]
+        )
+        remote_id, remote_type, direction = values
+        if not isinstance(remote_id, str) or not isinstance(remote_type, str):
+            raise Refused(Refusal.TYPE_MISMATCH, f"{where} has a malformed Id or Type", 3)
+        if dialect is Dialect.NATIVE:
+            if not isinstance(direction, bool):
+                raise Refused(Refusal.TYPE_MISMATCH, f"{where}: Provided is not a Boolean", 3)
+            provided = direction
+        elif direction in (Prototype.ROLE_PROVIDED, Prototype.ROLE_REQUIRED):
+            provided = direction == Prototype.ROLE_PROVIDED
+        else:
+            raise Refused(Refusal.TYPE_MISMATCH, f"{where}: ROLE {direction!r} is not a role", 3)
+        if remote_id != wire.remote_capability_id:
+            raise Refused(
+                Refusal.TYPE_MISMATCH,
+                f"{where} is capability {remote_id!r}, not {wire.remote_capability_id!r}",
+                1,
+            )
+        if provided == local.provided:
+            side = "provided" if provided else "required"
+            raise Refused(
+                Refusal.TYPE_MISMATCH,
+                f"{local.id} and {remote_id} are both {side}: a wire joins a required and a"
+                " provided capability",
+                3,
+            )
+        if not self.definitions.compatible(local.type, remote_type):
+            raise Refused(
+                Refusal.TYPE_MISMATCH,
+                f"{remote_id} is of type {remote_type}, which {local.id} ({local.type}) cannot use",
+                3,
+            )
+        members: dict[str, str] = {}
+        if not local.provided:
+            wanted = self.definitions.members(local.type)
+            if wanted:
+                members = await self._resolve(client, node, children, dialect, wanted, where)
+        return RemoteCapability(
+            node_id=wire.remote_node_id,
+            id=remote_id,
+            type=remote_type,
+            provided=provided,
+            dialect=dialect,
+            members=members,
+        )
+
+    async def _resolve(
+        self,
+        client: Client,
+        node: Node,
+        children: Mapping[str, ua.ReferenceDescription],
+        dialect: Dialect,
+        wanted: tuple[Member, ...],
+        where: str,
+    ) -> dict[str, str]:
+        """Find each wanted member: via ImplementedBy, else beside the capability."""
+        candidates: dict[str, tuple[ua.NodeId, ua.NodeClass]] = {}
+        if dialect is Dialect.NATIVE and Native.IMPLEMENTED_BY in children:
+            implemented = await client.get_node(children[Native.IMPLEMENTED_BY].NodeId).read_value()
+            for target in implemented or []:
+                if not isinstance(target, ua.NodeId):
+                    raise Refused(Refusal.TYPE_MISMATCH, f"{where}: ImplementedBy is malformed", 3)
+                target_node = client.get_node(target)
+                qualified, node_class = await asyncio.gather(
+                    target_node.read_browse_name(), target_node.read_node_class()
+                )
+                candidates.setdefault(qualified.Name, (target, node_class))
+        else:
+            for child_name, description in children.items():
+                candidates.setdefault(child_name, (description.NodeId, description.NodeClass))
+            folder = await node.get_parent()
+            actor = await folder.get_parent() if folder is not None else None
+            if actor is not None:
+                for child_name, description in (await _children(actor)).items():
+                    candidates.setdefault(child_name, (description.NodeId, description.NodeClass))
+        resolved: dict[str, str] = {}
+        for member in wanted:
+            found = candidates.get(member.browse_name)
+            if found is None or found[1].name != member.kind.value:
+                raise Refused(
+                    Refusal.TYPE_MISMATCH,
+                    f"{where} lacks the {member.kind.value.lower()} {member.browse_name}"
+                    " that its type requires",
+                    3,
+                )
+            resolved[member.browse_name] = found[0].to_string()
+        return resolved
+
+
+async def _children(node: Node) -> dict[str, ua.ReferenceDescription]:
+    """The hierarchical children of ``node`` by browse name (first one wins on repeats)."""
+    found: dict[str, ua.ReferenceDescription] = {}
+    for description in await node.get_children_descriptions():
+        found.setdefault(description.BrowseName.Name, description)
+    return found
+
+
+async def _disconnect(client: Client) -> None:
+    """Close the session, bounded; a remote that vanished mid-check must not hang us."""
+    try:
+        async with asyncio.timeout(1.0):
+            await client.disconnect()
+    except Exception:  # the check already has its answer; a failed goodbye changes nothing
+        client.disconnect_socket()
+
+
+def _describe(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
