@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint typecheck layers unit integration clean
+.PHONY: install demo test lint typecheck layers unit clean bench-sdk
 
 install: $(STAMP)
 
@@ -32,6 +32,9 @@ unit: install
 
 test: lint typecheck layers
 	$(BIN)/pytest -q
+
+bench-sdk: install
+	PYTHONPATH=. $(BIN)/python bench/sdk.py
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

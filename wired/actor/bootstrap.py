@@ -18,9 +18,10 @@ import fcntl
 import os
 import shutil
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
-from asyncua import Server
+from asyncua import Server, ua
 
 CACHE_BASENAME = "asyncua-address-space"
 
@@ -78,13 +79,21 @@ async def new_server(
     host: str = "127.0.0.1",
     port: int = 0,
     cache_dir: Path | None = None,
+    security: Sequence[ua.SecurityPolicyType] = (ua.SecurityPolicyType.NoSecurity,),
 ) -> Server:
-    """An initialised (not yet started) asyncua server on ``host:port`` using the cache."""
+    """An initialised (not yet started) asyncua server on ``host:port`` using the cache.
+
+    ``security`` defaults to no security, said explicitly rather than asyncua's default
+    list of policies that cannot work without a certificate.
+    """
     shelf = await ensure_address_space_cache(cache_dir or default_cache_dir())
     server = Server()
     await server.init(shelf_file=shelf)
     server.set_server_name(name)
     server.set_endpoint(f"opc.tcp://{host}:{port}/")
+    server.set_security_policy(list(security))
+    # Anonymous only until the vendor enables users (ActorHost.attach(users=...) does).
+    server.set_identity_tokens([ua.AnonymousIdentityToken])
     return server
 
 

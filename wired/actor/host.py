@@ -228,6 +228,10 @@ class ActorHost:
         if users is not None:
             access = WiringAccessRule(users)
             server.iserver.set_user_manager(users)
+            tokens = [ua.UserNameIdentityToken]
+            if users.allow_anonymous:
+                tokens.append(ua.AnonymousIdentityToken)
+            server.set_identity_tokens(tokens)
             # asyncua binds the ruleset into each endpoint's policy when the server starts.
             server.set_security_policy(server._security_policy, permission_ruleset=access)
         checker = RemoteChecker(
