@@ -21,7 +21,8 @@ from wired.actor import new_server, stop_server
 def quantiles(samples: list[float]) -> str:
     ordered = sorted(samples)
     p95 = ordered[int(0.95 * (len(ordered) - 1))]
-    return f"p50 {statistics.median(ordered) * 1000:.1f} ms, p95 {p95 * 1000:.1f} ms (n={len(ordered)})"
+    p50 = statistics.median(ordered)
+    return f"p50 {p50 * 1000:.1f} ms, p95 {p95 * 1000:.1f} ms (n={len(ordered)})"
 
 
 async def start_times(runs: int) -> None:

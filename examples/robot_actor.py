@@ -72,8 +72,8 @@ async def main(serve: bool) -> None:
             "Default",
         )
     print(f"robot {arm.id}: {len(arm.wires)} wire(s)")
-    while serve:
-        await asyncio.sleep(3600)
+    if serve:
+        await asyncio.Event().wait()  # until Ctrl-C
     for server in (gripper, robot):
         await stop_server(server)
 
