@@ -61,9 +61,8 @@ async def set_wiring_round_trip(calls: int) -> None:
             result = await call(client, robot.wiring, "SetWiring", *args)
             samples.append(time.perf_counter() - t)
             assert result.StatusCode.is_good()
-    print(
-        f"SetWiring round trip (incl. remote check: connect, browse, read, resolve): {quantiles(samples)}"
-    )
+    what = "SetWiring round trip (incl. remote check: connect, browse, read, resolve)"
+    print(f"{what}: {quantiles(samples)}")
 
 
 async def main() -> None:
