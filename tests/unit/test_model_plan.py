@@ -1,0 +1,315 @@
+"""The planner: examples of each rule, and properties over random cells (hypothesis)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from wired.contract import Dialect
+from wired.model.actual import Actual, Facts, Remote, Rewire
+from wired.model.desired import Desired, DesiredWire, Ref
+from wired.model.plan import REPAIRABLE, DriftKind, Op, apply, capacity, plan
+
+SYNC = "urn:test:sync"
+OTHER = "urn:test:other"
+NATIVE_REWIRE = frozenset({"SetWiring", "ClearWiring"})
+
+
+def endpoint(server: str) -> str:
+    return f"opc.tcp://{server}:4840"
+
+
+def facts(
+    server: str,
+    cap: str,
+    *,
+    provided: bool,
+    type_: str = SYNC,
+    max_wirings: int | None = None,
+    rewirable: bool = True,
+) -> Facts:
+    rewire = Rewire(f"ns=2;s={server}/Wiring", Dialect.NATIVE, NATIVE_REWIRE) if rewirable else None
+    return Facts(
+        ref=Ref(server, cap),
+        endpoint=endpoint(server),
+        node_id=f"ns=2;s=capability/{cap}",
+        type=type_,
+        provided=provided,
+        max_wirings=max_wirings,
+        rewire=rewire,
+    )
+
+
+def cell(
+    *items: Facts,
+    wires: dict[Ref, tuple[Remote, ...]] | None = None,
+    down: frozenset[str] = frozenset(),
+) -> Actual:
+    return Actual({f.ref: f for f in items}, dict(wires or {}), down)
+
+
+def desired(
+    *pairs: tuple[str, str],
+    servers: tuple[str, ...] = ("t1", "t2", "p1", "p2"),
+    prune: bool = True,
+    **kw: object,
+) -> Desired:
+    return Desired(
+        endpoints={s: endpoint(s) for s in servers},
+        wires=tuple(DesiredWire(Ref.parse(c), Ref.parse(p)) for c, p in pairs),
+        prune=prune,
+        **kw,  # type: ignore[arg-type]
+    )
+
+
+T1N = facts("t1", "NORTH_CLIENT", provided=False)
+T1S = facts("t1", "SOUTH_CLIENT", provided=False)
+P1 = facts("p1", "SyncServer", provided=True, max_wirings=1, rewirable=False)
+P2 = facts("p2", "SyncServer", provided=True, max_wirings=1, rewirable=False)
+
+
+def run(d: Desired, a: Actual) -> Actual:
+    """Apply every action of the plan in the pure model."""
+    for action in plan(d, a).actions:
+        a = apply(a, action)
+    return a
+
+
+# ------------------------------------------------------------------------- examples
+
+
+def test_missing_wire_is_planned_as_an_addition() -> None:
+    """An unwired required capability gets one SetWiring to its provider, shown as '+'."""
+    result = plan(desired(("t1/NORTH_CLIENT", "p1/SyncServer")), cell(T1N, P1))
+    [action] = result.actions
+    assert (action.op, action.target, action.symbol) == (Op.SET, T1N.ref, "+")
+    assert action.remote == P1.remote
+    assert [d.kind for d in result.drift] == [DriftKind.MISSING_WIRE]
+
+
+def test_converged_cell_has_an_empty_plan() -> None:
+    """A cell that matches the spec plans nothing and reports no drift."""
+    a = cell(T1N, P1, wires={T1N.ref: (P1.remote,)})
+    result = plan(desired(("t1/NORTH_CLIENT", "p1/SyncServer")), a)
+    assert result.actions == ()
+    assert result.drift == ()
+
+
+def test_wrong_wire_is_a_rewire() -> None:
+    """A capability wired to another provider is rewired ('~') and reported as WrongWire."""
+    a = cell(T1N, P1, P2, wires={T1N.ref: (P2.remote,)})
+    [action] = plan(desired(("t1/NORTH_CLIENT", "p1/SyncServer")), a).actions
+    assert (action.symbol, action.kind) == ("~", DriftKind.WRONG_WIRE)
+
+
+def test_swap_of_two_exclusive_providers_breaks_before_making() -> None:
+    """Swapping two consumers between exclusive providers clears one first: never two on one."""
+    a = cell(T1N, T1S, P1, P2, wires={T1N.ref: (P1.remote,), T1S.ref: (P2.remote,)})
+    d = desired(("t1/NORTH_CLIENT", "p2/SyncServer"), ("t1/SOUTH_CLIENT", "p1/SyncServer"))
+    actions = plan(d, a).actions
+    assert [x.op for x in actions] == [Op.CLEAR, Op.SET, Op.SET]
+    cleared = actions[0].target
+    assert [x.target for x in actions[1:]] == [*sorted({T1N.ref, T1S.ref} - {cleared}), cleared]
+    for action in actions:
+        a = apply(a, action)
+        assert len(a.consumers(P1.ref)) <= 1
+        assert len(a.consumers(P2.ref)) <= 1
+    assert a.listed(T1N.ref) == (P2.remote,)
+    assert a.listed(T1S.ref) == (P1.remote,)
+
+
+def test_spec_giving_an_exclusive_provider_two_consumers_applies_only_one() -> None:
+    """Discovered MaxWirings=1 with two desired consumers: one is wired, the other reported."""
+    d = desired(("t1/NORTH_CLIENT", "p1/SyncServer"), ("t1/SOUTH_CLIENT", "p1/SyncServer"))
+    result = plan(d, cell(T1N, T1S, P1))
+    assert [a.target for a in result.actions] == [T1N.ref]
+    assert any(x.kind is DriftKind.PROVIDER_OVERLOADED and x.ref == T1S.ref for x in result.drift)
+
+
+def test_unreachable_server_is_neither_wired_nor_unwired() -> None:
+    """A wire whose server is down waits: no action, ServerUnreachable drift."""
+    a = cell(T1N, P1, down=frozenset({"p1"}))
+    result = plan(desired(("t1/NORTH_CLIENT", "p1/SyncServer")), a)
+    assert result.actions == ()
+    assert [x.kind for x in result.drift] == [DriftKind.SERVER_UNREACHABLE]
+
+
+def test_prune_removes_unnamed_wires_and_no_prune_only_reports() -> None:
+    """With prune an extra wire is cleared; without, it is reported and left alone."""
+    a = cell(T1N, T1S, P1, P2, wires={T1S.ref: (P2.remote,)})
+    pruned = plan(desired(("t1/NORTH_CLIENT", "p1/SyncServer")), a)
+    assert [(x.op, x.target) for x in pruned.actions] == [(Op.CLEAR, T1S.ref), (Op.SET, T1N.ref)]
+    kept = plan(desired(("t1/NORTH_CLIENT", "p1/SyncServer"), prune=False), a)
+    assert [(x.op, x.target) for x in kept.actions] == [(Op.SET, T1N.ref)]
+    assert any(x.kind is DriftKind.EXTRA_WIRE and x.ref == T1S.ref for x in kept.drift)
+
+
+def test_type_mismatch_and_missing_capability_are_reported_not_called() -> None:
+    """A wire between incompatible types, or to a capability that is not there, calls nothing."""
+    other = facts("p2", "SyncServer", provided=True, type_=OTHER, rewirable=False)
+    result = plan(
+        desired(("t1/NORTH_CLIENT", "p2/SyncServer"), ("t1/SOUTH_CLIENT", "p1/Nope")),
+        cell(T1N, T1S, other),
+    )
+    assert result.actions == ()
+    assert {x.kind for x in result.drift} == {DriftKind.TYPE_MISMATCH, DriftKind.CAPABILITY_MISSING}
+
+
+def test_declared_compatibility_allows_a_wire() -> None:
+    """Types declared compatible in the spec may be wired."""
+    other = facts("p2", "SyncServer", provided=True, type_=OTHER, rewirable=False)
+    d = desired(("t1/NORTH_CLIENT", "p2/SyncServer"), compatible={SYNC: frozenset({OTHER})})
+    assert [a.op for a in plan(d, cell(T1N, other)).actions] == [Op.SET]
+
+
+def test_provider_with_wiring_endpoint_is_told_its_consumer() -> None:
+    """Turntable to turntable: set the requiring side, then list the consumer on the provider."""
+    east = facts("t1", "EAST_CLIENT", provided=False)
+    west = facts("t2", "WEST_SERVER", provided=True, max_wirings=1)
+    actions = plan(desired(("t1/EAST_CLIENT", "t2/WEST_SERVER")), cell(east, west)).actions
+    assert [(a.op, a.target, a.remote) for a in actions] == [
+        (Op.SET, east.ref, west.remote),
+        (Op.SET, west.ref, east.remote),
+    ]
+
+
+def test_overloaded_provider_is_reported() -> None:
+    """Two consumers on an exclusive provider right now is ProviderOverloaded (the crash case)."""
+    a = cell(T1N, T1S, P1, wires={T1N.ref: (P1.remote,), T1S.ref: (P1.remote,)})
+    result = plan(desired(("t1/NORTH_CLIENT", "p1/SyncServer")), a)
+    assert any(x.kind is DriftKind.PROVIDER_OVERLOADED and x.ref == P1.ref for x in result.drift)
+    assert [(x.op, x.target) for x in result.actions] == [(Op.CLEAR, T1S.ref)]
+
+
+def test_dangling_wire_is_replaced() -> None:
+    """A wire to an endpoint where nothing listed answers is DanglingEndpoint and is rewired."""
+    ghost = Remote("opc.tcp://elsewhere:1", "ns=1;i=1", "Ghost")
+    result = plan(
+        desired(("t1/NORTH_CLIENT", "p1/SyncServer")), cell(T1N, P1, wires={T1N.ref: (ghost,)})
+    )
+    assert [x.kind for x in result.drift] == [DriftKind.DANGLING_ENDPOINT]
+    assert [a.symbol for a in result.actions] == ["~"]
+
+
+# ------------------------------------------------------------------------- properties
+
+SERVERS = ("s0", "s1", "s2", "s3")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    desired: Desired
+    actual: Actual
+
+
+@st.composite
+def scenarios(draw: st.DrawFn) -> Scenario:
+    items: list[Facts] = []
+    for server in SERVERS:
+        rewirable = draw(st.booleans())
+        for i in range(draw(st.integers(0, 3))):
+            items.append(
+                facts(
+                    server,
+                    f"R{i}",
+                    provided=False,
+                    type_=draw(st.sampled_from([SYNC, SYNC, OTHER])),
+                    rewirable=rewirable,
+                )
+            )
+        for i in range(draw(st.integers(0, 2))):
+            items.append(
+                facts(
+                    server,
+                    f"P{i}",
+                    provided=True,
+                    type_=draw(st.sampled_from([SYNC, SYNC, OTHER])),
+                    max_wirings=draw(st.sampled_from([None, 1, 1, 2])),
+                    rewirable=rewirable,
+                )
+            )
+    required = [f for f in items if not f.provided]
+    provided = [f for f in items if f.provided]
+    ghost = Remote("opc.tcp://ghost:1", "ns=1;i=9", "Ghost")
+    wires: dict[Ref, tuple[Remote, ...]] = {}
+    for f in required:
+        choice = draw(st.sampled_from(["none", "wired", "wired", "ghost"]))
+        if choice == "wired" and provided:
+            wires[f.ref] = (draw(st.sampled_from(provided)).remote,)
+        elif choice == "ghost":
+            wires[f.ref] = (ghost,)
+    for f in provided:
+        if f.rewire is not None and required:
+            wires[f.ref] = tuple(
+                {draw(st.sampled_from(required)).remote for _ in range(draw(st.integers(0, 2)))}
+            )
+    pairs = []
+    for f in required:
+        if provided and draw(st.booleans()):
+            pairs.append(
+                DesiredWire(
+                    f.ref,
+                    draw(st.sampled_from(provided)).ref,
+                    suspended=draw(st.sampled_from([False] * 9 + [True])),
+                )
+            )
+    d = Desired(
+        endpoints={s: endpoint(s) for s in SERVERS},
+        wires=tuple(pairs),
+        prune=draw(st.booleans()),
+        suspended_servers=frozenset(draw(st.sets(st.sampled_from(SERVERS), max_size=1))),
+    )
+    down = frozenset(draw(st.sets(st.sampled_from(SERVERS), max_size=1)))
+    return Scenario(d, Actual({f.ref: f for f in items}, wires, down))
+
+
+@settings(max_examples=300, deadline=None)
+@given(scenarios())
+def test_planning_is_deterministic(s: Scenario) -> None:
+    """The same desired and actual state always give the same plan."""
+    assert plan(s.desired, s.actual) == plan(s.desired, s.actual)
+
+
+@settings(max_examples=300, deadline=None)
+@given(scenarios())
+def test_applying_the_plan_converges(s: Scenario) -> None:
+    """After applying the plan, planning again calls nothing (idempotence), and a capability
+    the plan worked on has drift left only with the reason it cannot be repaired."""
+    first = plan(s.desired, s.actual)
+    second = plan(s.desired, run(s.desired, s.actual))
+    assert second.actions == ()
+    touched = {a.target for a in first.actions}
+    repairable = {x.ref for x in second.drift if x.kind in REPAIRABLE and x.ref in touched}
+    explained = {x.ref for x in second.drift if x.kind is DriftKind.PROVIDER_OVERLOADED}
+    assert repairable <= explained
+
+
+@settings(max_examples=300, deadline=None)
+@given(scenarios())
+def test_no_step_overfills_a_provider(s: Scenario) -> None:
+    """No action ever raises a provider's consumers above its capacity (break before make)."""
+    a = s.actual
+    for action in plan(s.desired, a).actions:
+        before = {p: len(a.consumers(p)) for p, f in a.capabilities.items() if f.provided}
+        a = apply(a, action)
+        for p, n in before.items():
+            limit = capacity(s.desired, a, p)
+            after = len(a.consumers(p))
+            if after > n:
+                assert limit is None or after <= limit, f"{action.describe()} overfilled {p}"
+
+
+@settings(max_examples=300, deadline=None)
+@given(scenarios())
+def test_untouchable_capabilities_are_never_called(s: Scenario) -> None:
+    """No action targets a down or suspended server, or an ungoverned capability without prune."""
+    governed = {w.consumer for w in s.desired.wires} | {w.provider for w in s.desired.wires}
+    for action in plan(s.desired, s.actual).actions:
+        assert action.target.server not in s.actual.down
+        assert action.target.server not in s.desired.suspended_servers
+        if not s.desired.prune:
+            assert action.target in governed
+        assert action.target in s.actual.capabilities
+        assert action.rewire == s.actual.capabilities[action.target].rewire

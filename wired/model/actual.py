@@ -1,0 +1,158 @@
+"""The actual wiring in the planner's terms, and how it is read off a discovered ``Cell``.
+
+``Actual`` knows, for each capability of the servers the spec lists, its facts (type,
+direction, capacity, how it can be rewired) and the wires it lists; ``consumers`` counts
+who really uses a provider, from the requiring side, which is what exclusivity is about.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field, replace
+
+from wired.contract import Dialect, Native, Prototype
+from wired.model.addressing import normalise_endpoint, normalise_node_id
+from wired.model.cell import Actor, Cell
+from wired.model.desired import Desired, Ref
+
+
+@dataclass(frozen=True, slots=True, order=True)
+class Remote:
+    """Where a wire points: an endpoint, a node, the Id it expects there, a role."""
+
+    endpoint: str
+    node_id: str
+    capability_id: str
+    role: str = ""
+
+    @property
+    def address(self) -> tuple[str, str]:
+        """Normalised endpoint and NodeId: what identifies the remote end."""
+        return (normalise_endpoint(self.endpoint), normalise_node_id(self.node_id))
+
+
+@dataclass(frozen=True, slots=True)
+class Rewire:
+    """How a capability's wires are changed: which node's wiring methods to call."""
+
+    object_node_id: str
+    dialect: Dialect
+    methods: frozenset[str]
+
+    @property
+    def can_clear(self) -> bool:
+        """Whether wires can be removed (ClearWiring, or SET_WIRING with an empty endpoint)."""
+        return Native.CLEAR_WIRING in self.methods or Prototype.SET_WIRING in self.methods
+
+
+@dataclass(frozen=True, slots=True)
+class Facts:
+    """What discovery found about one capability."""
+
+    ref: Ref
+    endpoint: str
+    node_id: str
+    type: str
+    provided: bool
+    max_wirings: int | None = None
+    role: str | None = None
+    rewire: Rewire | None = None
+
+    @property
+    def remote(self) -> Remote:
+        """This capability as the remote end of someone else's wire."""
+        return Remote(self.endpoint, self.node_id, self.ref.capability, self.role or "")
+
+
+@dataclass(frozen=True, slots=True)
+class Actual:
+    """The wiring of the listed servers as discovered."""
+
+    capabilities: Mapping[Ref, Facts] = field(default_factory=dict)
+    wires: Mapping[Ref, tuple[Remote, ...]] = field(default_factory=dict)
+    down: frozenset[str] = frozenset()
+    """Listed servers that did not answer: nothing of theirs is touched."""
+
+    def listed(self, ref: Ref) -> tuple[Remote, ...]:
+        """The wires ``ref`` lists (none if it lists none)."""
+        return self.wires.get(ref, ())
+
+    def resolve(self, remote: Remote) -> Ref | None:
+        """The discovered capability a wire points at, by address; None if there is none."""
+        address = remote.address
+        for ref, facts in self.capabilities.items():
+            if (normalise_endpoint(facts.endpoint), normalise_node_id(facts.node_id)) == address:
+                return ref
+        return None
+
+    def consumers(self, provider: Ref) -> frozenset[Ref]:
+        """The required capabilities whose listed wire points at ``provider``."""
+        return frozenset(
+            ref
+            for ref, facts in self.capabilities.items()
+            if not facts.provided and any(self.resolve(r) == provider for r in self.listed(ref))
+        )
+
+    def with_wires(self, ref: Ref, wires: tuple[Remote, ...]) -> Actual:
+        """A copy in which ``ref`` lists ``wires``."""
+        return replace(self, wires={**self.wires, ref: wires})
+
+
+def actual_from_cell(cell: Cell, desired: Desired) -> Actual:
+    """The ``Actual`` wiring of the servers ``desired`` lists, read off a discovered cell."""
+    capabilities: dict[Ref, Facts] = {}
+    wires: dict[Ref, tuple[Remote, ...]] = {}
+    down: set[str] = set()
+    for server in cell.servers:
+        name = desired.server_of(normalise_endpoint(server.endpoint))
+        if name is None:
+            continue
+        if not server.reachable:
+            down.add(name)
+            continue
+        for actor in server.all_actors():
+            for ref, facts, listed in _capabilities(name, server.endpoint, actor):
+                if ref not in capabilities:  # a duplicate Id is a finding of discovery
+                    capabilities[ref] = facts
+                    wires[ref] = listed
+    for name in desired.endpoints:
+        if not any(desired.server_of(normalise_endpoint(s.endpoint)) == name for s in cell.servers):
+            down.add(name)
+    return Actual(capabilities=capabilities, wires=wires, down=frozenset(down))
+
+
+def _capabilities(
+    name: str, endpoint: str, actor: Actor
+) -> Iterator[tuple[Ref, Facts, tuple[Remote, ...]]]:
+    wiring = actor.wiring
+    wiring_node = None
+    if wiring is not None:
+        if wiring.capability_id is not None:
+            wiring_node = next(
+                (c.node_id for c in actor.capabilities if c.id == wiring.capability_id), None
+            )
+        else:
+            wiring_node = actor.node_id  # prototype: SET_WIRING lives in the functional unit
+    for capability in actor.capabilities:
+        if wiring is not None and capability.id == wiring.capability_id:
+            continue  # the Wiring capability itself is never wired
+        rewire = None
+        if wiring is not None and wiring_node is not None:
+            rewire = Rewire(wiring_node, capability.dialect, frozenset(wiring.methods))
+        ref = Ref(name, capability.id)
+        facts = Facts(
+            ref=ref,
+            endpoint=endpoint,
+            node_id=capability.node_id,
+            type=capability.type,
+            provided=capability.provided,
+            max_wirings=capability.max_wirings,
+            role=capability.role,
+            rewire=rewire,
+        )
+        listed = tuple(
+            Remote(w.remote_endpoint, w.remote_node_id, w.remote_capability_id, w.remote_role)
+            for w in capability.wires
+            if w.remote_endpoint
+        )
+        yield ref, facts, listed

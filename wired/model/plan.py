@@ -1,0 +1,465 @@
+"""The planner: (desired, actual) to drift and an ordered plan of wiring calls. Pure.
+
+Rules it keeps:
+
+* break before make: every removal comes first, and a SetWiring that moves a consumer to
+  an exclusive provider comes only once that provider has room; a cycle of moves is cut
+  by clearing one consumer first. At no step does a provider have more consumers than
+  its capacity (the spec's ``maxConsumers``, else its ``MaxWirings``);
+* a capability the spec does not govern is never touched; with ``prune`` the wires of
+  unnamed capabilities on listed servers are removed, without it they are reported;
+* nothing on an unreachable or suspended server is applied or removed: it waits;
+* what cannot be fixed by a call (type mismatch, wrong direction, a missing capability, an
+  actor without a Wiring endpoint) is drift that is reported, not retried.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Iterable
+from dataclasses import dataclass, replace
+
+from wired.model.actual import Actual, Facts, Remote, Rewire
+from wired.model.desired import Desired, Ref
+
+
+class DriftKind(enum.StrEnum):
+    """Why the cell differs from the spec (the ``reason`` of a wire's condition)."""
+
+    MISSING_WIRE = "MissingWire"
+    WRONG_WIRE = "WrongWire"
+    DANGLING_ENDPOINT = "DanglingEndpoint"
+    EXTRA_WIRE = "ExtraWire"
+    PROVIDER_OVERLOADED = "ProviderOverloaded"
+    TYPE_MISMATCH = "TypeMismatch"
+    WRONG_DIRECTION = "WrongDirection"
+    CAPABILITY_MISSING = "CapabilityMissing"
+    NOT_REWIRABLE = "NotRewirable"
+    SERVER_UNREACHABLE = "ServerUnreachable"
+    SUSPENDED = "Suspended"
+
+
+#: Drift that a wiring call can repair; the rest waits for people or for the server.
+REPAIRABLE = frozenset(
+    {
+        DriftKind.MISSING_WIRE,
+        DriftKind.WRONG_WIRE,
+        DriftKind.DANGLING_ENDPOINT,
+        DriftKind.EXTRA_WIRE,
+        DriftKind.PROVIDER_OVERLOADED,
+    }
+)
+
+
+@dataclass(frozen=True, slots=True, order=True)
+class Drift:
+    """One difference between spec and cell, about one capability."""
+
+    ref: Ref
+    kind: DriftKind
+    message: str
+
+
+class Op(enum.StrEnum):
+    """The two wiring calls."""
+
+    SET = "SetWiring"
+    CLEAR = "ClearWiring"
+
+
+@dataclass(frozen=True, slots=True)
+class Action:
+    """One wiring call on ``target``'s server.
+
+    SET: wire ``target`` to ``remote`` (replacing on a required capability, adding on a
+    provided one). CLEAR: remove the wire to ``remote``, or all wires when it is None.
+    """
+
+    op: Op
+    target: Ref
+    remote: Remote | None
+    rewire: Rewire
+    symbol: str
+    kind: DriftKind
+    reason: str
+
+    def describe(self) -> str:
+        """One line like Terraform's: ``~ turntable1/NORTH_CLIENT -> plotter1/SyncServer``."""
+        if self.op is Op.SET and self.remote is not None:
+            return f"{self.symbol} {self.target} -> {self.remote.capability_id} ({self.reason})"
+        what = f"wire to {self.remote.capability_id}" if self.remote else "all wires"
+        return f"{self.symbol} {self.target}: remove {what} ({self.reason})"
+
+
+@dataclass(frozen=True, slots=True)
+class Plan:
+    """What is wrong and what to call, in order."""
+
+    drift: tuple[Drift, ...]
+    actions: tuple[Action, ...]
+
+    @property
+    def changes(self) -> bool:
+        """Whether applying the plan would call anything."""
+        return bool(self.actions)
+
+
+def capacity(desired: Desired, actual: Actual, provider: Ref) -> int | None:
+    """How many consumers ``provider`` may have (None: unlimited)."""
+    override = desired.max_consumers.get(provider)
+    if override is not None:
+        return override
+    facts = actual.capabilities.get(provider)
+    return facts.max_wirings if facts else None
+
+
+def name_of(actual: Actual, remote: Remote) -> str:
+    """A remote end as people name it: ``server/Id`` when discovered, else its address."""
+    ref = actual.resolve(remote)
+    return str(ref) if ref else f"{remote.capability_id} at {remote.endpoint} {remote.node_id}"
+
+
+def plan(desired: Desired, actual: Actual) -> Plan:
+    """The drift between ``desired`` and ``actual`` and the ordered actions that repair it."""
+    planner = _Planner(desired, actual)
+    planner.requiring_side()
+    planner.providing_side()
+    planner.prune()
+    planner.overloads()
+    actions = planner.order()  # may report drift of its own: order before collecting it
+    return Plan(tuple(sorted(set(planner.drift))), actions)
+
+
+def apply(actual: Actual, action: Action) -> Actual:
+    """The wiring after ``action`` succeeds, in the pure model (for tests and dry runs)."""
+    listed = actual.listed(action.target)
+    facts = actual.capabilities.get(action.target)
+    if action.op is Op.SET and action.remote is not None:
+        if facts is not None and facts.provided:
+            kept = tuple(r for r in listed if r.address != action.remote.address)
+            return actual.with_wires(action.target, (*kept, action.remote))
+        return actual.with_wires(action.target, (action.remote,))
+    if action.remote is None:
+        return actual.with_wires(action.target, ())
+    address = action.remote.address
+    return actual.with_wires(action.target, tuple(r for r in listed if r.address != address))
+
+
+class _Planner:
+    def __init__(self, desired: Desired, actual: Actual) -> None:
+        self.desired = desired
+        self.actual = actual
+        self.drift: list[Drift] = []
+        self.governed: set[Ref] = set()
+        self.held: set[Ref] = set()
+        self.want: dict[Ref, Ref] = {}
+        self.sets: list[Action] = []
+        self.provider_sets: list[Action] = []
+        self.clears: list[Action] = []
+
+    def report(self, ref: Ref, kind: DriftKind, message: str) -> None:
+        self.drift.append(Drift(ref, kind, message))
+
+    # -------------------------------------------------------------- requiring side
+
+    def requiring_side(self) -> None:
+        taken: dict[Ref, list[Ref]] = {}
+        for wire in self.desired.wires:
+            consumer, provider = wire.consumer, wire.provider
+            self.governed.update((consumer, provider))
+            blocked = self._blocked(wire.suspended, consumer, provider)
+            if blocked is not None:
+                self.held.add(consumer)
+                self.report(consumer, *blocked)
+                continue
+            limit = capacity(self.desired, self.actual, provider)
+            users = taken.setdefault(provider, [])
+            if limit is not None and len(users) >= limit:
+                self.held.add(consumer)
+                self.report(
+                    consumer,
+                    DriftKind.PROVIDER_OVERLOADED,
+                    f"{provider} serves at most {limit} consumer(s) and the spec already gives"
+                    f" it {', '.join(map(str, users))}",
+                )
+                continue
+            users.append(consumer)
+            self.want[consumer] = provider
+        for consumer, provider in sorted(self.want.items()):
+            self._require(consumer, provider)
+
+    def _blocked(
+        self, suspended: bool, consumer: Ref, provider: Ref
+    ) -> tuple[DriftKind, str] | None:
+        """Why a desired wire cannot be worked on now, or None."""
+        if suspended or {consumer.server, provider.server} & self.desired.suspended_servers:
+            return DriftKind.SUSPENDED, f"{consumer} is suspended in the spec: left as it is"
+        for ref in (consumer, provider):
+            if ref.server in self.actual.down:
+                return (
+                    DriftKind.SERVER_UNREACHABLE,
+                    f"server {ref.server} does not answer: {consumer} waits",
+                )
+        for ref in (consumer, provider):
+            if ref not in self.actual.capabilities:
+                return (
+                    DriftKind.CAPABILITY_MISSING,
+                    f"server {ref.server} has no capability {ref.capability}",
+                )
+        c, p = self.actual.capabilities[consumer], self.actual.capabilities[provider]
+        if c.provided or not p.provided:
+            return (
+                DriftKind.WRONG_DIRECTION,
+                f"{consumer} is {_side(c)} and {provider} is {_side(p)}: a wire joins a required"
+                " capability to a provided one",
+            )
+        if not self.desired.types_compatible(c.type, p.type):
+            return (
+                DriftKind.TYPE_MISMATCH,
+                f"{consumer} ({c.type}) cannot use {provider} ({p.type})",
+            )
+        return None
+
+    def _require(self, consumer: Ref, provider: Ref) -> None:
+        listed = self.actual.listed(consumer)
+        target = self.actual.capabilities[provider]
+        if len(listed) == 1 and self._is(listed[0], target):
+            return
+        if not listed:
+            kind, message = (
+                DriftKind.MISSING_WIRE,
+                f"{consumer} is not wired; the spec wires it to {provider}",
+            )
+        elif any(self.actual.resolve(r) is None for r in listed):
+            kind = DriftKind.DANGLING_ENDPOINT
+            where = name_of(self.actual, listed[0])
+            message = (
+                f"{consumer} points at {where}, where no listed capability is; spec: {provider}"
+            )
+        else:
+            kind = DriftKind.WRONG_WIRE
+            uses = ", ".join(name_of(self.actual, r) for r in listed)
+            message = f"{consumer} uses {uses}; the spec says {provider}"
+        self.report(consumer, kind, message)
+        rewire = self.actual.capabilities[consumer].rewire
+        if rewire is None:
+            self.held.add(consumer)
+            self.report(
+                consumer,
+                DriftKind.NOT_REWIRABLE,
+                f"{consumer} has no Wiring endpoint: wire it by hand",
+            )
+            return
+        symbol = "+" if not listed else "~"
+        self.sets.append(
+            Action(Op.SET, consumer, target.remote, rewire, symbol, kind, _short(kind, provider))
+        )
+
+    def _is(self, remote: Remote, facts: Facts) -> bool:
+        return (
+            self.actual.resolve(remote) == facts.ref
+            and remote.capability_id == facts.ref.capability
+        )
+
+    # -------------------------------------------------------------- providing side
+
+    def providing_side(self) -> None:
+        """Providers with a Wiring endpoint list exactly their desired consumers."""
+        providers = sorted(
+            {p for p in self.want.values()} | {w.provider for w in self.desired.wires}
+        )
+        for provider in providers:
+            facts = self.actual.capabilities.get(provider)
+            if facts is None or facts.rewire is None or provider.server in self.actual.down:
+                continue
+            if provider.server in self.desired.suspended_servers:
+                continue
+            wanted = {c for c, p in self.want.items() if p == provider}
+            keep = wanted | {c for c in self.held if self._listed_consumer(provider, c)}
+            listed = self.actual.listed(provider)
+            for remote in listed:
+                ref = self.actual.resolve(remote)
+                if ref in keep:
+                    continue
+                self.report(
+                    provider,
+                    DriftKind.EXTRA_WIRE,
+                    f"{provider} lists {name_of(self.actual, remote)}, not wired to it in the spec",
+                )
+                if facts.rewire.can_clear:
+                    self.clears.append(
+                        Action(
+                            Op.CLEAR,
+                            provider,
+                            remote,
+                            facts.rewire,
+                            "-",
+                            DriftKind.EXTRA_WIRE,
+                            "not in the spec",
+                        )
+                    )
+            present = {self.actual.resolve(r) for r in listed}
+            for consumer in sorted(wanted - present):
+                remote = self.actual.capabilities[consumer].remote
+                self.provider_sets.append(
+                    Action(
+                        Op.SET,
+                        provider,
+                        remote,
+                        facts.rewire,
+                        "+",
+                        DriftKind.MISSING_WIRE,
+                        f"consumer {consumer}",
+                    )
+                )
+
+    def _listed_consumer(self, provider: Ref, consumer: Ref) -> bool:
+        return any(self.actual.resolve(r) == consumer for r in self.actual.listed(provider))
+
+    # -------------------------------------------------------------- prune
+
+    def prune(self) -> None:
+        """Wires of capabilities the spec does not name, on servers it lists."""
+        for ref, facts in sorted(self.actual.capabilities.items()):
+            if ref in self.governed or ref.server in self.actual.down:
+                continue
+            if ref.server in self.desired.suspended_servers:
+                continue
+            listed = self.actual.listed(ref)
+            if not listed:
+                continue
+            names = ", ".join(name_of(self.actual, r) for r in listed)
+            if not self.desired.prune:
+                self.report(
+                    ref,
+                    DriftKind.EXTRA_WIRE,
+                    f"{ref} is wired to {names}, which the spec does not name (prune is off)",
+                )
+                continue
+            self.report(
+                ref,
+                DriftKind.EXTRA_WIRE,
+                f"{ref} is wired to {names}, which the spec does not name",
+            )
+            if facts.rewire is None or not facts.rewire.can_clear:
+                self.report(
+                    ref, DriftKind.NOT_REWIRABLE, f"{ref} has no Wiring endpoint: unwire it by hand"
+                )
+                continue
+            removals: Iterable[Remote | None] = listed if facts.provided else (None,)
+            for remote in removals:
+                self.clears.append(
+                    Action(
+                        Op.CLEAR,
+                        ref,
+                        remote,
+                        facts.rewire,
+                        "-",
+                        DriftKind.EXTRA_WIRE,
+                        "not in the spec",
+                    )
+                )
+
+    # -------------------------------------------------------------- overloads
+
+    def overloads(self) -> None:
+        """Providers that have more consumers right now than they can serve: the crash case."""
+        for ref in sorted(self.actual.capabilities):
+            facts = self.actual.capabilities[ref]
+            if not facts.provided:
+                continue
+            limit = capacity(self.desired, self.actual, ref)
+            users = self.actual.consumers(ref)
+            if limit is not None and len(users) > limit:
+                self.report(
+                    ref,
+                    DriftKind.PROVIDER_OVERLOADED,
+                    f"{ref} serves at most {limit} consumer(s) but {len(users)} use it:"
+                    f" {', '.join(sorted(map(str, users)))}",
+                )
+
+    # -------------------------------------------------------------- ordering
+
+    def order(self) -> tuple[Action, ...]:
+        """Breaks first, then makes in an order that never overfills a provider."""
+        ordered = sorted(self.clears, key=_key)
+        model = self.actual
+        for action in ordered:
+            model = apply(model, action)
+        pending = sorted(self.sets, key=_key)
+        dropped: set[Ref] = set()
+        while pending:
+            ready = next((a for a in pending if self._fits(model, a)), None)
+            if ready is not None:
+                pending.remove(ready)
+                ordered.append(ready)
+                model = apply(model, ready)
+                continue
+            cut = self._cycle_cut(model, pending)
+            if cut is not None:
+                # A cycle of moves: free a provider by clearing one of its movable consumers.
+                index, mover = cut
+                clear = Action(
+                    Op.CLEAR, mover.target, None, mover.rewire, "-", mover.kind, "break before make"
+                )
+                ordered.append(clear)
+                model = apply(model, clear)
+                pending[index] = replace(mover, symbol="+")
+                continue
+            first = pending.pop(0)  # its provider is full with consumers the plan does not move
+            dropped.add(first.target)
+            provider = model.resolve(first.remote) if first.remote else None
+            self.report(
+                first.target,
+                DriftKind.PROVIDER_OVERLOADED,
+                f"{provider} has no room for {first.target}: its consumers are not ours to move",
+            )
+        # A provider is told of a consumer only when the consumer's own side is wired.
+        provider_sets = [a for a in self.provider_sets if self._consumer_of(a) not in dropped]
+        for action in provider_sets:
+            message = f"{action.target} does not list its consumer {self._consumer_of(action)}"
+            self.report(action.target, DriftKind.MISSING_WIRE, message)
+        ordered.extend(sorted(provider_sets, key=_key))
+        return tuple(ordered)
+
+    def _consumer_of(self, action: Action) -> Ref | None:
+        return self.actual.resolve(action.remote) if action.remote else None
+
+    def _cycle_cut(self, model: Actual, pending: list[Action]) -> tuple[int, Action] | None:
+        """A pending move whose target blocks another pending move's provider, if any."""
+        movers = {a.target: i for i, a in enumerate(pending) if model.listed(a.target)}
+        for action in pending:
+            provider = model.resolve(action.remote) if action.remote else None
+            if provider is None:
+                continue
+            blockers = sorted((model.consumers(provider) & movers.keys()) - {action.target})
+            if blockers:
+                index = movers[blockers[0]]
+                return index, pending[index]
+        return None
+
+    def _fits(self, model: Actual, action: Action) -> bool:
+        assert action.remote is not None
+        provider = model.resolve(action.remote)
+        if provider is None:
+            return True
+        limit = capacity(self.desired, model, provider)
+        users = model.consumers(provider)
+        return limit is None or action.target in users or len(users) < limit
+
+
+def _key(action: Action) -> tuple[str, str, str]:
+    remote = action.remote.address if action.remote else ("", "")
+    return (str(action.target), *remote)
+
+
+def _side(facts: Facts) -> str:
+    return "provided" if facts.provided else "required"
+
+
+def _short(kind: DriftKind, provider: Ref) -> str:
+    return {
+        DriftKind.MISSING_WIRE: f"missing wire to {provider}",
+        DriftKind.WRONG_WIRE: f"wired elsewhere; the spec says {provider}",
+        DriftKind.DANGLING_ENDPOINT: f"dangling; the spec says {provider}",
+    }.get(kind, str(kind))
