@@ -206,3 +206,35 @@ async def test_concurrent_set_wiring_on_one_capability_is_serialised() -> None:
             wires[0]["RemoteEndpoint"]
             == next(iter(robot.gripper_client.wires.values())).wire.remote_endpoint
         )
+
+
+async def test_rewiring_emits_a_model_change_event() -> None:
+    """A client subscribed to the Server object's events hears of each change of wires."""
+    async with gripper_server() as gripper, robot_server() as robot, Client(robot.url) as client:
+        heard: asyncio.Queue[object] = asyncio.Queue()
+
+        class Handler:
+            def event_notification(self, event: object) -> None:
+                heard.put_nowait(event)
+
+        subscription = await client.create_subscription(20, Handler())
+        await subscription.subscribe_events(
+            client.nodes.server, ua.NodeId(ua.ObjectIds.GeneralModelChangeEventType)
+        )
+        result = await call(
+            client,
+            robot.wiring,
+            "SetWiring",
+            "GripperClient",
+            "GripServer",
+            gripper.url,
+            gripper.capability.node_id,
+            "",
+        )
+        assert status_name(result) == "Good"
+        event = await asyncio.wait_for(heard.get(), timeout=5)
+        [change] = event.Changes  # type: ignore[attr-defined]
+        assert change.Affected.to_string() == robot.gripper_client.node_id
+        await robot.host.clear_wiring("GripperClient")
+        event = await asyncio.wait_for(heard.get(), timeout=5)
+        assert "GripperClient" in event.Message.Text  # type: ignore[attr-defined]

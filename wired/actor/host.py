@@ -203,6 +203,7 @@ class ActorHost:
         self.issues: list[StoreIssue] = []
         self._persist_lock = asyncio.Lock()
         self._revalidation: asyncio.Task[None] | None = None
+        self._model_change: Any = None
 
     @classmethod
     async def attach(
@@ -241,7 +242,16 @@ class ActorHost:
             client_setup=client_setup,
         )
         store = WiringStore(state_dir / STORE_FILE) if state_dir is not None else None
-        return cls(server, ns, checker=checker, store=store, access=access)
+        host = cls(server, ns, checker=checker, store=store, access=access)
+        # Clients learn of rewiring from the standard event, emitted by the Server object.
+        generator = await server.get_event_generator(ua.ObjectIds.GeneralModelChangeEventType)
+        # asyncua 2.1 leaves these unset or typed by DataType NodeId, which makes every
+        # subscriber's event filter fail; give them a Variant type and empty values.
+        generator.event.data_types["Changes"] = ua.VariantType.ExtensionObject
+        generator.event.ConditionClassName = ua.LocalizedText("")
+        generator.event.ConditionSubClassName = ua.LocalizedText("")
+        host._model_change = generator
+        return host
 
     # ------------------------------------------------------------------ declaring
 
@@ -510,6 +520,22 @@ class ActorHost:
             )
         else:
             await markup.write_prototype_wire(capability.nodes, rows[0] if rows else ("",) * 4)
+        await self._announce(capability)
+
+    async def _announce(self, capability: Capability) -> None:
+        """Emit a GeneralModelChangeEvent naming the capability whose wires changed."""
+        if self._model_change is None:
+            return
+        change = ua.ModelChangeStructureDataType()
+        change.Affected = capability.nodes.capability.nodeid
+        change.AffectedType = ua.NodeId(TypeIds.CAPABILITY_TYPE, self.ns)
+        change.Verb = 0x04 | 0x08  # references added and deleted: the wire list changed
+        self._model_change.event.Changes = [change]
+        self._model_change.event.Message = ua.LocalizedText(f"wirings of {capability.id} changed")
+        try:
+            await self._model_change.trigger()
+        except Exception:  # an event nobody can receive must not undo a wire
+            log.exception("could not announce the change of %s", capability.id)
 
     async def _notify(self, capability: Capability) -> None:
         if capability.on_change is None:

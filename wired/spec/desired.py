@@ -1,0 +1,27 @@
+"""From the file people edit to the planner's ``Desired``."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+from wired.model.addressing import normalise_endpoint
+from wired.model.desired import Desired, DesiredWire, Ref
+from wired.spec.schema import WiringSpec
+
+
+def desired_from_spec(spec: WiringSpec) -> Desired:
+    """The planner's view of a valid spec."""
+    compatible: dict[str, set[str]] = defaultdict(set)
+    for entry in spec.compatibility:
+        compatible[entry.type].update(entry.compatible_with)
+    return Desired(
+        endpoints={name: normalise_endpoint(s.endpoint) for name, s in spec.servers.items()},
+        wires=tuple(
+            DesiredWire(Ref.parse(w.required), Ref.parse(w.provided), suspended=w.suspend)
+            for w in spec.wires
+        ),
+        prune=spec.policy.prune,
+        suspended_servers=frozenset(name for name, s in spec.servers.items() if s.suspend),
+        max_consumers={Ref.parse(ref): o.max_consumers for ref, o in spec.capabilities.items()},
+        compatible={uri: frozenset(others) for uri, others in compatible.items()},
+    )
