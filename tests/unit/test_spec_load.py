@@ -51,9 +51,9 @@ def test_the_issue_example_is_valid() -> None:
 def test_shipped_default_spec_is_valid() -> None:
     """config/factory-in-a-box.yaml, the daemon's embedded default, validates."""
     path = Path(__file__).resolve().parents[2] / "config" / "factory-in-a-box.yaml"
-    if not path.exists():
-        pytest.skip("the default spec arrives with the reconciler")
-    assert load_spec(path).spec.servers
+    spec = load_spec(path).spec
+    assert len(spec.servers) == 8
+    assert len(spec.wires) == 8
 
 
 def test_yaml_syntax_error_names_line_and_column() -> None:

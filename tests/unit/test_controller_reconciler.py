@@ -1,0 +1,168 @@
+"""The reconcile pass, the work queue and the status book, on a cell without sockets."""
+
+from __future__ import annotations
+
+import random
+
+from tests.unit.fake_cell import FakeWorld, desired_of, lab
+from wired.controller.queue import WorkQueue
+from wired.controller.reconciler import Reconciler
+from wired.controller.status import StatusBook
+from wired.model.desired import Ref
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def reconciler(world: FakeWorld, clock: Clock) -> Reconciler:
+    queue = WorkQueue(clock=clock, rng=random.Random(7))
+    return Reconciler(observer=world, effector=world, queue=queue, clock=clock, wall=clock)
+
+
+async def test_a_pass_wires_an_unwired_cell() -> None:
+    """From zero wires, one pass makes every desired wire, and the next pass calls nothing."""
+    world, clock = lab(), Clock()
+    d = desired_of(
+        world, ("t1/NORTH_CLIENT", "p1/SyncServer"), ("t1/SOUTH_CLIENT", "p2/SyncServer")
+    )
+    r = reconciler(world, clock)
+    first = await r.reconcile(d)
+    assert len(first.applied) == 2
+    assert world.wired_to("t1/NORTH_CLIENT") == ["p1/SyncServer"]
+    second = await r.reconcile(d)
+    assert second.steps == ()
+    assert second.plan.drift == ()
+
+
+async def test_wire_removed_behind_the_back_is_restored() -> None:
+    """A wire cleared by someone else is found and set again on the next pass."""
+    world, clock = lab(), Clock()
+    d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
+    r = reconciler(world, clock)
+    await r.reconcile(d)
+    world.servers["t1"].capabilities["NORTH_CLIENT"].wires.clear()
+    report = await r.reconcile(d)
+    assert [s.action.symbol for s in report.applied] == ["+"]
+    assert world.wired_to("t1/NORTH_CLIENT") == ["p1/SyncServer"]
+
+
+async def test_a_failed_break_stops_the_make_that_needed_it() -> None:
+    """If the clear that frees an exclusive provider fails, no second consumer is put on it."""
+    world, clock = lab(), Clock()
+    world.wire("t1/NORTH_CLIENT", "p1/SyncServer")
+    world.wire("t1/SOUTH_CLIENT", "p2/SyncServer")
+    d = desired_of(
+        world, ("t1/NORTH_CLIENT", "p2/SyncServer"), ("t1/SOUTH_CLIENT", "p1/SyncServer")
+    )
+    world.fail["t1/SOUTH_CLIENT"] = "BadCommunicationError"
+    world.fail["t1/NORTH_CLIENT"] = "BadCommunicationError"
+    r = reconciler(world, clock)
+    report = await r.reconcile(d)
+    assert report.failed
+    for plotter in ("p1", "p2"):
+        users = [
+            c
+            for c in ("t1/NORTH_CLIENT", "t1/SOUTH_CLIENT")
+            if world.wired_to(c) == [f"{plotter}/SyncServer"]
+        ]
+        assert len(users) <= 1
+
+
+async def test_temporary_failure_backs_off_then_retries() -> None:
+    """A retryable failure is not retried before its backoff, and is retried after it."""
+    world, clock = lab(), Clock()
+    d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
+    world.fail["t1/NORTH_CLIENT"] = "BadCommunicationError"
+    r = reconciler(world, clock)
+    await r.reconcile(d)
+    assert len(world.calls) == 1
+    held = await r.reconcile(d)
+    assert [s.hold.reason for s in held.steps if s.hold] == ["BackingOff"]
+    assert len(world.calls) == 1
+    del world.fail["t1/NORTH_CLIENT"]
+    clock.now += 1.0  # the first delay is 0.25 to 0.5 s (base 0.5 s, equal jitter)
+    report = await r.reconcile(d)
+    assert len(report.applied) == 1
+
+
+async def test_backoff_grows_and_is_capped() -> None:
+    """Consecutive failures wait longer each time, never beyond the cap."""
+    clock = Clock()
+    queue = WorkQueue(clock=clock, rng=random.Random(1), base=0.5, cap=8.0)
+    ref = Ref("t1", "NORTH_CLIENT")
+    delays = []
+    for _ in range(8):
+        at = queue.failed(ref, fingerprint="same", reason="x", permanent=False)
+        assert at is not None
+        delays.append(at - clock.now)
+    assert all(0.25 <= d <= 0.5 for d in delays[:1])
+    assert delays[3] > delays[0]
+    assert max(delays) <= 8.0
+    assert min(delays[5:]) >= 4.0
+
+
+async def test_permanent_failure_is_not_retried_until_something_changes() -> None:
+    """An access-denied answer is not called again, until the capability's state changes."""
+    world, clock = lab(), Clock()
+    d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
+    world.fail["t1/NORTH_CLIENT"] = "BadUserAccessDenied"
+    r = reconciler(world, clock)
+    await r.reconcile(d)
+    for _ in range(5):
+        clock.now += 600
+        report = await r.reconcile(d)
+        assert [s.hold.reason for s in report.steps if s.hold] == ["PermanentFailure"]
+    assert len(world.calls) == 1
+    del world.fail["t1/NORTH_CLIENT"]
+    world.wire("t1/NORTH_CLIENT", "p2/SyncServer")  # the world changed: worth a new try
+    report = await r.reconcile(d)
+    assert len(report.applied) == 1
+
+
+async def test_dry_run_calls_nothing() -> None:
+    """A dry-run pass plans the same actions but never calls an endpoint."""
+    world, clock = lab(), Clock()
+    d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
+    report = await reconciler(world, clock).reconcile(d, dry_run=True)
+    assert [s.hold.reason for s in report.steps if s.hold] == ["DryRun"]
+    assert world.calls == []
+
+
+async def test_unreachable_server_waits_and_status_says_so() -> None:
+    """A wire whose provider's server is down is not touched; its condition says why."""
+    world, clock = lab(), Clock()
+    world.servers["p1"].up = False
+    d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
+    report = await reconciler(world, clock).reconcile(d)
+    assert report.steps == ()
+    book = StatusBook(name="cell", generation=3)
+    book.record(report, d, now=clock.now)
+    document = book.document()
+    [wire] = document["wires"]
+    [condition] = wire["conditions"]
+    assert (condition["status"], condition["reason"]) == ("False", "ServerUnreachable")
+    assert condition["observedGeneration"] == 3
+    assert document["conditions"][0]["status"] == "False"
+
+
+async def test_condition_transition_time_changes_only_on_transition() -> None:
+    """lastTransitionTime stays while a condition is unchanged and moves when it flips."""
+    world, clock = lab(), Clock()
+    d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
+    r = reconciler(world, clock)
+    book = StatusBook(name="cell")
+    book.record(await r.reconcile(d), d, now=clock.now)  # applied: Unknown/Applying
+    clock.now += 5
+    book.record(await r.reconcile(d), d, now=clock.now)  # now wired: True
+    first = book.wires[Ref("t1", "NORTH_CLIENT")]["Wired"]
+    assert first.status == "True"
+    clock.now += 5
+    book.record(await r.reconcile(d), d, now=clock.now)
+    again = book.wires[Ref("t1", "NORTH_CLIENT")]["Wired"]
+    assert again.last_transition == first.last_transition
+    assert book.document()["conditions"][0]["reason"] == "Converged"

@@ -1,0 +1,378 @@
+"""Wiring-up: build settings, registry, logger, sessions and controller, and run a command.
+
+Every command of the CLI is one function here taking plain values, so the parsing in
+``wired.cli`` is tested on its own and these can be called from Python. Nothing below
+this module builds its own collaborators: they are passed down explicitly.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import signal
+import sys
+import time
+import urllib.request
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from prometheus_client import CollectorRegistry
+
+from wired import __version__
+from wired.controller.daemon import Daemon, DaemonSettings
+from wired.controller.queue import WorkQueue
+from wired.controller.reconciler import PassReport, Reconciler, Step
+from wired.controller.report import Reporter
+from wired.controller.status import StatusBook
+from wired.model.actual import actual_from_cell
+from wired.model.cell import Cell
+from wired.model.desired import Desired
+from wired.model.plan import Action, DriftKind, plan
+from wired.observability.events import EventLog
+from wired.observability.http import ControlServer
+from wired.observability.logging import configure_logging, get_logger
+from wired.observability.metrics import Metrics
+from wired.observability.sdnotify import Notifier
+from wired.opcua.actuator import Actuator, Outcome
+from wired.opcua.discovery import Discoverer
+from wired.opcua.edges import OpcuaEdges
+from wired.opcua.pool import SessionPool
+from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
+from wired.render.plan_text import plan_json, plan_text
+from wired.spec import LoadedSpec, SpecRejected, load_spec, parse_duration
+from wired.spec.desired import desired_from_spec
+from wired.spec.schema import Server, WiringSpec
+
+EXIT_OK, EXIT_ERROR, EXIT_CHANGES = 0, 1, 2
+
+
+def connection_settings(server: Server) -> ConnectionSettings:
+    """The session settings of one spec server (secrets stay references)."""
+    security = server.security
+    credentials = server.credentials
+    password_ref = None
+    if credentials is not None:
+        if credentials.password_file is not None:
+            password_ref = f"file:{credentials.password_file}"
+        elif credentials.password_env is not None:
+            password_ref = f"env:{credentials.password_env}"
+    return ConnectionSettings(
+        security=None if security.policy == "None" else f"{security.policy},{security.mode}",
+        certificate=Path(security.certificate) if security.certificate else None,
+        private_key=Path(security.private_key) if security.private_key else None,
+        server_certificate=Path(security.server_certificate)
+        if security.server_certificate
+        else None,
+        username=credentials.username if credentials else None,
+        password_ref=password_ref,
+    )
+
+
+def settings_by_endpoint(spec: WiringSpec) -> dict[str, ConnectionSettings]:
+    """Connection settings keyed by endpoint, for discovery."""
+    return {s.endpoint: connection_settings(s) for s in spec.servers.values()}
+
+
+# --------------------------------------------------------------------------- validate
+
+
+def validate(path: Path, *, out: TextIO | None = None) -> int:
+    """``wired validate``: 0 when the spec is valid, 1 with its errors."""
+    out = out or sys.stdout
+    try:
+        loaded = load_spec(path)
+    except SpecRejected as rejection:
+        print(rejection, file=out)
+        return EXIT_ERROR
+    spec = loaded.spec
+    print(f"{path}: valid ({len(spec.servers)} servers, {len(spec.wires)} wires)", file=out)
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- plan / apply
+
+
+@dataclass(frozen=True, slots=True)
+class Target:
+    """A loaded spec in the terms the commands need."""
+
+    loaded: LoadedSpec
+    desired: Desired
+
+    @property
+    def name(self) -> str:
+        return self.loaded.spec.metadata.name
+
+
+def _target(path: Path, out: TextIO) -> Target | None:
+    try:
+        loaded = load_spec(path)
+    except SpecRejected as rejection:
+        print(rejection, file=out)
+        return None
+    return Target(loaded, desired_from_spec(loaded.spec))
+
+
+def _discoverer(spec: WiringSpec) -> Discoverer:
+    timeout = max(parse_duration(s.timeout) for s in spec.servers.values())
+    return Discoverer(
+        options=DiscoveryOptions(timeout=timeout), settings=settings_by_endpoint(spec)
+    )
+
+
+async def plan_once(
+    path: Path, *, as_json: bool = False, detailed_exitcode: bool = False, out: TextIO | None = None
+) -> int:
+    """``wired plan``: discover, plan, print; exit 0/2 with ``--detailed-exitcode``."""
+    out = out or sys.stdout
+    target = _target(path, out)
+    if target is None:
+        return EXIT_ERROR
+    cell = await _discoverer(target.loaded.spec).discover(list(target.desired.endpoints.values()))
+    the_plan = plan(target.desired, actual_from_cell(cell, target.desired))
+    if as_json:
+        print(plan_json(the_plan, name=target.name, generation=1), file=out)
+    else:
+        down = sum(1 for s in cell.servers if not s.reachable)
+        title = f"wired plan: {target.name} ({len(cell.servers)} servers, {down} unreachable)"
+        print(plan_text(the_plan, title=title), file=out)
+    if detailed_exitcode and the_plan.changes:
+        return EXIT_CHANGES
+    return EXIT_OK
+
+
+async def apply_once(
+    path: Path, *, dry_run: bool = False, passes: int = 5, out: TextIO | None = None
+) -> int:
+    """``wired apply``: plan and call, pass after pass until nothing is left."""
+    out = out or sys.stdout
+    target = _target(path, out)
+    if target is None:
+        return EXIT_ERROR
+    spec = target.loaded.spec
+
+    def show(step: Step) -> None:
+        if step.outcome is not None:
+            verdict = (
+                "ok"
+                if step.outcome.ok
+                else f"FAILED {step.outcome.status} {step.outcome.message}".rstrip()
+            )
+        else:
+            verdict = f"skipped: {step.hold.reason if step.hold else ''}"
+        print(f"  {step.action.describe()} ... {verdict}", file=out, flush=True)
+
+    edges = _edges(spec, on_change=lambda name: None)
+    reconciler = Reconciler(
+        observer=edges, effector=edges, queue=WorkQueue(clock=time.monotonic), on_step=show
+    )
+    failed = False
+    report: PassReport | None = None
+    try:
+        for _ in range(passes):
+            report = await reconciler.reconcile(target.desired, dry_run=dry_run)
+            if not report.steps or dry_run:
+                break
+            failed = bool(report.failed)
+            if failed:
+                break
+    finally:
+        await edges.close()
+    assert report is not None
+    waiting = [
+        d
+        for d in report.plan.drift
+        if d.kind in {DriftKind.SERVER_UNREACHABLE, DriftKind.TYPE_MISMATCH}
+    ]
+    for drift in waiting:
+        print(f"  ! {drift.ref}: {drift.kind}: {drift.message}", file=out)
+    if dry_run:
+        print(f"Dry run: {len(report.steps)} call(s) would be made; none was.", file=out)
+        return EXIT_CHANGES if report.steps else EXIT_OK
+    print("Apply failed." if failed else "Apply complete.", file=out)
+    return EXIT_ERROR if failed else EXIT_OK
+
+
+OnChange = Callable[[str], None]
+
+
+def _edges(spec: WiringSpec, *, on_change: OnChange) -> OpcuaEdges:
+    settings = {name: connection_settings(s) for name, s in spec.servers.items()}
+    timeouts = {name: parse_duration(s.timeout) for name, s in spec.servers.items()}
+    pool = SessionPool(
+        settings=lambda name: settings.get(name, ConnectionSettings()),
+        timeout=lambda name: timeouts.get(name, 5.0),
+        on_change=on_change,
+    )
+    return OpcuaEdges(pool=pool, discoverer=_discoverer(spec), actuator=Actuator())
+
+
+# --------------------------------------------------------------------------- run
+
+
+@dataclass(frozen=True, slots=True)
+class RunOptions:
+    """``wired run`` options."""
+
+    spec_path: Path
+    host: str = "127.0.0.1"
+    port: int = 9464
+    dry_run: bool = False
+    log_format: str | None = None
+    log_level: str = "info"
+
+
+async def run_daemon(options: RunOptions) -> int:
+    """``wired run``: the daemon, until SIGTERM or SIGINT (a second one forces)."""
+    configure_logging(
+        json={"json": True, "console": False}.get(options.log_format or ""), level=options.log_level
+    )
+    log = get_logger("wired")
+    registry = CollectorRegistry()
+    metrics = Metrics(
+        registry=registry, drift_kinds=[str(k) for k in DriftKind], version=__version__
+    )
+    events = EventLog(log=log)
+    initial = _initial_spec(options.spec_path)
+    status = StatusBook(name=initial.metadata.name if initial else "unknown")
+    reporter = Reporter(metrics=metrics, events=events, status=status)
+    daemon_box: list[Daemon] = []
+
+    def changed(name: str) -> None:
+        if daemon_box:
+            daemon_box[0].wake(f"event:{name}")
+
+    def current_spec() -> WiringSpec | None:
+        loaded = daemon_box[0].loaded if daemon_box else None
+        return loaded.spec if loaded else None
+
+    edges = _LazyEdges(changed, current_spec)
+    reconciler = Reconciler(observer=edges, effector=edges, queue=WorkQueue(clock=time.monotonic))
+    daemon = Daemon(
+        settings=DaemonSettings(spec_path=options.spec_path, dry_run=options.dry_run),
+        edges=edges,
+        reconciler=reconciler,
+        reporter=reporter,
+        notifier=Notifier.from_environment(),
+    )
+    daemon_box.append(daemon)
+    control = ControlServer(
+        registry=registry,
+        health=daemon.healthy,
+        ready=daemon.ready,
+        status=status.document,
+        host=options.host,
+        port=options.port,
+    )
+    await control.start()
+    events.emit(
+        "daemon.started",
+        key="daemon",
+        version=__version__,
+        port=control.port,
+        spec=str(options.spec_path),
+    )
+    loop = asyncio.get_running_loop()
+    signals = {"count": 0}
+
+    def stop() -> None:
+        signals["count"] += 1
+        if signals["count"] > 1:
+            log.warning("second signal: exiting now")
+            sys.exit(130)
+        daemon.request_stop()
+
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        loop.add_signal_handler(sig, stop)
+    loop.add_signal_handler(signal.SIGHUP, daemon.request_reload)
+    try:
+        await daemon.run()
+    finally:
+        for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
+            loop.remove_signal_handler(sig)
+        await control.stop()
+    return EXIT_OK
+
+
+class _LazyEdges:
+    """Edges rebuilt whenever the spec's servers or their settings change."""
+
+    def __init__(self, on_change: OnChange, spec: Callable[[], WiringSpec | None]) -> None:
+        self.on_change = on_change
+        self.spec = spec
+        self._edges: OpcuaEdges | None = None
+        self._servers: str | None = None
+
+    async def _current(self) -> OpcuaEdges:
+        spec = self.spec()
+        assert spec is not None, "the daemon passes no pass without a valid spec"
+        servers = json.dumps(
+            {n: s.model_dump(mode="json") for n, s in spec.servers.items()}, sort_keys=True
+        )
+        if self._edges is None or servers != self._servers:
+            if self._edges is not None:
+                await self._edges.close()
+            self._edges = _edges(spec, on_change=self.on_change)
+            self._servers = servers
+        return self._edges
+
+    async def observe(self, desired: Desired) -> Cell:
+        """Discover through the current edges."""
+        return await (await self._current()).observe(desired)
+
+    async def execute(self, action: Action) -> Outcome:
+        """Call through the current edges."""
+        return await (await self._current()).execute(action)
+
+    async def close(self) -> None:
+        """Close the current edges' sessions."""
+        if self._edges is not None:
+            await self._edges.close()
+
+
+def _initial_spec(path: Path) -> WiringSpec | None:
+    with contextlib.suppress(SpecRejected):
+        return load_spec(path).spec
+    return None
+
+
+# --------------------------------------------------------------------------- status
+
+
+def status_command(url: str, *, as_json: bool = False, out: TextIO | None = None) -> int:
+    """``wired status``: ask a running daemon; 0 when Ready, 2 when not, 1 if unreachable."""
+    out = out or sys.stdout
+    try:
+        with urllib.request.urlopen(f"{url.rstrip('/')}/status", timeout=5) as response:
+            document: dict[str, Any] = json.loads(response.read())
+    except (OSError, ValueError) as exc:
+        print(f"no daemon answers at {url}: {exc}", file=out)
+        return EXIT_ERROR
+    print(
+        json.dumps(document, indent=2, sort_keys=True) if as_json else status_text(document),
+        file=out,
+    )
+    ready = any(
+        c.get("type") == "Ready" and c.get("status") == "True"
+        for c in document.get("conditions", [])
+    )
+    return EXIT_OK if ready else EXIT_CHANGES
+
+
+def status_text(document: Mapping[str, Any]) -> str:
+    """A status document as a few readable lines."""
+    name = document.get("metadata", {}).get("name")
+    lines = [f"{name}: generation {document.get('observedGeneration')}"]
+    for condition in document.get("conditions", []):
+        head = f"  {condition['type']}: {condition['status']} ({condition['reason']})"
+        lines.append(f"{head} {condition['message']}")
+    for wire in document.get("wires", []):
+        wired = next(c for c in wire["conditions"] if c["type"] == "Wired")
+        mark = "ok" if wired["status"] == "True" else wired["reason"]
+        lines.append(f"  {wire['required']:<32} {mark:<18} {wired['message']}")
+    if document.get("specError"):
+        lines.append(f"  spec rejected: {document['specError']}")
+    return "\n".join(lines)

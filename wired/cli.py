@@ -1,0 +1,112 @@
+"""The ``wired`` command line: parse, then call one function of ``wired.app``.
+
+wired validate SPEC                 check a spec file (exit 0 valid, 1 errors)
+wired plan SPEC [--json] [--detailed-exitcode]
+wired apply SPEC [--dry-run]
+wired run SPEC [--port N] [--host H] [--dry-run]
+wired status [--url URL] [--json]
+wired discover ENDPOINT... | --spec SPEC
+wired sim [TOPOLOGY]                the simulated production cell
+wired demo                          the embedded default: cell + daemon, end to end
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from wired import __version__
+
+DEFAULT_PORT = 9464
+
+
+def parser() -> argparse.ArgumentParser:
+    """The argument parser (tested on its own)."""
+    top = argparse.ArgumentParser(
+        prog="wired", description="Keeps the wiring of a production cell right."
+    )
+    top.add_argument("--version", action="version", version=f"wired {__version__}")
+    commands = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    validate = commands.add_parser("validate", help="check a spec file")
+    validate.add_argument("spec", type=Path)
+
+    plan = commands.add_parser("plan", help="discover and show what apply would do")
+    plan.add_argument("spec", type=Path)
+    plan.add_argument("--json", action="store_true", help="print the plan as JSON")
+    plan.add_argument(
+        "--detailed-exitcode", action="store_true", help="exit 0 no changes, 1 error, 2 changes"
+    )
+
+    apply = commands.add_parser("apply", help="plan, then call the Wiring endpoints")
+    apply.add_argument("spec", type=Path)
+    apply.add_argument(
+        "--dry-run", action="store_true", help="call nothing; say what would be called"
+    )
+
+    run = commands.add_parser("run", help="the reconciliation daemon")
+    run.add_argument("spec", type=Path)
+    run.add_argument("--host", default="127.0.0.1", help="address of /metrics, /status, /healthz")
+    run.add_argument("--port", type=int, default=DEFAULT_PORT)
+    run.add_argument("--dry-run", action="store_true", help="observe and report; call nothing")
+    run.add_argument("--log-format", choices=["json", "console"], default=None)
+    run.add_argument("--log-level", default="info")
+
+    status = commands.add_parser("status", help="ask a running daemon for its status")
+    status.add_argument("--url", default=f"http://127.0.0.1:{DEFAULT_PORT}")
+    status.add_argument("--json", action="store_true")
+
+    commands.add_parser("discover", help="recover a cell's architecture", add_help=False)
+    commands.add_parser("sim", help="run the simulated production cell", add_help=False)
+
+    demo = commands.add_parser("demo", help="the embedded default, end to end")
+    demo.add_argument("--keep-running", action="store_true", help="do not exit after the demo")
+    return top
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; return its exit code."""
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    if args_list and args_list[0] == "discover":
+        from wired.render.command import discover_main
+
+        return discover_main(args_list[1:])
+    if args_list and args_list[0] == "sim":
+        from wired.sim.cli import main as sim_main
+
+        return sim_main(args_list[1:])
+    args = parser().parse_args(args_list)
+    from wired import app
+
+    if args.command == "validate":
+        return app.validate(args.spec)
+    if args.command == "plan":
+        return asyncio.run(
+            app.plan_once(args.spec, as_json=args.json, detailed_exitcode=args.detailed_exitcode)
+        )
+    if args.command == "apply":
+        return asyncio.run(app.apply_once(args.spec, dry_run=args.dry_run))
+    if args.command == "run":
+        options = app.RunOptions(
+            spec_path=args.spec,
+            host=args.host,
+            port=args.port,
+            dry_run=args.dry_run,
+            log_format=args.log_format,
+            log_level=args.log_level,
+        )
+        return asyncio.run(app.run_daemon(options))
+    if args.command == "status":
+        return app.status_command(args.url, as_json=args.json)
+    if args.command == "demo":
+        from wired.demo import run_demo
+
+        return asyncio.run(run_demo(keep_running=args.keep_running))
+    raise AssertionError(f"unhandled command {args.command}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,256 @@
+"""The run loop of ``wired run``: triggers, reconcile passes, spec reloads, shutdown.
+
+Level-triggered: any trigger (spec changed, SIGHUP, a model-change event from a server,
+the end of a backoff, the periodic resync with jitter) only sets one wake event, so a
+burst of triggers costs one pass. A spec that does not validate, or a spec file that
+vanished, is rejected with an event and a metric and the daemon goes on with the last
+good one. Stopping is graceful: no new calls, the call in flight finishes or times out,
+sessions are closed.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import random
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+from wired.controller.reconciler import Effector, Observer, PassReport, Reconciler
+from wired.controller.report import Reporter
+from wired.model.desired import Desired
+from wired.spec import LoadedSpec, SpecRejected, load_spec, parse_duration
+from wired.spec.desired import desired_from_spec
+
+
+class Edges(Observer, Effector, Protocol):
+    """What the daemon needs of the network."""
+
+    async def close(self) -> None:
+        """Close every session."""
+        ...
+
+
+class Notifier(Protocol):
+    """sd_notify."""
+
+    def notify(self, *states: str) -> None:
+        """Send states such as READY=1."""
+        ...
+
+    def watchdog_interval(self) -> float | None:
+        """How often to send WATCHDOG=1 (None: not asked)."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class DaemonSettings:
+    """How the loop behaves. Times are in seconds."""
+
+    spec_path: Path
+    dry_run: bool = False
+    spec_poll_interval: float = 0.5
+    """How often the spec file is looked at; a ConfigMap update arrives as a file change."""
+    debounce: float = 0.2
+    """Wait after a change of the file before reading it: editors write in several steps."""
+    coalesce: float = 0.01
+    """Pause after a wake before the pass, so that a burst of triggers is one pass."""
+    resync_jitter: float = 0.1
+    """Each resync interval varies by this fraction, so many daemons do not beat together."""
+
+
+class Daemon:
+    """Holds the desired state and runs passes until told to stop."""
+
+    def __init__(
+        self,
+        *,
+        settings: DaemonSettings,
+        edges: Edges,
+        reconciler: Reconciler,
+        reporter: Reporter,
+        notifier: Notifier,
+        clock: Callable[[], float] = time.monotonic,
+        rng: random.Random | None = None,
+    ) -> None:
+        self.settings = settings
+        self.edges = edges
+        self.reconciler = reconciler
+        self.reporter = reporter
+        self.notifier = notifier
+        self.clock = clock
+        self.rng = rng or random.Random()
+        self.loaded: LoadedSpec | None = None
+        self.desired: Desired | None = None
+        self.generation = 0
+        self.passes = 0
+        self.last_report: PassReport | None = None
+        self.last_loop = clock()
+        self._wake = asyncio.Event()
+        self._stop = asyncio.Event()
+        self._reload = asyncio.Event()
+        self._spec_stamp: Any = None
+        self._ready_sent = False
+        self.woken_by: str = "start"
+
+    # ------------------------------------------------------------------ control
+
+    def wake(self, why: str) -> None:
+        """Ask for a pass as soon as possible (collapses with other requests)."""
+        if not self._wake.is_set():
+            self.woken_by = why
+        self._wake.set()
+
+    def request_reload(self) -> None:
+        """SIGHUP: read the spec file now."""
+        self._reload.set()
+
+    def request_stop(self) -> None:
+        """SIGTERM/SIGINT: finish the call in flight, close, return."""
+        self._stop.set()
+        self._wake.set()
+        self._reload.set()
+
+    @property
+    def stopping(self) -> bool:
+        """Whether a stop was requested."""
+        return self._stop.is_set()
+
+    def healthy(self, *, stale_after: float = 60.0) -> bool:
+        """The loop is alive: it went round recently."""
+        return self.clock() - self.last_loop < stale_after + self._resync_interval()
+
+    def ready(self) -> bool:
+        """A valid spec is held and a first discovery has been done."""
+        return self.desired is not None and self.passes > 0
+
+    # ------------------------------------------------------------------ running
+
+    async def run(self) -> None:
+        """Run until ``request_stop``; then close the sessions."""
+        self._read_spec()
+        try:
+            async with asyncio.TaskGroup() as group:
+                group.create_task(self._watch_spec())
+                group.create_task(self._watchdog())
+                group.create_task(self._loop())
+        finally:
+            self.notifier.notify("STOPPING=1")
+            self.reporter.stopping()
+            await self.edges.close()
+
+    async def _loop(self) -> None:
+        next_resync = self.clock()
+        while not self.stopping:
+            self.last_loop = self.clock()
+            deadline = next_resync
+            backoff = self.reconciler.queue.next_wakeup()
+            if backoff is not None:
+                deadline = min(deadline, backoff)
+            timeout = max(0.0, deadline - self.clock())
+            try:
+                async with asyncio.timeout(timeout):
+                    await self._wake.wait()
+            except TimeoutError:
+                self.woken_by = "resync" if self.clock() >= next_resync else "backoff"
+            if self._stop.is_set():
+                return
+            await asyncio.sleep(self.settings.coalesce)
+            self._wake.clear()
+            why = self.woken_by
+            if await self._pass(why):
+                next_resync = self.clock() + self._resync_interval() * (
+                    1 + self.settings.resync_jitter * (2 * self.rng.random() - 1)
+                )
+
+    async def _pass(self, why: str) -> bool:
+        """One reconcile pass; False when there is no valid spec to work on."""
+        desired = self.desired
+        if desired is None:
+            return False
+        try:
+            report = await self.reconciler.reconcile(
+                desired, generation=self.generation, dry_run=self.settings.dry_run
+            )
+        except Exception as exc:  # a bug in one pass must not end the daemon; it is reported
+            self.reporter.pass_failed(exc)
+            return True
+        self.passes += 1
+        self.last_report = report
+        self.reporter.pass_done(report, desired, generation=self.generation, trigger=why)
+        if report.applied:
+            self.wake("confirm")  # see the calls' effect in the cell, and go on with the plan
+        if not self._ready_sent:
+            self._ready_sent = True
+            self.notifier.notify("READY=1", "STATUS=first reconcile done")
+        return True
+
+    def _resync_interval(self) -> float:
+        if self.loaded is None:
+            return 30.0
+        return parse_duration(self.loaded.spec.policy.resync)
+
+    # ------------------------------------------------------------------ the spec file
+
+    def _stamp(self) -> Any:
+        try:
+            info = self.settings.spec_path.stat()
+        except OSError:
+            return None
+        return (info.st_mtime_ns, info.st_size, info.st_ino)
+
+    async def _watch_spec(self) -> None:
+        self._spec_stamp = self._stamp()
+        while not self.stopping:
+            try:
+                async with asyncio.timeout(self.settings.spec_poll_interval):
+                    await self._reload.wait()
+            except TimeoutError:
+                pass
+            if self._stop.is_set():
+                return
+            hup = self._reload.is_set()
+            self._reload.clear()
+            stamp = self._stamp()
+            if not hup and stamp == self._spec_stamp:
+                continue
+            if not hup:
+                await asyncio.sleep(self.settings.debounce)
+                stamp = self._stamp()
+            self._spec_stamp = stamp
+            if hup:
+                self.notifier.notify("RELOADING=1", f"MONOTONIC_USEC={time.monotonic_ns() // 1000}")
+            self._read_spec()
+            if hup:
+                self.notifier.notify("READY=1")
+
+    def _read_spec(self) -> None:
+        """Load the spec file; keep the last good one if it does not validate."""
+        try:
+            loaded = load_spec(self.settings.spec_path)
+        except SpecRejected as rejection:
+            self.reporter.spec_rejected(rejection, generation=self.generation)
+            return
+        if self.loaded is not None and loaded.digest == self.loaded.digest:
+            self.reporter.spec_unchanged()
+            return
+        self.loaded = loaded
+        self.desired = desired_from_spec(loaded.spec)
+        self.generation += 1
+        self.reporter.spec_loaded(loaded, self.desired, generation=self.generation)
+        self.wake("spec")
+
+    async def _watchdog(self) -> None:
+        interval = self.notifier.watchdog_interval()
+        if interval is None:
+            return
+        while not self.stopping:
+            if self.healthy():
+                self.notifier.notify("WATCHDOG=1")
+            try:
+                async with asyncio.timeout(interval):
+                    await self._stop.wait()
+            except TimeoutError:
+                pass

@@ -1,0 +1,173 @@
+"""One reconcile pass: observe the cell, plan, call what the plan says, report what happened.
+
+The pass sees the network only through two small protocols (``Observer``, ``Effector``)
+so that its tests run on fakes. It executes the plan in order, one call at a time, and
+keeps a running model of the wiring updated only by calls that succeeded: before each
+SetWiring it checks again that the provider has room, so a failed break is never
+followed by a make that would put two consumers on an exclusive provider.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from wired.controller.queue import Hold, WorkQueue
+from wired.model.actual import Actual, actual_from_cell
+from wired.model.cell import Cell
+from wired.model.desired import Desired
+from wired.model.plan import Action, Op, Plan, apply, capacity, plan
+from wired.opcua.actuator import Outcome
+
+
+class Observer(Protocol):
+    """Discovers the servers of the desired state."""
+
+    async def observe(self, desired: Desired) -> Cell:
+        """The cell as it is now (only the listed servers are contacted)."""
+        ...
+
+
+class Effector(Protocol):
+    """Carries out one action on its server."""
+
+    async def execute(self, action: Action) -> Outcome:
+        """Call the wiring method; never raises for a failure of the call."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class Step:
+    """One action of the pass and what became of it."""
+
+    action: Action
+    outcome: Outcome | None = None
+    hold: Hold | None = None
+    """Why it was not called (backing off, permanent failure, dry run, no room now)."""
+    duration: float = 0.0
+    """Seconds the call took."""
+
+
+@dataclass(frozen=True, slots=True)
+class PassReport:
+    """Everything one pass saw and did."""
+
+    reconcile_id: str
+    started: float
+    duration: float
+    discovery_duration: float
+    cell: Cell
+    actual: Actual
+    plan: Plan
+    steps: tuple[Step, ...] = ()
+    after: Actual | None = None
+    """The wiring once the successful calls are counted in."""
+
+    @property
+    def failed(self) -> tuple[Step, ...]:
+        """Steps whose call failed."""
+        return tuple(s for s in self.steps if s.outcome is not None and not s.outcome.ok)
+
+    @property
+    def applied(self) -> tuple[Step, ...]:
+        """Steps whose call succeeded."""
+        return tuple(s for s in self.steps if s.outcome is not None and s.outcome.ok)
+
+
+@dataclass(slots=True)
+class Reconciler:
+    """Runs passes; owns the work queue's memory between them."""
+
+    observer: Observer
+    effector: Effector
+    queue: WorkQueue
+    clock: Callable[[], float] = time.monotonic
+    wall: Callable[[], float] = time.time
+    on_step: Callable[[Step], None] = field(default=lambda step: None)
+
+    async def reconcile(
+        self, desired: Desired, *, generation: int = 0, dry_run: bool = False
+    ) -> PassReport:
+        """Observe, plan and (unless ``dry_run``) call; return what happened."""
+        reconcile_id = uuid.uuid4().hex[:12]
+        started, wall = self.clock(), self.wall()
+        cell = await self.observer.observe(desired)
+        discovered = self.clock()
+        actual = actual_from_cell(cell, desired)
+        the_plan = plan(desired, actual)
+        model = actual
+        steps: list[Step] = []
+        for action in the_plan.actions:
+            step = await self._step(desired, model, action, generation=generation, dry_run=dry_run)
+            steps.append(step)
+            self.on_step(step)
+            if step.outcome is not None and step.outcome.ok:
+                model = apply(model, action)
+        return PassReport(
+            reconcile_id=reconcile_id,
+            started=wall,
+            duration=self.clock() - started,
+            discovery_duration=discovered - started,
+            cell=cell,
+            actual=actual,
+            plan=the_plan,
+            steps=tuple(steps),
+            after=model,
+        )
+
+    async def _step(
+        self, desired: Desired, model: Actual, action: Action, *, generation: int, dry_run: bool
+    ) -> Step:
+        fingerprint = _fingerprint(generation, model, action)
+        hold = self.queue.hold(action.target, fingerprint)
+        if hold is not None:
+            return Step(action, hold=hold)
+        if dry_run:
+            return Step(action, hold=Hold("DryRun", "dry run: nothing is called"))
+        if not _room(desired, model, action):
+            return Step(action, hold=Hold("WaitingForRoom", "its provider is not free yet"))
+        began = self.clock()
+        outcome = await self.effector.execute(action)
+        took = self.clock() - began
+        if outcome.ok:
+            self.queue.succeeded(action.target)
+        else:
+            self.queue.failed(
+                action.target,
+                fingerprint=fingerprint,
+                reason=f"{outcome.method} {outcome.status}: {outcome.message}".strip(": "),
+                permanent=outcome.permanent,
+            )
+        return Step(action, outcome=outcome, duration=took)
+
+
+def _room(desired: Desired, model: Actual, action: Action) -> bool:
+    """Whether a SetWiring on a required capability keeps its provider within capacity."""
+    if action.op is not Op.SET or action.remote is None:
+        return True
+    facts = model.capabilities.get(action.target)
+    if facts is None or facts.provided:
+        return True
+    provider = model.resolve(action.remote)
+    if provider is None:
+        return True
+    limit = capacity(desired, model, provider)
+    users = model.consumers(provider)
+    return limit is None or action.target in users or len(users) < limit
+
+
+def _fingerprint(generation: int, model: Actual, action: Action) -> object:
+    """What must change for a failure of ``action`` to be worth another try at once:
+    the spec, the target capability or its wires, or the remote end it is wired to."""
+    remote = model.resolve(action.remote) if action.remote else None
+    return (
+        generation,
+        action.op,
+        action.remote,
+        model.capabilities.get(action.target),
+        model.listed(action.target),
+        model.capabilities.get(remote) if remote else None,
+    )

@@ -1,0 +1,217 @@
+"""Saying what the daemon does: each pass and spec change as events, metrics and status.
+
+The loop calls one method per happening; this module decides what that means for the
+event log (named events, only on change), the metrics (counters now, current-state
+gauges as a snapshot for the next scrape) and the status book (conditions).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from wired.controller.reconciler import PassReport
+from wired.controller.status import StatusBook
+from wired.model.desired import Desired, Ref
+from wired.model.plan import DriftKind, capacity
+from wired.observability.events import EventLog
+from wired.observability.metrics import Metrics, StateSnapshot
+from wired.spec import LoadedSpec, SpecRejected
+
+
+class Reporter:
+    """Events, metrics and status of one daemon."""
+
+    def __init__(
+        self,
+        *,
+        metrics: Metrics,
+        events: EventLog,
+        status: StatusBook,
+        wall: Callable[[], float] = time.time,
+    ) -> None:
+        self.metrics = metrics
+        self.events = events
+        self.status = status
+        self.wall = wall
+        self._drift_keys: set[str] = set()
+
+    # ------------------------------------------------------------------ spec
+
+    def spec_loaded(self, loaded: LoadedSpec, desired: Desired, *, generation: int) -> None:
+        """A new valid spec is in force."""
+        self.metrics.spec_generation.set(generation)
+        self.metrics.spec_loaded_timestamp.set(self.wall())
+        self.metrics.set_servers(sorted(desired.endpoints))
+        self.status.generation = generation
+        self.status.spec_error = None
+        self.events.emit(
+            "spec.loaded",
+            key="spec",
+            generation=generation,
+            source=loaded.source,
+            digest=loaded.digest[:12],
+            servers=len(desired.endpoints),
+            wires=len(desired.wires),
+        )
+
+    def spec_unchanged(self) -> None:
+        """The file was touched but says the same: a former rejection is over."""
+        self.status.spec_error = None
+        self.events.forget("spec-rejected")
+
+    def spec_rejected(self, rejection: SpecRejected, *, generation: int) -> None:
+        """The file does not validate: keep the last good spec."""
+        self.metrics.spec_rejections.inc()
+        errors = [str(error) for error in rejection.errors]
+        self.status.spec_error = "; ".join(errors)
+        self.events.emit(
+            "spec.rejected",
+            key="spec-rejected",
+            source=rejection.source,
+            errors=errors,
+            kept_generation=generation,
+        )
+
+    # ------------------------------------------------------------------ passes
+
+    def pass_done(
+        self, report: PassReport, desired: Desired, *, generation: int, trigger: str
+    ) -> None:
+        """Fold one pass into events, metrics and status."""
+        failed = report.failed
+        result = "success" if not failed else ("partial" if report.applied else "error")
+        self.metrics.reconciles.labels(result=result).inc()
+        self.metrics.reconcile_duration.observe(report.duration)
+        self.metrics.discovery_duration.observe(report.discovery_duration)
+        if not failed:
+            self.metrics.last_success.set(self.wall())
+        for step in report.steps:
+            if step.outcome is None:
+                continue
+            outcome = step.outcome
+            kind = "ok" if outcome.ok else ("permanent" if outcome.permanent else "retryable")
+            self.metrics.wiring_calls.labels(method=outcome.method, result=kind).inc()
+            self.metrics.wiring_call_duration.labels(method=outcome.method).observe(step.duration)
+            target = step.action.target
+            name = "wire.applied" if outcome.ok else "wire.failed"
+            self.events.emit(
+                name,
+                key=f"call:{target}:{step.action.op}:{step.action.remote}",
+                server=target.server,
+                capability=target.capability,
+                reconcile_id=report.reconcile_id,
+                action=step.action.describe(),
+                status=outcome.status,
+                reason=outcome.reason,
+                message=outcome.message,
+                permanent=outcome.permanent,
+            )
+        self._drift_events(report)
+        self._server_events(report, desired)
+        self.status.record(report, desired, now=self.wall())
+        self.metrics.queue_depth.set(self._queue_depth(report))
+        self.metrics.observe_state(self._snapshot(report, desired))
+        self.metrics.ready.set(1)
+
+    def _drift_events(self, report: PassReport) -> None:
+        keys = set()
+        for drift in report.plan.drift:
+            key = f"drift:{drift.ref}:{drift.kind}"
+            keys.add(key)
+            self.events.emit(
+                "drift.detected",
+                key=key,
+                server=drift.ref.server,
+                capability=drift.ref.capability,
+                reconcile_id=report.reconcile_id,
+                kind=str(drift.kind),
+                message=drift.message,
+            )
+        for gone in sorted(self._drift_keys - keys):
+            _, ref_text, kind = gone.split(":", 2)
+            ref = Ref.parse(ref_text)
+            self.events.forget(gone)
+            self.events.emit(
+                "drift.resolved",
+                key=f"resolved:{ref}:{kind}",
+                server=ref.server,
+                capability=ref.capability,
+                reconcile_id=report.reconcile_id,
+                kind=kind,
+            )
+            self.events.forget(f"resolved:{ref}:{kind}")
+        self._drift_keys = keys
+
+    def _server_events(self, report: PassReport, desired: Desired) -> None:
+        reachable = {s.endpoint: s for s in report.cell.servers}
+        for name, endpoint in sorted(desired.endpoints.items()):
+            server = reachable.get(endpoint)
+            up = bool(server and server.reachable)
+            self.events.state(
+                "server.up" if up else "server.down",
+                f"server:{name}",
+                "up" if up else "down",
+                server=name,
+                endpoint=endpoint,
+                reason=(server.error if server and not up else None),
+            )
+
+    def _queue_depth(self, report: PassReport) -> int:
+        return sum(1 for step in report.steps if step.hold is not None)
+
+    def _snapshot(self, report: PassReport, desired: Desired) -> StateSnapshot:
+        observed = report.actual
+        drift_counts: dict[str, int] = {}
+        for drift in report.plan.drift:
+            drift_counts[str(drift.kind)] = drift_counts.get(str(drift.kind), 0) + 1
+        kinds_by_ref: dict[Ref, set[DriftKind]] = {}
+        for drift in report.plan.drift:
+            kinds_by_ref.setdefault(drift.ref, set()).add(drift.kind)
+        wanted = [w for w in desired.wires if not w.suspended]
+        missing = sum(
+            1 for w in wanted if DriftKind.MISSING_WIRE in kinds_by_ref.get(w.consumer, set())
+        )
+        wrong = sum(
+            1
+            for w in wanted
+            if kinds_by_ref.get(w.consumer, set())
+            & {DriftKind.WRONG_WIRE, DriftKind.DANGLING_ENDPOINT}
+        )
+        extra = drift_counts.get(str(DriftKind.EXTRA_WIRE), 0)
+        actual_wires = sum(1 for w in wanted if not kinds_by_ref.get(w.consumer))
+        providers = sorted(
+            {w.provider for w in desired.wires}
+            | {
+                ref
+                for ref, facts in observed.capabilities.items()
+                if facts.provided and observed.consumers(ref)
+            }
+        )
+        return StateSnapshot(
+            servers_up={
+                name: any(s.endpoint == ep and s.reachable for s in report.cell.servers)
+                for name, ep in desired.endpoints.items()
+            },
+            drift=drift_counts,
+            wires={
+                "desired": len(wanted),
+                "actual": actual_wires,
+                "missing": missing,
+                "wrong": wrong,
+                "extra": extra,
+            },
+            provider_consumers={str(p): len(observed.consumers(p)) for p in providers},
+            provider_capacity={str(p): capacity(desired, observed, p) for p in providers},
+        )
+
+    def pass_failed(self, exc: BaseException) -> None:
+        """A pass raised: a bug or an unforeseen answer. Reported; the loop goes on."""
+        self.metrics.reconciles.labels(result="error").inc()
+        self.status.last_error = f"{type(exc).__name__}: {exc}"
+        self.status.last_error_time = self.wall()
+        self.events.emit("reconcile.failed", key="reconcile-failed", error=self.status.last_error)
+
+    def stopping(self) -> None:
+        """The daemon is shutting down."""
+        self.events.emit("daemon.stopping", key="daemon")

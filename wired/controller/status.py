@@ -1,0 +1,196 @@
+"""The daemon's status, like a Kubernetes object's: conditions per wire and a summary Ready.
+
+A condition has ``type``, ``status`` (True/False/Unknown), ``reason`` (CamelCase),
+``message``, ``lastTransitionTime`` (which changes only when status or reason change)
+and ``observedGeneration``. ``StatusBook`` keeps the previous conditions so transitions
+are dated correctly; ``document()`` is what ``/status`` serves.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Any
+
+from wired.controller.reconciler import PassReport, Step
+from wired.model.desired import Desired, Ref
+from wired.model.plan import REPAIRABLE, DriftKind
+
+
+@dataclass(frozen=True, slots=True)
+class Condition:
+    """One condition of one object."""
+
+    type: str
+    status: str
+    reason: str
+    message: str
+    last_transition: float
+    observed_generation: int
+
+    def as_json(self) -> dict[str, object]:
+        """The Kubernetes-style JSON form."""
+        return {
+            "type": self.type,
+            "status": self.status,
+            "reason": self.reason,
+            "message": self.message,
+            "lastTransitionTime": _iso(self.last_transition),
+            "observedGeneration": self.observed_generation,
+        }
+
+
+# Reasons ranked: the most telling one wins when a wire has several.
+_RANK = [
+    DriftKind.SERVER_UNREACHABLE,
+    DriftKind.SUSPENDED,
+    DriftKind.TYPE_MISMATCH,
+    DriftKind.WRONG_DIRECTION,
+    DriftKind.CAPABILITY_MISSING,
+    DriftKind.NOT_REWIRABLE,
+    DriftKind.PROVIDER_OVERLOADED,
+    DriftKind.DANGLING_ENDPOINT,
+    DriftKind.WRONG_WIRE,
+    DriftKind.MISSING_WIRE,
+]
+
+
+@dataclass(slots=True)
+class StatusBook:
+    """The latest status, and the memory needed to date its transitions."""
+
+    name: str
+    generation: int = 0
+    conditions: dict[str, Condition] = field(default_factory=dict)
+    wires: dict[Ref, dict[str, Condition]] = field(default_factory=dict)
+    servers: dict[str, dict[str, object]] = field(default_factory=dict)
+    last_error: str | None = None
+    last_error_time: float | None = None
+    last_success_time: float | None = None
+    spec_error: str | None = None
+
+    def set(
+        self,
+        target: dict[str, Condition],
+        kind: str,
+        status: str,
+        reason: str,
+        message: str,
+        now: float,
+    ) -> None:
+        """Set a condition, keeping its transition time unless status or reason changed."""
+        old = target.get(kind)
+        since = old.last_transition if old and (old.status, old.reason) == (status, reason) else now
+        target[kind] = Condition(kind, status, reason, message, since, self.generation)
+
+    def record(self, report: PassReport, desired: Desired, *, now: float) -> None:
+        """Fold one pass into the status."""
+        by_ref: dict[Ref, list[tuple[DriftKind, str]]] = {}
+        for drift in report.plan.drift:
+            by_ref.setdefault(drift.ref, []).append((drift.kind, drift.message))
+        steps = {s.action.target: s for s in report.steps}
+        applied = {s.action.target for s in report.applied}
+        present = set()
+        for wire in desired.wires:
+            present.add(wire.consumer)
+            conditions = self.wires.setdefault(wire.consumer, {})
+            status, reason, message = _wired(wire.consumer, by_ref, steps, applied)
+            self.set(conditions, "Wired", status, reason, message, now)
+        for gone in set(self.wires) - present:
+            del self.wires[gone]
+        up = {s.endpoint: s for s in report.cell.servers}
+        self.servers = {
+            name: {
+                "endpoint": endpoint,
+                "up": bool(up.get(endpoint) and up[endpoint].reachable)
+                if endpoint in up
+                else False,
+            }
+            for name, endpoint in desired.endpoints.items()
+        }
+        failed = report.failed
+        if failed:
+            last = failed[-1]
+            assert last.outcome is not None
+            outcome = last.outcome
+            self.last_error = (
+                f"{last.action.target}: {outcome.method} {outcome.status} {outcome.message}".strip()
+            )
+            self.last_error_time = now
+        ready = all(c["Wired"].status == "True" for c in self.wires.values())
+        if not failed:
+            self.last_success_time = now
+        pending = sum(1 for c in self.wires.values() if c["Wired"].status != "True")
+        if ready:
+            self.set(
+                self.conditions,
+                "Ready",
+                "True",
+                "Converged",
+                "every wire of the spec is in place",
+                now,
+            )
+        else:
+            self.set(
+                self.conditions,
+                "Ready",
+                "False",
+                "Drift",
+                f"{pending} wire(s) not as the spec says",
+                now,
+            )
+
+    def document(self) -> dict[str, Any]:
+        """The status as JSON (what ``/status`` and ``wired status`` show)."""
+        return {
+            "apiVersion": "wired/v1",
+            "kind": "WiringStatus",
+            "metadata": {"name": self.name},
+            "observedGeneration": self.generation,
+            "conditions": [c.as_json() for c in self.conditions.values()],
+            "wires": [
+                {"required": str(ref), "conditions": [c.as_json() for c in conditions.values()]}
+                for ref, conditions in sorted(self.wires.items())
+            ],
+            "servers": self.servers,
+            "lastError": self.last_error,
+            "lastErrorTime": _iso(self.last_error_time) if self.last_error_time else None,
+            "lastSuccessTime": _iso(self.last_success_time) if self.last_success_time else None,
+            "specError": self.spec_error,
+        }
+
+
+def _wired(
+    ref: Ref,
+    drift: Mapping[Ref, list[tuple[DriftKind, str]]],
+    steps: Mapping[Ref, Step],
+    applied: set[Ref],
+) -> tuple[str, str, str]:
+    """The Wired condition of one desired wire after a pass."""
+    step = steps.get(ref)
+    found = drift.get(ref, [])
+    if not found:
+        return "True", "Wired", "wired as the spec says"
+    if ref in applied and all(kind in REPAIRABLE for kind, _ in found):
+        return "Unknown", "Applying", "a wiring call succeeded; waiting to see it in the cell"
+    if step is not None and step.hold is not None:
+        return "False", step.hold.reason, step.hold.message
+    if step is not None and step.outcome is not None and not step.outcome.ok:
+        return (
+            "False",
+            step.outcome.reason,
+            f"{step.outcome.method}: {step.outcome.message or step.outcome.status}",
+        )
+    kind, message = min(
+        found, key=lambda item: _RANK.index(item[0]) if item[0] in _RANK else len(_RANK)
+    )
+    return "False", str(kind), message
+
+
+def _iso(moment: float) -> str:
+    return (
+        datetime.fromtimestamp(moment, UTC)
+        .isoformat(timespec="milliseconds")
+        .replace("+00:00", "Z")
+    )

@@ -1,0 +1,151 @@
+"""One session per governed server, reused across passes and reconnected with backoff.
+
+``connect_all`` brings every server of the spec up concurrently, each bounded by its own
+timeout, so a dead server never holds up the others; a server that failed is not tried
+again before its backoff (jittered, doubling to 30 s) has passed. Each session also
+carries a subscription to the server's GeneralModelChangeEvents, whose notifications
+call ``on_change(name)``: a wire removed behind the daemon's back wakes it at once.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import random
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from asyncua import Client, ua
+
+from wired.opcua.errors import describe
+from wired.opcua.session import SESSION_TIMEOUT_MS, close_quietly, configure
+from wired.opcua.settings import ConnectionSettings
+
+PUBLISHING_INTERVAL_MS = 50
+"""How often a server may report model changes: the floor of the repair latency."""
+RECONNECT_BASE = 0.5
+RECONNECT_CAP = 30.0
+
+
+@dataclass(slots=True)
+class _Link:
+    endpoint: str
+    client: Client | None = None
+    failures: int = 0
+    not_before: float = 0.0
+    error: str | None = None
+    subscription: Any = None
+    lost: asyncio.Event = field(default_factory=asyncio.Event)
+
+
+class SessionPool:
+    """The daemon's sessions, by server name."""
+
+    def __init__(
+        self,
+        *,
+        settings: Callable[[str], ConnectionSettings],
+        timeout: Callable[[str], float],
+        on_change: Callable[[str], None],
+        clock: Callable[[], float] = time.monotonic,
+        rng: random.Random | None = None,
+    ) -> None:
+        self.settings = settings
+        self.timeout = timeout
+        self.on_change = on_change
+        self.clock = clock
+        self.rng = rng or random.Random()
+        self._links: dict[str, _Link] = {}
+        self.connects = 0
+
+    def set_servers(self, endpoints: Mapping[str, str]) -> list[str]:
+        """Follow the spec's servers; return names whose session was closed (gone or moved)."""
+        dropped = [n for n, link in self._links.items() if endpoints.get(n) != link.endpoint]
+        for name in dropped:
+            link = self._links.pop(name)
+            if link.client is not None:
+                asyncio.get_running_loop().create_task(close_quietly(link.client))
+        for name, endpoint in endpoints.items():
+            self._links.setdefault(name, _Link(endpoint))
+        return dropped
+
+    def client(self, name: str) -> Client | None:
+        """The connected client of ``name``, if it has one."""
+        link = self._links.get(name)
+        return link.client if link else None
+
+    def error(self, name: str) -> str | None:
+        """Why ``name`` has no session, if it has none."""
+        link = self._links.get(name)
+        return link.error if link else None
+
+    def up(self) -> dict[str, bool]:
+        """Which servers have a session."""
+        return {name: link.client is not None for name, link in self._links.items()}
+
+    async def connect_all(self) -> None:
+        """Connect every server that has no session and whose backoff has passed."""
+        now = self.clock()
+        due = [
+            n for n, link in self._links.items() if link.client is None and now >= link.not_before
+        ]
+        async with asyncio.TaskGroup() as group:
+            for name in due:
+                group.create_task(self._connect(name))
+
+    async def _connect(self, name: str) -> None:
+        link = self._links[name]
+        client = Client(link.endpoint, timeout=self.timeout(name))
+        client.session_timeout = SESSION_TIMEOUT_MS
+        try:
+            await configure(client, self.settings(name))
+            async with asyncio.timeout(self.timeout(name)):
+                await client.connect()
+                link.subscription = await self._subscribe(name, client)
+        except Exception as exc:  # each server's failure is its own; the others go on
+            link.failures += 1
+            link.error = describe(exc, timeout=self.timeout(name))
+            delay = min(RECONNECT_BASE * 2 ** (link.failures - 1), RECONNECT_CAP)
+            link.not_before = self.clock() + delay * (0.5 + 0.5 * self.rng.random())
+            client.disconnect_socket()
+            return
+        self.connects += 1
+        link.client, link.failures, link.error = client, 0, None
+
+    async def _subscribe(self, name: str, client: Client) -> Any:
+        pool = self
+
+        class Handler:
+            def event_notification(self, event: Any) -> None:
+                pool.on_change(name)
+
+            def status_change_notification(self, status: Any) -> None:
+                pool.lost(name, "the subscription reported a status change")
+
+        subscription = await client.create_subscription(PUBLISHING_INTERVAL_MS, Handler())
+        await subscription.subscribe_events(
+            client.nodes.server, ua.NodeId(ua.ObjectIds.GeneralModelChangeEventType)
+        )
+        return subscription
+
+    def lost(self, name: str, reason: str) -> None:
+        """Mark ``name``'s session broken: it is closed and reconnected on the next pass."""
+        link = self._links.get(name)
+        if link is None or link.client is None:
+            return
+        client, link.client, link.subscription = link.client, None, None
+        link.error = reason
+        link.failures += 1
+        link.not_before = self.clock() + RECONNECT_BASE * (0.5 + 0.5 * self.rng.random())
+        asyncio.get_running_loop().create_task(close_quietly(client))
+        self.on_change(name)
+
+    async def close(self) -> None:
+        """Close every session, concurrently and bounded."""
+        clients = [link.client for link in self._links.values() if link.client is not None]
+        for link in self._links.values():
+            link.client = None
+        async with asyncio.TaskGroup() as group:
+            for client in clients:
+                group.create_task(close_quietly(client))
