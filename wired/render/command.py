@@ -1,0 +1,146 @@
+"""``wired discover``: parse the arguments, discover the cell, print it, choose the exit code.
+
+Exit codes: 0 nothing is wrong; 2 the cell has findings; 3 at least one server could not
+be reached (it wins over 2); 1 the command itself failed (bad arguments, Graphviz
+missing for ``--format svg``). ``wired.cli`` calls ``discover_main`` with its arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import sys
+from collections.abc import Callable, Sequence
+from typing import NoReturn, TextIO
+
+from wired.model.cell import Cell, FindingKind
+from wired.opcua.discovery import discover
+from wired.opcua.settings import DiscoveryOptions
+from wired.render.dot import render_dot
+from wired.render.json_document import render_json
+from wired.render.mermaid import render_mermaid
+from wired.render.svg import GraphvizError, render_svg
+from wired.render.tree import render_tree
+
+EXIT_OK = 0
+EXIT_ERROR = 1
+EXIT_FINDINGS = 2
+EXIT_UNREACHABLE = 3
+_DEFAULTS = DiscoveryOptions()
+FORMATS = ("tree", "json", "dot", "mermaid", "svg")
+
+SpecEndpoints = Callable[[str], Sequence[str]]
+"""Hook for ``--spec SPEC``: the endpoints of the servers a desired-state spec lists."""
+
+
+class _UsageError(Exception):
+    """Bad arguments; argparse's own exit code (2) would read as 'findings'."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise _UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``wired discover``."""
+    parser = _Parser(
+        prog="wired discover",
+        description="Recover the actors, capabilities and wires of a cell from its OPC UA"
+        " servers, and say what is wrong.",
+        epilog="Exit codes: 0 nothing wrong, 2 findings, 3 a server unreachable, 1 error.",
+    )
+    parser.add_argument("endpoints", nargs="*", metavar="ENDPOINT", help="opc.tcp://host:port")
+    parser.add_argument("--spec", metavar="SPEC", help="discover the servers a spec lists")
+    parser.add_argument("--json", action="store_true", help="same as --format json")
+    parser.add_argument("--format", choices=FORMATS, default=None, help="output (default: tree)")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=_DEFAULTS.timeout,
+        metavar="S",
+        help="seconds per server for connecting, browsing and reading (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--concurrency",
+        type=int,
+        default=_DEFAULTS.concurrency,
+        metavar="N",
+        help="servers scanned at once (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--max-nodes",
+        type=int,
+        default=_DEFAULTS.max_nodes,
+        metavar="N",
+        help="nodes browsed per server at most (default: %(default)s)",
+    )
+    return parser
+
+
+def exit_code(cell: Cell) -> int:
+    """0 when nothing is wrong, 3 when a server was unreachable, else 2 when findings exist."""
+    if any(f.kind is FindingKind.SERVER_UNREACHABLE for f in cell.findings):
+        return EXIT_UNREACHABLE
+    return EXIT_FINDINGS if cell.findings else EXIT_OK
+
+
+def render(cell: Cell, fmt: str, *, colour: bool = False) -> str:
+    """The cell in output format ``fmt`` (one of ``FORMATS``)."""
+    if fmt == "json":
+        return render_json(cell)
+    if fmt == "dot":
+        return render_dot(cell)
+    if fmt == "mermaid":
+        return render_mermaid(cell)
+    if fmt == "svg":
+        return render_svg(render_dot(cell))
+    return render_tree(cell, colour=colour)
+
+
+def _wants_colour(stream: TextIO) -> bool:
+    return stream.isatty() and "NO_COLOR" not in os.environ
+
+
+def discover_main(
+    argv: list[str],
+    *,
+    spec_endpoints: SpecEndpoints | None = None,
+    stdout: TextIO | None = None,
+    stderr: TextIO | None = None,
+) -> int:
+    """Run ``wired discover`` with ``argv`` (without the program name); the exit code."""
+    out, err = stdout or sys.stdout, stderr or sys.stderr
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.json and args.format not in (None, "json"):
+            raise _UsageError("--json and --format are exclusive")
+        if args.timeout <= 0 or args.concurrency < 1 or args.max_nodes < 1:
+            raise _UsageError("--timeout, --concurrency and --max-nodes must be positive")
+        endpoints = list(args.endpoints)
+        if args.spec is not None:
+            if spec_endpoints is None:
+                raise _UsageError("--spec is not available yet: list the endpoints instead")
+            endpoints += list(spec_endpoints(args.spec))
+        if not endpoints:
+            raise _UsageError("name at least one ENDPOINT (or --spec SPEC)")
+    except _UsageError as exc:
+        print(f"{parser.prog}: error: {exc}", file=err)
+        return EXIT_ERROR
+    except SystemExit as exc:  # --help
+        return exc.code if isinstance(exc.code, int) else EXIT_OK
+    fmt = "json" if args.json else (args.format or "tree")
+    options = DiscoveryOptions(
+        timeout=args.timeout, concurrency=args.concurrency, max_nodes=args.max_nodes
+    )
+    cell = asyncio.run(discover(endpoints, options=options))
+    try:
+        text = render(cell, fmt, colour=fmt == "tree" and _wants_colour(out))
+    except GraphvizError as exc:
+        print(f"{parser.prog}: {exc}", file=err)
+        return EXIT_ERROR
+    out.write(text)
+    out.flush()
+    return exit_code(cell)
