@@ -76,6 +76,11 @@ def settings_by_endpoint(spec: WiringSpec) -> dict[str, ConnectionSettings]:
     return {s.endpoint: connection_settings(s) for s in spec.servers.values()}
 
 
+def spec_endpoints(path: str) -> list[str]:
+    """The endpoints a spec lists (for ``wired discover --spec``); SpecRejected if invalid."""
+    return [server.endpoint for server in load_spec(Path(path)).spec.servers.values()]
+
+
 # --------------------------------------------------------------------------- validate
 
 
