@@ -1,0 +1,232 @@
+"""The daemon's Prometheus metrics: counters and timings it records, current state at scrape.
+
+Names follow the Prometheus naming guide: one ``wired_`` prefix, base units, ``_total`` on
+counters, bounded label sets, and every series that is known in advance exported at 0 from
+the start, so a rate() or an alert has a series to work on before the first event.
+
+Counters and histograms are updated by the controller as things happen. What is true *now*
+(servers up, drift, wires, provider use) is not pushed gauge by gauge: the controller hands
+over a whole :class:`StateSnapshot` after each discovery, and a custom collector turns the
+latest one into gauges when Prometheus scrapes, so a scrape never sees half an update.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
+from prometheus_client.metrics_core import GaugeMetricFamily, Metric
+from prometheus_client.registry import Collector
+
+RECONCILE_RESULTS = ("success", "error", "partial")
+WIRING_METHODS = ("SetWiring", "ClearWiring", "SET_WIRING")
+WIRING_RESULTS = ("ok", "retryable", "permanent")
+WIRE_STATES = ("desired", "actual", "missing", "wrong", "extra")
+
+# From 1 ms (a local method call) to 30 s (a full discovery of a slow cell); beyond that the
+# +Inf bucket says enough.
+DURATION_BUCKETS = (0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30)
+
+
+def _frozen(mapping: Mapping[str, object]) -> Mapping[str, object]:
+    """A read-only copy, so a snapshot cannot change after the controller handed it over."""
+    return MappingProxyType(dict(mapping))
+
+
+@dataclass(frozen=True, slots=True)
+class StateSnapshot:
+    """What the cell looks like now, as the metrics report it.
+
+    Providers are named "server/CapabilityId"; a capacity of None means unlimited.
+    """
+
+    servers_up: Mapping[str, bool] = field(default_factory=dict)
+    drift: Mapping[str, int] = field(default_factory=dict)
+    wires: Mapping[str, int] = field(default_factory=dict)
+    provider_consumers: Mapping[str, int] = field(default_factory=dict)
+    provider_capacity: Mapping[str, int | None] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ("servers_up", "drift", "wires", "provider_consumers", "provider_capacity"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+
+    def only_servers(self, servers: Iterable[str]) -> StateSnapshot:
+        """This snapshot without the servers (and their providers) not in ``servers``."""
+        keep = frozenset(servers)
+
+        def ours(provider: str) -> bool:
+            return provider.split("/", 1)[0] in keep
+
+        return StateSnapshot(
+            servers_up={s: up for s, up in self.servers_up.items() if s in keep},
+            drift=self.drift,
+            wires=self.wires,
+            provider_consumers={p: n for p, n in self.provider_consumers.items() if ours(p)},
+            provider_capacity={p: n for p, n in self.provider_capacity.items() if ours(p)},
+        )
+
+
+class _StateCollector(Collector):
+    """Current-state gauges computed from the latest snapshot when the registry is scraped."""
+
+    def __init__(self, *, servers: Iterable[str], drift_kinds: Iterable[str]) -> None:
+        self.servers: tuple[str, ...] = tuple(servers)
+        self.drift_kinds = tuple(drift_kinds)
+        self.snapshot = StateSnapshot()
+
+    def describe(self) -> list[Metric]:
+        """The families this collector exports, without samples (for name clash checks)."""
+        return list(self._families())
+
+    def collect(self) -> Iterator[Metric]:
+        """The families with one sample per known label value, from the latest snapshot."""
+        snapshot = self.snapshot  # one read: a snapshot swapped mid-scrape is not mixed in
+        families = self._families()
+        server_up, drift, wires, consumers, capacity = families
+        for server in _union(self.servers, snapshot.servers_up):
+            server_up.add_metric([server], 1.0 if snapshot.servers_up.get(server) else 0.0)
+        for kind in _union(self.drift_kinds, snapshot.drift):
+            drift.add_metric([kind], snapshot.drift.get(kind, 0))
+        for state in _union(WIRE_STATES, snapshot.wires):
+            wires.add_metric([state], snapshot.wires.get(state, 0))
+        for provider in sorted(snapshot.provider_consumers):
+            consumers.add_metric([provider], snapshot.provider_consumers[provider])
+        for provider in sorted(snapshot.provider_capacity):
+            limit = snapshot.provider_capacity[provider]
+            if limit is not None:  # unlimited: no series rather than +Inf or a sentinel
+                capacity.add_metric([provider], limit)
+        yield from families
+
+    @staticmethod
+    def _families() -> tuple[GaugeMetricFamily, ...]:
+        """Empty families with their names, help texts and label names."""
+        return (
+            GaugeMetricFamily(
+                "wired_server_up",
+                "Whether the OPC UA server answers (1) or not (0).",
+                labels=["server"],
+            ),
+            GaugeMetricFamily(
+                "wired_drift", "Findings of the last diff, by kind.", labels=["kind"]
+            ),
+            GaugeMetricFamily(
+                "wired_wires",
+                "Wires by state: desired, actual, and missing, wrong or extra ones.",
+                labels=["state"],
+            ),
+            GaugeMetricFamily(
+                "wired_provider_consumers",
+                "Consumers currently wired to a provider (server/CapabilityId).",
+                labels=["provider"],
+            ),
+            GaugeMetricFamily(
+                "wired_provider_capacity",
+                "How many consumers a provider accepts; absent when unlimited.",
+                labels=["provider"],
+            ),
+        )
+
+
+def _union(known: Iterable[str], seen: Mapping[str, object]) -> list[str]:
+    """The known label values and those the snapshot adds, sorted for a stable exposition."""
+    return sorted({*known, *seen})
+
+
+class Metrics:
+    """Every metric the daemon exports, registered on ``registry`` and initialised to 0."""
+
+    def __init__(
+        self,
+        *,
+        registry: CollectorRegistry,
+        servers: Iterable[str] = (),
+        drift_kinds: Iterable[str] = (),
+        version: str = "0",
+    ) -> None:
+        self.reconciles = Counter(
+            "wired_reconciles_total",
+            "Reconcile passes, by result.",
+            ["result"],
+            registry=registry,
+        )
+        self.reconcile_duration = Histogram(
+            "wired_reconcile_duration_seconds",
+            "Time of one reconcile pass (discovery, diff, plan, actions).",
+            buckets=DURATION_BUCKETS,
+            registry=registry,
+        )
+        self.discovery_duration = Histogram(
+            "wired_discovery_duration_seconds",
+            "Time to discover the actual state of the cell.",
+            buckets=DURATION_BUCKETS,
+            registry=registry,
+        )
+        self.wiring_calls = Counter(
+            "wired_wiring_calls_total",
+            "OPC UA wiring method calls, by method and result.",
+            ["method", "result"],
+            registry=registry,
+        )
+        self.wiring_call_duration = Histogram(
+            "wired_wiring_call_duration_seconds",
+            "Time of one wiring method call, by method.",
+            ["method"],
+            buckets=DURATION_BUCKETS,
+            registry=registry,
+        )
+        self.queue_depth = Gauge(
+            "wired_workqueue_depth", "Items waiting in the work queue.", registry=registry
+        )
+        self.queue_retries = Counter(
+            "wired_workqueue_retries_total",
+            "Items put back on the work queue after a failure.",
+            registry=registry,
+        )
+        self.spec_generation = Gauge(
+            "wired_spec_generation", "Generation of the spec in force.", registry=registry
+        )
+        self.spec_rejections = Counter(
+            "wired_spec_rejections_total",
+            "Spec files that failed to load; the previous spec stays in force.",
+            registry=registry,
+        )
+        self.spec_loaded_timestamp = Gauge(
+            "wired_spec_last_loaded_timestamp_seconds",
+            "Unix time the spec in force was loaded.",
+            registry=registry,
+        )
+        self.last_success = Gauge(
+            "wired_last_successful_reconcile_timestamp_seconds",
+            "Unix time of the last reconcile pass that succeeded; 0 before the first.",
+            registry=registry,
+        )
+        self.ready = Gauge(
+            "wired_ready", "Whether the daemon is ready (1) or not (0).", registry=registry
+        )
+        self.build_info = Gauge(
+            "wired_build_info",
+            "Always 1; the version is in the label.",
+            ["version"],
+            registry=registry,
+        )
+        for result in RECONCILE_RESULTS:
+            self.reconciles.labels(result)
+        for method in WIRING_METHODS:
+            self.wiring_call_duration.labels(method)
+            for result in WIRING_RESULTS:
+                self.wiring_calls.labels(method, result)
+        self.build_info.labels(version).set(1)
+        self._state = _StateCollector(servers=servers, drift_kinds=drift_kinds)
+        registry.register(self._state)
+
+    def observe_state(self, snapshot: StateSnapshot) -> None:
+        """Make ``snapshot`` what the current-state gauges report from the next scrape on."""
+        self._state.snapshot = snapshot
+
+    def set_servers(self, names: Iterable[str]) -> None:
+        """Replace the known servers (on a spec reload); servers no longer named disappear."""
+        servers = tuple(names)
+        self._state.servers = servers
+        self._state.snapshot = self._state.snapshot.only_servers(servers)
