@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from prometheus_client import CollectorRegistry
+from prometheus_client import CollectorRegistry, disable_created_metrics
 
 from wired import __version__
 from wired.controller.daemon import Daemon, DaemonSettings
@@ -236,6 +236,8 @@ async def run_daemon(options: RunOptions) -> int:
         json={"json": True, "console": False}.get(options.log_format or ""), level=options.log_level
     )
     log = get_logger("wired")
+    # *_created series double every counter's series for no use in dashboards.
+    disable_created_metrics()
     registry = CollectorRegistry()
     metrics = Metrics(
         registry=registry, drift_kinds=[str(k) for k in DriftKind], version=__version__

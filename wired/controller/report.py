@@ -86,6 +86,7 @@ class Reporter:
         self.metrics.discovery_duration.observe(report.discovery_duration)
         if not failed:
             self.metrics.last_success.set(self.wall())
+        self._drift_events(report)
         for step in report.steps:
             if step.outcome is None:
                 continue
@@ -107,7 +108,6 @@ class Reporter:
                 message=outcome.message,
                 permanent=outcome.permanent,
             )
-        self._drift_events(report)
         self._server_events(report, desired)
         self.status.record(report, desired, now=self.wall())
         self.metrics.queue_depth.set(self._queue_depth(report))
