@@ -237,7 +237,7 @@ async def run_daemon(options: RunOptions) -> int:
     )
     log = get_logger("wired")
     # *_created series double every counter's series for no use in dashboards.
-    disable_created_metrics()
+    disable_created_metrics()  # type: ignore[no-untyped-call]
     registry = CollectorRegistry()
     metrics = Metrics(
         registry=registry, drift_kinds=[str(k) for k in DriftKind], version=__version__

@@ -1,0 +1,158 @@
+"""``make demo``: the simulated lab cell and the daemon, end to end, in about a minute.
+
+1. The cell starts with no wires (fixed ports 4840-4847): nothing is produced.
+2. ``wired run`` starts on a copy of ``config/factory-in-a-box.yaml``: it discovers the cell,
+   wires every turntable side, and pallets flow from the input station through the
+   plotters to the output station.
+3. The spec file is edited while production runs: plotter2 is taken out of service (its
+   wire removed). The daemon unwires it live; pallets routed to plotter2 wait at
+   turntable1, and production halts behind them: a missing wire stops a cell.
+4. The wire is put back in the file: the daemon rewires it and production resumes.
+A summary follows and the demo exits (``--keep-running`` leaves cell and daemon up).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import shutil
+import signal
+import socket
+import sys
+import tempfile
+import time
+import urllib.request
+from pathlib import Path
+from typing import TextIO
+
+from wired.sim.cell import Cell, start_cell
+
+SPEC = Path(__file__).resolve().parent.parent / "config" / "factory-in-a-box.yaml"
+PLOTTER2_WIRE = "  - {required: turntable1/SOUTH_CLIENT, provided: plotter2/SyncServer}\n"
+
+
+async def run_demo(*, keep_running: bool = False, out: TextIO | None = None) -> int:
+    """Run the demo; 0 when every step showed what it should."""
+    out = out or sys.stdout
+    say = _Narrator(out)
+    workdir = Path(tempfile.mkdtemp(prefix="wired-demo-"))
+    spec = workdir / "factory-in-a-box.yaml"
+    shutil.copy(SPEC, spec)
+    original = spec.read_text()
+    if PLOTTER2_WIRE not in original:
+        say(f"{SPEC} no longer has the line the demo edits: {PLOTTER2_WIRE.strip()}")
+        return 1
+    ok = True
+    try:
+        async with start_cell(ports="fixed", state_dir=workdir / "state") as cell:
+            say("The simulated cell is up: 8 machines, each its own OPC UA server, and no wires.")
+            await asyncio.sleep(2.0)
+            say.production(cell, "after 2 s without wires")
+            ok &= cell.counters().finished == 0
+            port = _free_port()
+            say(f"Starting the daemon: wired run {spec} (status on http://127.0.0.1:{port}/status)")
+            daemon = await asyncio.create_subprocess_exec(
+                sys.executable,
+                "-m",
+                "wired.cli",
+                "run",
+                str(spec),
+                "--port",
+                str(port),
+                "--log-format",
+                "console",
+                stdin=asyncio.subprocess.DEVNULL,
+            )
+            try:
+                began = time.monotonic()
+                flowing = await cell.wait_until(lambda: cell.counters().finished >= 3, within=45)
+                say.production(cell, f"{time.monotonic() - began:.1f} s after the daemon started")
+                ok &= flowing
+
+                say(
+                    "Editing the spec: plotter2 goes out of service (its wire is removed from the file)."
+                )
+                spec.write_text(original.replace(PLOTTER2_WIRE, ""))
+                unwired = await cell.wait_until(
+                    lambda: cell.side("turntable1", "SOUTH").wire is None, within=15
+                )
+                say(
+                    f"turntable1 SOUTH is {'unwired' if unwired else 'STILL WIRED'}; pallets for plotter2 now wait."
+                )
+                ok &= unwired
+                await asyncio.sleep(4.0)
+                halted = cell.counters()
+                await asyncio.sleep(3.0)
+                stalled = cell.counters().finished - halted.finished
+                say.production(cell, f"{stalled} pallet(s) finished in the last 3 s")
+
+                say("Editing the spec again: plotter2 is back.")
+                spec.write_text(original)
+                before = cell.counters().finished
+                resumed = await cell.wait_until(
+                    lambda: cell.counters().finished >= before + 3, within=45
+                )
+                say.production(cell, "after the rewiring")
+                ok &= resumed
+                say.summary(cell, port)
+                if keep_running:
+                    say("Cell and daemon keep running; Ctrl-C stops both.")
+                    await asyncio.Event().wait()
+            finally:
+                await _stop(daemon)
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+    say("Demo complete." if ok else "Demo FAILED: a step did not show what it should (see above).")
+    return 0 if ok else 1
+
+
+class _Narrator:
+    def __init__(self, out: TextIO) -> None:
+        self.out = out
+        self.start = time.monotonic()
+
+    def __call__(self, text: str) -> None:
+        print(f"\n[demo {time.monotonic() - self.start:5.1f}s] {text}", file=self.out, flush=True)
+
+    def production(self, cell: Cell, when: str) -> None:
+        c = cell.counters()
+        per = ", ".join(f"{p} {n}" for p, n in c.finished_per_plotter.items())
+        self(
+            f"production {when}: {c.finished} finished ({per}), {c.in_flight} in flight,"
+            f" conflicts {cell.conflicts}"
+        )
+
+    def summary(self, cell: Cell, port: int) -> None:
+        status = _fetch(f"http://127.0.0.1:{port}/metrics")
+        calls = sum(
+            float(line.rsplit(" ", 1)[1])
+            for line in status.splitlines()
+            if line.startswith("wired_wiring_calls_total{") and 'result="ok"' in line
+        )
+        c = cell.counters()
+        self(
+            f"Summary: {c.finished} pallets finished, {int(calls)} successful wiring calls,"
+            f" {cell.conflicts} handover conflicts, {c.rejected} rejected pallets."
+        )
+
+
+def _fetch(url: str) -> str:
+    with contextlib.suppress(OSError), urllib.request.urlopen(url, timeout=5) as response:
+        return str(response.read().decode())
+    return ""
+
+
+async def _stop(process: asyncio.subprocess.Process) -> None:
+    if process.returncode is None:
+        process.send_signal(signal.SIGTERM)
+        try:
+            await asyncio.wait_for(process.wait(), timeout=15)
+        except TimeoutError:
+            process.kill()
+            await process.wait()
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
