@@ -204,13 +204,14 @@ async def apply_once(
 OnChange = Callable[[str], None]
 
 
-def _edges(spec: WiringSpec, *, on_change: OnChange) -> OpcuaEdges:
+def _edges(spec: WiringSpec, *, on_change: OnChange, subscribe: bool = True) -> OpcuaEdges:
     settings = {name: connection_settings(s) for name, s in spec.servers.items()}
     timeouts = {name: parse_duration(s.timeout) for name, s in spec.servers.items()}
     pool = SessionPool(
         settings=lambda name: settings.get(name, ConnectionSettings()),
         timeout=lambda name: timeouts.get(name, 5.0),
         on_change=on_change,
+        subscribe=subscribe,
     )
     return OpcuaEdges(pool=pool, discoverer=_discoverer(spec), actuator=Actuator())
 
@@ -228,6 +229,8 @@ class RunOptions:
     dry_run: bool = False
     log_format: str | None = None
     log_level: str = "info"
+    subscribe: bool = True
+    """Subscribe to the servers' model-change events; without, changes are seen at resync."""
 
 
 async def run_daemon(options: RunOptions) -> int:
@@ -256,7 +259,7 @@ async def run_daemon(options: RunOptions) -> int:
         loaded = daemon_box[0].loaded if daemon_box else None
         return loaded.spec if loaded else None
 
-    edges = _LazyEdges(changed, current_spec)
+    edges = _LazyEdges(changed, current_spec, subscribe=options.subscribe)
     reconciler = Reconciler(observer=edges, effector=edges, queue=WorkQueue(clock=time.monotonic))
     daemon = Daemon(
         settings=DaemonSettings(spec_path=options.spec_path, dry_run=options.dry_run),
@@ -307,8 +310,11 @@ async def run_daemon(options: RunOptions) -> int:
 class _LazyEdges:
     """Edges rebuilt whenever the spec's servers or their settings change."""
 
-    def __init__(self, on_change: OnChange, spec: Callable[[], WiringSpec | None]) -> None:
+    def __init__(
+        self, on_change: OnChange, spec: Callable[[], WiringSpec | None], *, subscribe: bool
+    ) -> None:
         self.on_change = on_change
+        self.subscribe = subscribe
         self.spec = spec
         self._edges: OpcuaEdges | None = None
         self._servers: str | None = None
@@ -322,7 +328,7 @@ class _LazyEdges:
         if self._edges is None or servers != self._servers:
             if self._edges is not None:
                 await self._edges.close()
-            self._edges = _edges(spec, on_change=self.on_change)
+            self._edges = _edges(spec, on_change=self.on_change, subscribe=self.subscribe)
             self._servers = servers
         return self._edges
 

@@ -54,6 +54,11 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--dry-run", action="store_true", help="observe and report; call nothing")
     run.add_argument("--log-format", choices=["json", "console"], default=None)
     run.add_argument("--log-level", default="info")
+    run.add_argument(
+        "--no-events",
+        action="store_true",
+        help="do not subscribe to model-change events; see changes at resync only",
+    )
 
     status = commands.add_parser("status", help="ask a running daemon for its status")
     status.add_argument("--url", default=f"http://127.0.0.1:{DEFAULT_PORT}")
@@ -103,6 +108,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             dry_run=args.dry_run,
             log_format=args.log_format,
             log_level=args.log_level,
+            subscribe=not args.no_events,
         )
         return asyncio.run(app.run_daemon(options))
     if args.command == "status":

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 from wired.contract import Dialect, Native, Prototype
 from wired.model.addressing import normalise_endpoint, normalise_node_id
@@ -64,9 +65,14 @@ class Facts:
         return Remote(self.endpoint, self.node_id, self.ref.capability, self.role or "")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class Actual:
-    """The wiring of the listed servers as discovered."""
+    """The wiring of the listed servers as discovered.
+
+    Lookups by address and the consumers of each provider are indexed on first use
+    (``cached_property``): a plant's cell has thousands of capabilities, and the planner
+    asks these questions for each of them.
+    """
 
     capabilities: Mapping[Ref, Facts] = field(default_factory=dict)
     wires: Mapping[Ref, tuple[Remote, ...]] = field(default_factory=dict)
@@ -77,21 +83,33 @@ class Actual:
         """The wires ``ref`` lists (none if it lists none)."""
         return self.wires.get(ref, ())
 
+    @cached_property
+    def _by_address(self) -> dict[tuple[str, str], Ref]:
+        index: dict[tuple[str, str], Ref] = {}
+        for ref, facts in self.capabilities.items():
+            address = (normalise_endpoint(facts.endpoint), normalise_node_id(facts.node_id))
+            index.setdefault(address, ref)
+        return index
+
+    @cached_property
+    def _consumers(self) -> dict[Ref, frozenset[Ref]]:
+        users: dict[Ref, set[Ref]] = {}
+        for ref, facts in self.capabilities.items():
+            if facts.provided:
+                continue
+            for remote in self.listed(ref):
+                provider = self.resolve(remote)
+                if provider is not None:
+                    users.setdefault(provider, set()).add(ref)
+        return {provider: frozenset(refs) for provider, refs in users.items()}
+
     def resolve(self, remote: Remote) -> Ref | None:
         """The discovered capability a wire points at, by address; None if there is none."""
-        address = remote.address
-        for ref, facts in self.capabilities.items():
-            if (normalise_endpoint(facts.endpoint), normalise_node_id(facts.node_id)) == address:
-                return ref
-        return None
+        return self._by_address.get(remote.address)
 
     def consumers(self, provider: Ref) -> frozenset[Ref]:
         """The required capabilities whose listed wire points at ``provider``."""
-        return frozenset(
-            ref
-            for ref, facts in self.capabilities.items()
-            if not facts.provided and any(self.resolve(r) == provider for r in self.listed(ref))
-        )
+        return self._consumers.get(provider, frozenset())
 
     def with_wires(self, ref: Ref, wires: tuple[Remote, ...]) -> Actual:
         """A copy in which ``ref`` lists ``wires``."""

@@ -50,7 +50,9 @@ class SessionPool:
         on_change: Callable[[str], None],
         clock: Callable[[], float] = time.monotonic,
         rng: random.Random | None = None,
+        subscribe: bool = True,
     ) -> None:
+        self.subscribe = subscribe
         self.settings = settings
         self.timeout = timeout
         self.on_change = on_change
@@ -102,7 +104,8 @@ class SessionPool:
             await configure(client, self.settings(name))
             async with asyncio.timeout(self.timeout(name)):
                 await client.connect()
-                link.subscription = await self._subscribe(name, client)
+                if self.subscribe:
+                    link.subscription = await self._subscribe(name, client)
         except Exception as exc:  # each server's failure is its own; the others go on
             link.failures += 1
             link.error = describe(exc, timeout=self.timeout(name))

@@ -1,0 +1,106 @@
+# One daemon per cell. replicas: 1 and the Recreate strategy: the old Pod is gone before the
+# new one starts, so two daemons never wire the same cell at once (a RollingUpdate would run
+# both for a while, each undoing the other's calls).
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: wired
+  labels:
+    app.kubernetes.io/name: wired
+    app.kubernetes.io/instance: factory-in-a-box
+    app.kubernetes.io/component: controller
+spec:
+  replicas: 1
+  strategy:
+    type: Recreate
+  revisionHistoryLimit: 3
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: wired
+      app.kubernetes.io/instance: factory-in-a-box
+  template:
+    metadata:
+      labels:
+        app.kubernetes.io/name: wired
+        app.kubernetes.io/instance: factory-in-a-box
+        app.kubernetes.io/component: controller
+    spec:
+      # wired never talks to the Kubernetes API.
+      automountServiceAccountToken: false
+      enableServiceLinks: false
+      # SIGTERM, then the call in flight finishes and sessions close (10 s at most).
+      terminationGracePeriodSeconds: 20
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        seccompProfile:
+          type: RuntimeDefault
+      containers:
+        - name: wired
+          image: wired:0.1.0
+          imagePullPolicy: IfNotPresent
+          # The image's ENTRYPOINT is wired; 0.0.0.0 so the kubelet's probes and Prometheus
+          # reach the Pod IP.
+          args:
+            - run
+            - /etc/wired/wiring.yaml
+            - --host
+            - 0.0.0.0
+            - --port
+            - "9464"
+            - --log-format
+            - json
+          ports:
+            - name: metrics
+              containerPort: 9464
+              protocol: TCP
+          # Alive = the daemon's loop went round recently; restarting it helps then.
+          livenessProbe:
+            httpGet:
+              path: /healthz
+              port: metrics
+            initialDelaySeconds: 10
+            periodSeconds: 10
+            timeoutSeconds: 3
+            failureThreshold: 3
+          # Ready = a valid spec and a first discovery done.
+          readinessProbe:
+            httpGet:
+              path: /readyz
+              port: metrics
+            periodSeconds: 5
+            timeoutSeconds: 3
+            failureThreshold: 3
+          resources:
+            requests:
+              cpu: 50m
+              memory: 96Mi
+            limits:
+              memory: 256Mi
+          securityContext:
+            runAsNonRoot: true
+            readOnlyRootFilesystem: true
+            allowPrivilegeEscalation: false
+            capabilities:
+              drop: [ALL]
+            seccompProfile:
+              type: RuntimeDefault
+          volumeMounts:
+            # The whole directory, never subPath: only then does a ConfigMap update reach
+            # the running Pod (the kubelet swaps a symlink; the daemon's watch sees it).
+            - name: spec
+              mountPath: /etc/wired
+              readOnly: true
+            - name: tmp
+              mountPath: /tmp
+      volumes:
+        - name: spec
+          configMap:
+            name: wired-spec
+            items:
+              - key: wiring.yaml
+                path: wiring.yaml
+        - name: tmp
+          emptyDir:
+            sizeLimit: 16Mi

@@ -1,0 +1,148 @@
+# Alerts on the wired daemon of a production cell. Every alert has a runbook section in
+# docs/operations.md (the anchor after '#'); the link points at the copy installed with the
+# daemon (/usr/share/doc/wired). A plant with a documentation site rewrites that prefix.
+#
+# Severity: "page" wakes someone now (the cell may crash); "critical" is for the shift, within
+# the hour (nobody keeps the wiring right); "warning" is for working hours.
+#
+# Checked in CI: `promtool check rules` and `promtool test rules wired.rules.test.yml`, which
+# has a firing and a quiet case for every alert (tests/deploy/test_prometheus.py).
+groups:
+  - name: wired
+    rules:
+      - alert: WiredExclusiveProviderOverloaded
+        # Two consumers on a provider that serves one: the machines may fight over it (two
+        # robots on one gripper). Page at once: no "for", the next scrape may be too late.
+        expr: wired_provider_consumers > wired_provider_capacity
+        for: 0m
+        labels:
+          severity: page
+        annotations:
+          summary: "{{ $labels.provider }} has {{ $value }} consumers, more than it serves"
+          description: >-
+            Provider {{ $labels.provider }} of cell {{ $labels.cell }} ({{ $labels.instance }})
+            is wired to {{ $value }} consumers, more than its capacity
+            (MaxWirings or the spec's maxConsumers). Consumers may act on the same actor at
+            once. Stop the machines concerned, then find who wired the extra consumer.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wiredexclusiveprovideroverloaded"
+
+      - alert: WiredAbsent
+        # No target at all (the job vanished from service discovery) or a failed scrape.
+        expr: absent(up{job="wired"}) or up{job="wired"} == 0
+        for: 5m
+        labels:
+          severity: critical
+        annotations:
+          summary: "wired is not scraped on {{ $labels.instance }}"
+          description: >-
+            Prometheus has no answer from the wired daemon {{ $labels.instance }}
+            (cell {{ $labels.cell }}) for 5 minutes: the daemon is stopped, crashed, or its
+            /metrics cannot be reached. The cell keeps its last wiring; nobody repairs drift.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wiredabsent"
+
+      - alert: WiredNotReady
+        # Ready = a valid spec and a first discovery. Not ready for minutes: no valid spec
+        # was ever loaded, or the first discovery does not finish.
+        expr: wired_ready == 0
+        for: 5m
+        labels:
+          severity: critical
+        annotations:
+          summary: "wired on {{ $labels.instance }} has not become ready"
+          description: >-
+            The wired daemon {{ $labels.instance }} (cell {{ $labels.cell }}) runs but has
+            not been ready for 5 minutes: it has no valid spec, or its first reconcile does
+            not complete.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wirednotready"
+
+      - alert: WiredLastReconcileTooOld
+        # 0 before the first success counts as too old too: "for" covers the start.
+        expr: time() - wired_last_successful_reconcile_timestamp_seconds > 900
+        for: 5m
+        labels:
+          severity: critical
+        annotations:
+          summary: "no successful reconcile on {{ $labels.instance }} for {{ $value | humanizeDuration }}"
+          description: >-
+            The last reconcile pass of {{ $labels.instance }} (cell {{ $labels.cell }}) that
+            succeeded was {{ $value | humanizeDuration }} ago; passes run at least every
+            resync interval (30 s by default). Every pass since has failed or none ran.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wiredlastreconciletooold"
+
+      - alert: WiredReconcileErrors
+        # More than a quarter of the passes of the last 10 minutes failed in part or whole.
+        expr: >-
+          sum without (result) (rate(wired_reconciles_total{result=~"error|partial"}[10m]))
+          / sum without (result) (rate(wired_reconciles_total[10m]))
+          > 0.25
+        for: 10m
+        labels:
+          severity: warning
+        annotations:
+          summary: "{{ $value | humanizePercentage }} of reconciles fail on {{ $labels.instance }}"
+          description: >-
+            {{ $value | humanizePercentage }} of the reconcile passes of {{ $labels.instance }}
+            (cell {{ $labels.cell }}) over the last 10 minutes ended in error or partly
+            failed, for 10 minutes. `wired status` names the wires and the reasons.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wiredreconcileerrors"
+
+      - alert: WiredPermanentWiringFailure
+        # A permanent refusal (type mismatch, unknown node, access denied) is not retried:
+        # it waits for people, so one is enough.
+        expr: increase(wired_wiring_calls_total{result="permanent"}[15m]) > 0
+        for: 0m
+        labels:
+          severity: warning
+        annotations:
+          summary: "{{ $labels.method }} refused permanently on {{ $labels.instance }}"
+          description: >-
+            A server of cell {{ $labels.cell }} refused {{ $labels.method }} from
+            {{ $labels.instance }} with a permanent error in the last 15 minutes. wired does
+            not retry it: the spec or the machine must change.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wiredpermanentwiringfailure"
+
+      - alert: WiredSpecRejected
+        # A rejected edit keeps the last good spec in force, so nothing breaks, but the change
+        # someone made is not applied. The second part covers a daemon that started on a bad
+        # file (its counter is 1 from the first scrape, so increase() sees nothing).
+        expr: >-
+          increase(wired_spec_rejections_total[15m]) > 0
+          or (wired_spec_rejections_total > 0 unless wired_spec_generation > 0)
+        for: 0m
+        labels:
+          severity: warning
+        annotations:
+          summary: "the spec file of {{ $labels.instance }} was rejected"
+          description: >-
+            wired on {{ $labels.instance }} (cell {{ $labels.cell }}) could not load its spec
+            file; it goes on with the last good spec (if any). `wired validate` names the
+            errors with line and column.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wiredspecrejected"
+
+      - alert: WiredServerDown
+        expr: wired_server_up == 0
+        for: 2m
+        labels:
+          severity: warning
+        annotations:
+          summary: "OPC UA server {{ $labels.server }} is down"
+          description: >-
+            wired on {{ $labels.instance }} (cell {{ $labels.cell }}) cannot reach the OPC UA
+            server {{ $labels.server }} for 2 minutes. Its wires are neither checked nor
+            repaired until it answers again.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wiredserverdown"
+
+      - alert: WiredDriftPersists
+        # Repairable drift is gone within seconds; what stays needs people. Suspended wires
+        # are left alone on purpose, and an unreachable server has its own alert.
+        expr: wired_drift{kind!~"Suspended|ServerUnreachable"} > 0
+        for: 10m
+        labels:
+          severity: warning
+        annotations:
+          summary: "{{ $value }} finding(s) of kind {{ $labels.kind }} for 10 minutes"
+          description: >-
+            The wiring of cell {{ $labels.cell }} ({{ $labels.instance }}) has differed from
+            the spec for 10 minutes: {{ $value }} finding(s) of kind {{ $labels.kind }} that
+            the daemon has not repaired. `wired status` lists the wires concerned.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wireddriftpersists"
