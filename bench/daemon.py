@@ -81,7 +81,8 @@ async def many_consumers(count: int) -> AsyncIterator[tuple[ActorHost, str, str,
         device = await server.nodes.objects.add_object(idx, "Gripper")
         grip = await device.add_method(idx, "Grip", lambda parent: [], [], [])
         opened = await device.add_variable(idx, "Opened", True)
-        await (await host.actor(device)).provide("GripServer", GRIPPER.type_uri, implemented_by=[grip, opened])
+        actor = await host.actor(device)
+        await actor.provide("GripServer", GRIPPER.type_uri, implemented_by=[grip, opened])
         await server.start()
         providers.append(server)
     consumer = await new_server(name="consumers")
@@ -132,7 +133,10 @@ async def fleet_memory(copies: int, *, workdir: Path) -> str:
         report = fleet.start()
         endpoints = report.endpoints
         wires = [
-            (f"{w.turntable}/{w.local_capability_id}", f"{w.remote_machine}/{w.remote_capability_id}")
+            (
+                f"{w.turntable}/{w.local_capability_id}",
+                f"{w.remote_machine}/{w.remote_capability_id}",
+            )
             for topology in topologies
             for w in correct_wiring(topology)
         ]
@@ -144,7 +148,8 @@ async def fleet_memory(copies: int, *, workdir: Path) -> str:
             converged = time.perf_counter() - began
             rss = _rss(daemon.process.pid)
         return (
-            f"{len(endpoints)} servers, {len(wires)} wires: converged {converged:.1f} s after ready;"
+            f"{len(endpoints)} servers, {len(wires)} wires:"
+            f" converged {converged:.1f} s after ready;"
             f" daemon RSS {rss / 2**20:.0f} MiB"
         )
 

@@ -27,6 +27,7 @@ from wired.controller.queue import WorkQueue
 from wired.controller.reconciler import PassReport, Reconciler, Step
 from wired.controller.report import Reporter
 from wired.controller.status import StatusBook
+from wired.controller.throttle import Throttle
 from wired.model.actual import actual_from_cell
 from wired.model.cell import Cell
 from wired.model.desired import Desired
@@ -260,7 +261,12 @@ async def run_daemon(options: RunOptions) -> int:
         return loaded.spec if loaded else None
 
     edges = _LazyEdges(changed, current_spec, subscribe=options.subscribe)
-    reconciler = Reconciler(observer=edges, effector=edges, queue=WorkQueue(clock=time.monotonic))
+    reconciler = Reconciler(
+        observer=edges,
+        effector=edges,
+        queue=WorkQueue(clock=time.monotonic),
+        throttle=Throttle(clock=time.monotonic),
+    )
     daemon = Daemon(
         settings=DaemonSettings(spec_path=options.spec_path, dry_run=options.dry_run),
         edges=edges,

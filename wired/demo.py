@@ -69,15 +69,14 @@ async def run_demo(*, keep_running: bool = False, out: TextIO | None = None) -> 
                 say.production(cell, f"{time.monotonic() - began:.1f} s after the daemon started")
                 ok &= flowing
 
-                say(
-                    "Editing the spec: plotter2 goes out of service (its wire is removed from the file)."
-                )
+                say("Editing the spec: plotter2 goes out of service (its wire leaves the file).")
                 spec.write_text(original.replace(PLOTTER2_WIRE, ""))
                 unwired = await cell.wait_until(
                     lambda: cell.side("turntable1", "SOUTH").wire is None, within=15
                 )
                 say(
-                    f"turntable1 SOUTH is {'unwired' if unwired else 'STILL WIRED'}; pallets for plotter2 now wait."
+                    f"turntable1 SOUTH is {'unwired' if unwired else 'STILL WIRED'};"
+                    " pallets for plotter2 now wait."
                 )
                 ok &= unwired
                 await asyncio.sleep(4.0)

@@ -166,3 +166,24 @@ async def test_condition_transition_time_changes_only_on_transition() -> None:
     again = book.wires[Ref("t1", "NORTH_CLIENT")]["Wired"]
     assert again.last_transition == first.last_transition
     assert book.document()["conditions"][0]["reason"] == "Converged"
+
+
+async def test_throttle_bounds_calls_per_server_per_minute() -> None:
+    """However often a pass runs, a server gets at most burst + rate x time calls."""
+    from wired.controller.throttle import Throttle
+
+    world, clock = lab(), Clock()
+    d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
+    world.fail["t1/NORTH_CLIENT"] = "BadCommunicationError"
+    queue = WorkQueue(clock=clock, rng=random.Random(3), base=0.0, cap=0.0)  # no backoff
+    throttle = Throttle(clock=clock, per_minute=6, burst=2)
+    r = Reconciler(observer=world, effector=world, queue=queue, throttle=throttle, clock=clock)
+    held = []
+    for _ in range(600):  # ten minutes of passes every second
+        report = await r.reconcile(d)
+        held += [s.hold.reason for s in report.steps if s.hold]
+        clock.now += 1
+    assert 2 <= len(world.calls) <= 2 + 6 * 10
+    assert len(world.calls) >= 6 * 10 - 1
+    assert "RateLimited" in held
+    assert r.next_wakeup() is not None

@@ -146,7 +146,7 @@ class Daemon:
         while not self.stopping:
             self.last_loop = self.clock()
             deadline = next_resync
-            backoff = self.reconciler.queue.next_wakeup()
+            backoff = self.reconciler.next_wakeup()
             if backoff is not None:
                 deadline = min(deadline, backoff)
             timeout = max(0.0, deadline - self.clock())

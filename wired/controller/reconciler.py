@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from wired.controller.queue import Hold, WorkQueue
+from wired.controller.throttle import Throttle
 from wired.model.actual import Actual, actual_from_cell
 from wired.model.cell import Cell
 from wired.model.desired import Desired
@@ -84,9 +85,18 @@ class Reconciler:
     observer: Observer
     effector: Effector
     queue: WorkQueue
+    throttle: Throttle | None = None
     clock: Callable[[], float] = time.monotonic
     wall: Callable[[], float] = time.time
     on_step: Callable[[Step], None] = field(default=lambda step: None)
+
+    def next_wakeup(self) -> float | None:
+        """When a held action may be tried again: a backoff ends or a call token is due."""
+        times = [t for t in (self.queue.next_wakeup(), self._next_token()) if t is not None]
+        return min(times) if times else None
+
+    def _next_token(self) -> float | None:
+        return self.throttle.next_token() if self.throttle is not None else None
 
     async def reconcile(
         self, desired: Desired, *, generation: int = 0, dry_run: bool = False
@@ -129,6 +139,9 @@ class Reconciler:
             return Step(action, hold=Hold("DryRun", "dry run: nothing is called"))
         if not _room(desired, model, action):
             return Step(action, hold=Hold("WaitingForRoom", "its provider is not free yet"))
+        if self.throttle is not None and not self.throttle.take(action.target.server):
+            message = f"server {action.target.server} had its share of calls this minute"
+            return Step(action, hold=Hold("RateLimited", message))
         began = self.clock()
         outcome = await self.effector.execute(action)
         took = self.clock() - began
