@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint typecheck layers unit clean bench-sdk
+.PHONY: install demo test lint typecheck layers unit clean bench-sdk bench-discovery bench-daemon
 
 install: $(STAMP)
 
@@ -35,6 +35,12 @@ test: lint typecheck layers
 
 bench-sdk: install
 	PYTHONPATH=. $(BIN)/python bench/sdk.py
+
+bench-discovery: install
+	PYTHONPATH=. $(BIN)/python bench/discovery.py
+
+bench-daemon: install
+	PYTHONPATH=. $(BIN)/python bench/daemon.py
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache
