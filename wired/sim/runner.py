@@ -1,0 +1,130 @@
+"""One machine's OPC UA life: its server, SDK host, proxy and work task; stop and restart.
+
+``ServerFactory`` serialises ``new_server`` within a process: with more concurrent calls
+than the default thread pool has workers, the SDK's address-space cache lock deadlocks
+(every worker blocks in ``flock`` while the holder waits for a worker). One factory per
+process (per event loop) is the workaround.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from pathlib import Path
+from urllib.parse import urlsplit
+
+from asyncua import Server
+
+from wired.actor import ActorHost, StoreIssue, endpoint_url, new_server, stop_server
+from wired.actor.host import STORE_FILE
+from wired.sim.machine import Machine
+from wired.sim.protocol import SYNC
+from wired.sim.proxy import LatencyProxy
+
+log = logging.getLogger(__name__)
+
+
+class ServerFactory:
+    """Makes initialised asyncua servers, one at a time."""
+
+    def __init__(self) -> None:
+        self._lock = asyncio.Lock()
+
+    async def new(self, *, name: str, host: str, port: int) -> Server:
+        """An initialised (not started) server on ``host:port``."""
+        async with self._lock:
+            return await new_server(name=name, host=host, port=port)
+
+
+class Runner:
+    """Starts and stops one machine; its public endpoint survives restarts."""
+
+    def __init__(
+        self,
+        machine: Machine,
+        *,
+        host: str,
+        port: int,
+        state_dir: Path,
+        proxy: bool,
+        factory: ServerFactory,
+        check_timeout: float,
+    ) -> None:
+        self.machine = machine
+        self.host = host
+        self.port = port
+        """The public port: the proxy's, or the server's without a proxy (0: not yet bound)."""
+        self.state_dir = state_dir
+        self.proxy = LatencyProxy(host=host, port=port) if proxy else None
+        self.factory = factory
+        self.check_timeout = check_timeout
+        self.server: Server | None = None
+        self.sdk: ActorHost | None = None
+        self.issues: tuple[StoreIssue, ...] = ()
+        self._task: asyncio.Task[None] | None = None
+
+    @property
+    def running(self) -> bool:
+        """Whether the machine is switched on."""
+        return self.server is not None
+
+    @property
+    def endpoint(self) -> str:
+        """The opc.tcp URL clients use (the same before and after a restart)."""
+        return f"opc.tcp://{self.host}:{self.port}"
+
+    async def start(self, group: asyncio.TaskGroup) -> None:
+        """Build a fresh server for the machine, start it, restore its wirings, run it."""
+        if self.server is not None:
+            raise RuntimeError(f"{self.machine.id} is already running")
+        server_port = 0 if self.proxy is not None else self.port
+        server = await self.factory.new(name=self.machine.id, host=self.host, port=server_port)
+        sdk = await ActorHost.attach(
+            server, state_dir=self.state_dir, definitions=[SYNC], check_timeout=self.check_timeout
+        )
+        await self.machine.build(server, sdk)
+        await server.start()
+        try:
+            bound = _port(endpoint_url(server, self.host))
+            self.port = await self.proxy.start(bound) if self.proxy is not None else bound
+            self.server, self.sdk = server, sdk
+            self.issues = await sdk.start()
+        except BaseException:
+            await self._shutdown(server, sdk)
+            raise
+        self._task = group.create_task(self.machine.run(), name=self.machine.id)
+
+    async def stop(self, *, forget_wirings: bool = False) -> None:
+        """Switch the machine off (its pallets stay); optionally delete its stored wirings."""
+        task, self._task = self._task, None
+        if task is not None:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        server, sdk = self.server, self.sdk
+        self.server, self.sdk = None, None
+        if server is not None and sdk is not None:
+            await self.machine.switched_off()
+            await self._shutdown(server, sdk)
+        if forget_wirings:
+            (self.state_dir / STORE_FILE).unlink(missing_ok=True)
+
+    async def _shutdown(self, server: Server, sdk: ActorHost) -> None:
+        if self.proxy is not None:
+            await self.proxy.stop()
+        await sdk.stop()
+        await stop_server(server)
+
+    def set_latency(self, seconds: float) -> None:
+        """Delay every response of this machine by ``seconds`` (needs the proxy)."""
+        if self.proxy is None:
+            raise RuntimeError(f"{self.machine.id} runs without a proxy: no latency injection")
+        self.proxy.latency = seconds
+
+
+def _port(url: str) -> int:
+    port = urlsplit(url).port
+    if port is None:
+        raise RuntimeError(f"{url} has no port")
+    return port
