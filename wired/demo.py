@@ -5,9 +5,9 @@
    wires every turntable side, and pallets flow from the input station through the
    plotters to the output station.
 3. The spec file is edited while production runs: plotter2 is taken out of service (its
-   wire removed). The daemon unwires it live; pallets routed to plotter2 wait at
-   turntable1, and production halts behind them: a missing wire stops a cell.
-4. The wire is put back in the file: the daemon rewires it and production resumes.
+   wire removed). The daemon unwires it live: the path to plotter2 stops (a missing wire
+   stops production there), while the other plotters go on.
+4. The wire is put back in the file: the daemon rewires it and plotter2 produces again.
 A summary follows and the demo exits (``--keep-running`` leaves cell and daemon up).
 """
 
@@ -74,24 +74,27 @@ async def run_demo(*, keep_running: bool = False, out: TextIO | None = None) -> 
                 unwired = await cell.wait_until(
                     lambda: cell.side("turntable1", "SOUTH").wire is None, within=15
                 )
-                say(
-                    f"turntable1 SOUTH is {'unwired' if unwired else 'STILL WIRED'};"
-                    " pallets for plotter2 now wait."
-                )
+                say(f"turntable1 SOUTH is {'unwired' if unwired else 'STILL WIRED'}.")
                 ok &= unwired
-                await asyncio.sleep(4.0)
-                halted = cell.counters()
-                await asyncio.sleep(3.0)
-                stalled = cell.counters().finished - halted.finished
-                say.production(cell, f"{stalled} pallet(s) finished in the last 3 s")
+                await asyncio.sleep(2.0)  # pallets already on their way to plotter2 finish
+                before = cell.counters().finished_per_plotter
+                await asyncio.sleep(6.0)
+                after = cell.counters().finished_per_plotter
+                gained = {p: after[p] - before[p] for p in after}
+                say(
+                    "in the next 6 s: "
+                    + ", ".join(f"{p} +{n}" for p, n in gained.items())
+                    + ": the path to plotter2 stopped, the others went on."
+                )
+                ok &= gained["plotter2"] == 0 and sum(gained.values()) > 0
 
                 say("Editing the spec again: plotter2 is back.")
                 spec.write_text(original)
-                before = cell.counters().finished
+                back = after["plotter2"]
                 resumed = await cell.wait_until(
-                    lambda: cell.counters().finished >= before + 3, within=45
+                    lambda: cell.counters().finished_per_plotter["plotter2"] > back, within=45
                 )
-                say.production(cell, "after the rewiring")
+                say.production(cell, "after the rewiring (plotter2 produces again)")
                 ok &= resumed
                 say.summary(cell, port)
                 if keep_running:
