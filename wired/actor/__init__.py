@@ -16,8 +16,8 @@ See docs/sdk.md for the whole API.
 from wired.actor.access import Account, UserDirectory, hash_password
 from wired.actor.bootstrap import endpoint_url, new_server, stop_server
 from wired.actor.definitions import CapabilityDefinition, DefinitionRegistry, Member, MemberKind
-from wired.actor.host import ActiveWire, Actor, ActorHost, Capability, OnChange, WiringChange
-from wired.actor.remote import RemoteCapability
+from wired.actor.host import Actor, ActorHost, Capability, OnChange, WiringChange
+from wired.actor.remote import ActiveWire, RemoteCapability
 from wired.actor.store import StoreIssue
 from wired.actor.wire import Refused, Wire
 

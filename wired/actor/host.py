@@ -21,17 +21,21 @@ from typing import Any
 
 from asyncua import Node, Server, ua
 
-from wired.actor import markup
+from wired.actor import markup, methods, restore
 from wired.actor.access import UserDirectory, WiringAccessRule
 from wired.actor.definitions import CapabilityDefinition, DefinitionRegistry
-from wired.actor.remote import ClientSetup, LocalCapability, RemoteCapability, RemoteChecker
+from wired.actor.remote import (
+    ActiveWire,
+    ClientSetup,
+    LocalCapability,
+    RemoteChecker,
+)
 from wired.actor.store import StoreIssue, WiringStore
 from wired.actor.wire import (
     Refused,
     Wire,
     check_endpoint,
     check_node_id,
-    check_wire_arguments,
     normalise_endpoint,
 )
 from wired.contract import (
@@ -50,26 +54,6 @@ from wired.contract import (
 log = logging.getLogger(__name__)
 
 STORE_FILE = "wirings.json"
-REVALIDATE_FIRST_DELAY = 1.0
-REVALIDATE_MAX_DELAY = 30.0
-
-
-@dataclass(frozen=True, slots=True)
-class ActiveWire:
-    """A recorded wire and what the check found at its remote end.
-
-    ``remote`` is None for a wire restored from the store whose remote end could not be
-    reached yet: it stays listed (the plant's intent survives a restart) and the host
-    keeps re-checking it in the background.
-    """
-
-    wire: Wire
-    remote: RemoteCapability | None
-
-    @property
-    def members(self) -> Mapping[str, str]:
-        """Browse name of each remote member to its NodeId string (empty until checked)."""
-        return self.remote.members if self.remote else {}
 
 
 @dataclass(frozen=True, slots=True)
@@ -297,7 +281,7 @@ class ActorHost:
                 self.ns,
                 base,
                 Prototype.SET_WIRING,
-                self._prototype_handler(capability),
+                methods.prototype_set_wiring(self, capability),
                 SET_WIRING_PROTOTYPE_INPUTS,
                 SET_WIRING_PROTOTYPE_OUTPUTS,
             )
@@ -364,7 +348,7 @@ class ActorHost:
             self.ns,
             base,
             Native.SET_WIRING,
-            self._set_handler(actor),
+            methods.set_wiring(self, actor),
             SET_WIRING_INPUTS,
         )
         clear_method = await markup.add_method(
@@ -372,7 +356,7 @@ class ActorHost:
             self.ns,
             base,
             Native.CLEAR_WIRING,
-            self._clear_handler(actor),
+            methods.clear_wiring(self, actor),
             CLEAR_WIRING_INPUTS,
         )
         await markup.add_property(
@@ -448,7 +432,7 @@ class ActorHost:
                 wires = {wire.key: active}
             else:
                 wires = {**capability.wires, wire.key: active}
-            await self._commit(capability, wires)
+            await self.commit(capability, wires)
         log.info(
             "wired %s to %s at %s", capability_id, wire.remote_capability_id, wire.remote_endpoint
         )
@@ -473,18 +457,18 @@ class ActorHost:
             else:
                 wires = {}
             if wires.keys() != capability.wires.keys():
-                await self._commit(capability, wires)
+                await self.commit(capability, wires)
         log.info("cleared %s %s", capability_id, endpoint or "(all wires)")
 
-    async def _commit(
+    async def commit(
         self, capability: Capability, wires: dict[tuple[str, str], ActiveWire]
     ) -> None:
         """Persist, then show, then tell the subsystem: in that order, under the lock."""
-        await self._persist({capability.id: wires})
-        await self._show(capability)
-        await self._notify(capability)
+        await self.persist({capability.id: wires})
+        await self.show(capability)
+        await self.notify(capability)
 
-    async def _persist(
+    async def persist(
         self, changed: Mapping[str, Mapping[tuple[str, str], ActiveWire]] | None = None
     ) -> None:
         """Write every capability's wires, with ``changed`` applied, then apply ``changed``.
@@ -504,7 +488,7 @@ class ActorHost:
             for cid, wires in changed.items():
                 self.capabilities[cid].wires = dict(wires)
 
-    async def _show(self, capability: Capability) -> None:
+    async def show(self, capability: Capability) -> None:
         rows = [
             (
                 a.wire.remote_capability_id,
@@ -520,9 +504,9 @@ class ActorHost:
             )
         else:
             await markup.write_prototype_wire(capability.nodes, rows[0] if rows else ("",) * 4)
-        await self._announce(capability)
+        await self.announce(capability)
 
-    async def _announce(self, capability: Capability) -> None:
+    async def announce(self, capability: Capability) -> None:
         """Emit a GeneralModelChangeEvent naming the capability whose wires changed."""
         if self._model_change is None:
             return
@@ -537,7 +521,7 @@ class ActorHost:
         except Exception:  # an event nobody can receive must not undo a wire
             log.exception("could not announce the change of %s", capability.id)
 
-    async def _notify(self, capability: Capability) -> None:
+    async def notify(self, capability: Capability) -> None:
         if capability.on_change is None:
             return
         change = WiringChange(capability.id, capability.provided, tuple(capability.wires.values()))
@@ -546,155 +530,20 @@ class ActorHost:
         except Exception:  # the vendor's logic failing must not undo a recorded wire
             log.exception("subsystem callback of %s failed", capability.id)
 
-    # ------------------------------------------------------------------ method handlers
-
-    def _set_handler(self, actor: Actor) -> Callable[..., Awaitable[Any]]:
-        async def set_wiring(parent: ua.NodeId, *args: ua.Variant) -> Any:
-            try:
-                local_id, *remote = _strings(args, len(SET_WIRING_INPUTS))
-                wire = check_wire_arguments(*remote)
-                await self.set_wiring(local_id, wire, scope=actor)
-            except Refused as refused:
-                log.warning("SetWiring refused: %s", refused)
-                return _refusal(refused, len(SET_WIRING_INPUTS))
-            except Exception:  # never let asyncua turn a bug into BadUnexpectedError silently
-                log.exception("SetWiring failed")
-                return ua.StatusCode(ua.StatusCodes.BadInternalError)
-            return []
-
-        return set_wiring
-
-    def _clear_handler(self, actor: Actor) -> Callable[..., Awaitable[Any]]:
-        async def clear_wiring(parent: ua.NodeId, *args: ua.Variant) -> Any:
-            try:
-                local_id, endpoint, node_id = _strings(args, len(CLEAR_WIRING_INPUTS))
-                await self.clear_wiring(local_id, endpoint, node_id, scope=actor)
-            except Refused as refused:
-                log.warning("ClearWiring refused: %s", refused)
-                return _refusal(refused, len(CLEAR_WIRING_INPUTS))
-            except Exception:  # never let asyncua turn a bug into BadUnexpectedError silently
-                log.exception("ClearWiring failed")
-                return ua.StatusCode(ua.StatusCodes.BadInternalError)
-            return []
-
-        return clear_wiring
-
-    def _prototype_handler(self, capability: Capability) -> Callable[..., Awaitable[Any]]:
-        async def set_wiring(parent: ua.NodeId, *args: ua.Variant) -> Any:
-            try:
-                local_id, *remote = _strings(args, len(SET_WIRING_PROTOTYPE_INPUTS))
-                if local_id != capability.id:
-                    raise Refused(
-                        Refusal.INVALID_ARGUMENT, f"{local_id!r} is not this unit's capability", 0
-                    )
-                if remote[1] == "":
-                    await self.clear_wiring(capability.id, scope=capability.scope)
-                else:
-                    await self.set_wiring(capability.id, check_wire_arguments(*remote))
-            except Refused as refused:
-                log.warning("SET_WIRING refused: %s", refused)
-                return [ua.Variant(str(refused), ua.VariantType.String)]
-            except Exception as exc:  # the prototype reports every failure as text
-                log.exception("SET_WIRING failed")
-                return [ua.Variant(f"BadInternalError: {exc}", ua.VariantType.String)]
-            return [ua.Variant(Prototype.WIRING_COMPLETED, ua.VariantType.String)]
-
-        return set_wiring
-
     # ------------------------------------------------------------------ lifecycle
 
     async def start(self) -> tuple[StoreIssue, ...]:
         """Restore persisted wirings, re-validating each; return what could not be used."""
-        if self.store is None:
-            return ()
-        stored = await asyncio.to_thread(self.store.load)
-        issues = list(stored.issues)
-        limit = asyncio.Semaphore(8)
-
-        async def recheck(capability: Capability, wire: Wire) -> ActiveWire | None:
-            async with limit:
-                try:
-                    return ActiveWire(wire, await self.checker.check(capability.local, wire))
-                except Refused as refused:
-                    if refused.refusal is Refusal.COMMUNICATION_ERROR:
-                        return ActiveWire(wire, None)
-                    issues.append(
-                        StoreIssue(self.store_path, f"{capability.id}: dropped {refused}")
-                    )
-                    return None
-
-        restored: dict[str, list[ActiveWire]] = {}
-        async with asyncio.TaskGroup() as group:
-            tasks = []
-            for capability_id, wires in stored.wires.items():
-                capability = self.capabilities.get(capability_id)
-                if capability is None:
-                    issues.append(
-                        StoreIssue(self.store_path, f"{capability_id}: no such capability here")
-                    )
-                    continue
-                if capability.single_wire and len(wires) > 1:
-                    issues.append(
-                        StoreIssue(
-                            self.store_path, f"{capability_id}: kept the last of {len(wires)} wires"
-                        )
-                    )
-                    wires = wires[-1:]
-                for wire in wires:
-                    tasks.append((capability, group.create_task(recheck(capability, wire))))
-        for capability, task in tasks:
-            active = task.result()
-            if active is not None:
-                restored.setdefault(capability.id, []).append(active)
-        # Record everything first and persist once: a crash now loses nothing.
-        for capability_id, actives in restored.items():
-            self.capabilities[capability_id].wires = {a.wire.key: a for a in actives}
-        if restored or issues:
-            await self._persist()
-        for capability_id in restored:
-            await self._show(self.capabilities[capability_id])
-            await self._notify(self.capabilities[capability_id])
-        for issue in issues:
-            log.warning("wiring store: %s", issue)
+        issues = await restore.restore(self)
         self.issues.extend(issues)
-        if any(a.remote is None for actives in restored.values() for a in actives):
-            self._revalidation = asyncio.create_task(self._revalidate())
-        return tuple(issues)
+        if any(a.remote is None for c in self.capabilities.values() for a in c.wires.values()):
+            self._revalidation = asyncio.create_task(restore.revalidate(self))
+        return issues
 
     @property
     def store_path(self) -> Path:
         """The wirings file (a placeholder path when nothing persists)."""
         return self.store.path if self.store is not None else Path(STORE_FILE)
-
-    async def _revalidate(self) -> None:
-        """Keep re-checking restored wires whose remote was unreachable, with backoff."""
-        delay = REVALIDATE_FIRST_DELAY
-        while True:
-            await asyncio.sleep(delay)
-            pending = [
-                (capability, active)
-                for capability in self.capabilities.values()
-                for active in capability.wires.values()
-                if active.remote is None
-            ]
-            if not pending:
-                return
-            for capability, active in pending:
-                async with capability.lock:
-                    if capability.wires.get(active.wire.key) is not active:
-                        continue  # rewired meanwhile
-                    wires = dict(capability.wires)
-                    try:
-                        wires[active.wire.key] = ActiveWire(
-                            active.wire, await self.checker.check(capability.local, active.wire)
-                        )
-                    except Refused as refused:
-                        if refused.refusal is Refusal.COMMUNICATION_ERROR:
-                            continue
-                        del wires[active.wire.key]
-                        log.warning("restored wire of %s dropped: %s", capability.id, refused)
-                    await self._commit(capability, wires)
-            delay = min(delay * 2, REVALIDATE_MAX_DELAY)
 
     async def stop(self) -> None:
         """Stop background re-validation (the vendor stops its server itself)."""
@@ -709,31 +558,3 @@ def _key(node: Node) -> str:
     """A NodeId-derived text usable inside a String NodeId."""
     identifier = node.nodeid
     return f"actor/{identifier.NamespaceIndex}/{identifier.Identifier}"
-
-
-def _strings(args: Sequence[Any], count: int) -> list[str]:
-    """The method's arguments as strings; Refused unless exactly ``count`` String arguments."""
-    if len(args) != count:
-        raise Refused(Refusal.INVALID_ARGUMENT, f"expected {count} arguments, got {len(args)}")
-    values = []
-    for index, arg in enumerate(args):
-        value = arg.Value if isinstance(arg, ua.Variant) else arg
-        if value is None:
-            value = ""
-        if not isinstance(value, str):
-            raise Refused(Refusal.INVALID_ARGUMENT, f"argument {index + 1} is not a String", index)
-        values.append(value)
-    return values
-
-
-def _refusal(refused: Refused, count: int) -> ua.CallMethodResult:
-    """The CallMethodResult of a refused call, marking the argument at fault."""
-    result = ua.CallMethodResult()
-    result.StatusCode = refused.status
-    result.InputArgumentResults = [
-        ua.StatusCode(ua.StatusCodes.BadInvalidArgument)
-        if index == refused.argument
-        else ua.StatusCode(ua.StatusCodes.Good)
-        for index in range(count)
-    ]
-    return result

@@ -51,6 +51,24 @@ class RemoteCapability:
     """Browse name of each member to the NodeId string it resolved to."""
 
 
+@dataclass(frozen=True, slots=True)
+class ActiveWire:
+    """A recorded wire and what the check found at its remote end.
+
+    ``remote`` is None for a wire restored from the store whose remote end could not be
+    reached yet: it stays listed (the plant's intent survives a restart) and the host
+    keeps re-checking it in the background.
+    """
+
+    wire: Wire
+    remote: RemoteCapability | None
+
+    @property
+    def members(self) -> Mapping[str, str]:
+        """Browse name of each remote member to its NodeId string (empty until checked)."""
+        return self.remote.members if self.remote else {}
+
+
 class RemoteChecker:
     """Connects to a wire's remote end and checks it; one short session per check."""
 

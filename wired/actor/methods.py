@@ -1,0 +1,122 @@
+"""The Wiring endpoint's OPC UA methods: String arguments in, host calls, status codes out.
+
+asyncua calls a method handler as ``handler(parent_node_id, *variants)``. Each handler
+here checks the arguments, calls the host's ``set_wiring`` or ``clear_wiring``, and turns
+a ``Refused`` into what the caller receives: a Bad status code with InputArgumentResults
+(native), or the refusal as text (the prototype's SET_WIRING). It never raises: asyncua
+would answer a raised exception with BadUnexpectedError and no reason.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Awaitable, Callable, Sequence
+from typing import TYPE_CHECKING, Any
+
+from asyncua import ua
+
+from wired.actor.wire import Refused, check_wire_arguments
+from wired.contract import (
+    CLEAR_WIRING_INPUTS,
+    SET_WIRING_INPUTS,
+    SET_WIRING_PROTOTYPE_INPUTS,
+    Prototype,
+    Refusal,
+)
+
+if TYPE_CHECKING:
+    from wired.actor.host import Actor, ActorHost, Capability
+
+log = logging.getLogger(__name__)
+
+Handler = Callable[..., Awaitable[Any]]
+
+
+def _native(name: str, count: int, operation: Callable[[list[str]], Awaitable[None]]) -> Handler:
+    """A native method: Good with no outputs, or the refusal's status code."""
+
+    async def handler(parent: ua.NodeId, *args: ua.Variant) -> Any:
+        try:
+            await operation(strings(args, count))
+        except Refused as refused:
+            log.warning("%s refused: %s", name, refused)
+            return refusal_result(refused, count)
+        except Exception:  # a bug must be logged here, not hidden as BadUnexpectedError
+            log.exception("%s failed", name)
+            return ua.StatusCode(ua.StatusCodes.BadInternalError)
+        return []
+
+    return handler
+
+
+def set_wiring(host: ActorHost, actor: Actor) -> Handler:
+    """SetWiring(LocalCapabilityId, RemoteCapabilityId, RemoteEndpoint, RemoteNodeId, Role)."""
+
+    async def operation(args: list[str]) -> None:
+        local_id, *remote = args
+        await host.set_wiring(local_id, check_wire_arguments(*remote), scope=actor)
+
+    return _native("SetWiring", len(SET_WIRING_INPUTS), operation)
+
+
+def clear_wiring(host: ActorHost, actor: Actor) -> Handler:
+    """ClearWiring(LocalCapabilityId, RemoteEndpoint, RemoteNodeId)."""
+
+    async def operation(args: list[str]) -> None:
+        local_id, endpoint, node_id = args
+        await host.clear_wiring(local_id, endpoint, node_id, scope=actor)
+
+    return _native("ClearWiring", len(CLEAR_WIRING_INPUTS), operation)
+
+
+def prototype_set_wiring(host: ActorHost, capability: Capability) -> Handler:
+    """SET_WIRING of a prototype unit: "Wiring completed", or the refusal as text."""
+
+    async def handler(parent: ua.NodeId, *args: ua.Variant) -> Any:
+        try:
+            local_id, *remote = strings(args, len(SET_WIRING_PROTOTYPE_INPUTS))
+            if local_id != capability.id:
+                raise Refused(
+                    Refusal.INVALID_ARGUMENT, f"{local_id!r} is not this unit's capability", 0
+                )
+            if remote[1] == "":
+                await host.clear_wiring(capability.id, scope=capability.scope)
+            else:
+                await host.set_wiring(capability.id, check_wire_arguments(*remote))
+        except Refused as refused:
+            log.warning("SET_WIRING refused: %s", refused)
+            return [ua.Variant(str(refused), ua.VariantType.String)]
+        except Exception as exc:  # the prototype reports every failure as text
+            log.exception("SET_WIRING failed")
+            return [ua.Variant(f"BadInternalError: {exc}", ua.VariantType.String)]
+        return [ua.Variant(Prototype.WIRING_COMPLETED, ua.VariantType.String)]
+
+    return handler
+
+
+def strings(args: Sequence[Any], count: int) -> list[str]:
+    """The method's arguments as strings; Refused unless exactly ``count`` String arguments."""
+    if len(args) != count:
+        raise Refused(Refusal.INVALID_ARGUMENT, f"expected {count} arguments, got {len(args)}")
+    values = []
+    for index, arg in enumerate(args):
+        value = arg.Value if isinstance(arg, ua.Variant) else arg
+        if value is None:
+            value = ""
+        if not isinstance(value, str):
+            raise Refused(Refusal.INVALID_ARGUMENT, f"argument {index + 1} is not a String", index)
+        values.append(value)
+    return values
+
+
+def refusal_result(refused: Refused, count: int) -> ua.CallMethodResult:
+    """The CallMethodResult of a refused call, marking the argument at fault."""
+    result = ua.CallMethodResult()
+    result.StatusCode = refused.status
+    result.InputArgumentResults = [
+        ua.StatusCode(ua.StatusCodes.BadInvalidArgument)
+        if index == refused.argument
+        else ua.StatusCode(ua.StatusCodes.Good)
+        for index in range(count)
+    ]
+    return result
