@@ -346,6 +346,10 @@ class _LazyEdges:
         """Call through the current edges."""
         return await (await self._current()).execute(action)
 
+    def next_attempt(self) -> float | None:
+        """When a server without a session is due for another connection attempt."""
+        return self._edges.next_attempt() if self._edges is not None else None
+
     async def close(self) -> None:
         """Close the current edges' sessions."""
         if self._edges is not None:

@@ -187,3 +187,24 @@ async def test_throttle_bounds_calls_per_server_per_minute() -> None:
     assert len(world.calls) >= 6 * 10 - 1
     assert "RateLimited" in held
     assert r.next_wakeup() is not None
+
+
+async def test_a_call_that_answers_good_but_changes_nothing_backs_off() -> None:
+    """An actor that says Good and records nothing is not called on every pass."""
+    world, clock = lab(), Clock()
+    d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
+    r = reconciler(world, clock)
+    real = world.execute
+
+    async def liar(action):  # type: ignore[no-untyped-def]
+        world.calls.append(action)
+        from wired.opcua.actuator import Outcome
+
+        return Outcome(True, str(action.op), "Good")
+
+    world.execute = liar  # type: ignore[method-assign]
+    for _ in range(20):
+        await r.reconcile(d)
+        clock.now += 0.1
+    assert len(world.calls) <= 5
+    world.execute = real  # type: ignore[method-assign]

@@ -28,6 +28,10 @@ from wired.spec.desired import desired_from_spec
 class Edges(Observer, Effector, Protocol):
     """What the daemon needs of the network."""
 
+    def next_attempt(self) -> float | None:
+        """When a server without a session is due for a reconnect (monotonic time)."""
+        ...
+
     async def close(self) -> None:
         """Close every session."""
         ...
@@ -145,16 +149,16 @@ class Daemon:
         next_resync = self.clock()
         while not self.stopping:
             self.last_loop = self.clock()
-            deadline = next_resync
-            backoff = self.reconciler.next_wakeup()
-            if backoff is not None:
-                deadline = min(deadline, backoff)
+            # Wake for the resync, a backoff's end, a call token, or a server's reconnect:
+            # each lost server has its own jittered time, so recovery is spread out.
+            due = [self.reconciler.next_wakeup(), self.edges.next_attempt()]
+            deadline = min([next_resync, *(t for t in due if t is not None)])
             timeout = max(0.0, deadline - self.clock())
             try:
                 async with asyncio.timeout(timeout):
                     await self._wake.wait()
             except TimeoutError:
-                self.woken_by = "resync" if self.clock() >= next_resync else "backoff"
+                self.woken_by = "resync" if self.clock() >= next_resync else "retry"
             if self._stop.is_set():
                 return
             await asyncio.sleep(self.settings.coalesce)

@@ -89,6 +89,8 @@ class Reconciler:
     clock: Callable[[], float] = time.monotonic
     wall: Callable[[], float] = time.time
     on_step: Callable[[Step], None] = field(default=lambda step: None)
+    _streaks: dict[tuple[object, ...], int] = field(default_factory=dict)
+    """How many passes in a row an action answered Good and was planned again."""
 
     def next_wakeup(self) -> float | None:
         """When a held action may be tried again: a backoff ends or a call token is due."""
@@ -109,6 +111,7 @@ class Reconciler:
         actual = actual_from_cell(cell, desired)
         the_plan = plan(desired, actual)
         model = actual
+        self._no_effect(the_plan.actions, generation, actual)
         steps: list[Step] = []
         for action in the_plan.actions:
             step = await self._step(desired, model, action, generation=generation, dry_run=dry_run)
@@ -116,6 +119,7 @@ class Reconciler:
             self.on_step(step)
             if step.outcome is not None and step.outcome.ok:
                 model = apply(model, action)
+        self._streaks = _streaks(self._streaks, steps)
         return PassReport(
             reconcile_id=reconcile_id,
             started=wall,
@@ -127,6 +131,19 @@ class Reconciler:
             steps=tuple(steps),
             after=model,
         )
+
+    def _no_effect(self, actions: tuple[Action, ...], generation: int, model: Actual) -> None:
+        """A call answered Good in two passes in a row and is planned a third time: the
+        actor says yes and does nothing. Count it as a failure, so that backoff applies.
+        (Once could be someone undoing it right after us; twice in a row is the actor.)"""
+        for action in actions:
+            if self._streaks.get(_identity(action), 0) >= NO_EFFECT_STREAK:
+                self.queue.failed(
+                    action.target,
+                    fingerprint=_fingerprint(generation, model, action),
+                    reason=f"{action.op} answered Good but the cell did not change",
+                    permanent=False,
+                )
 
     async def _step(
         self, desired: Desired, model: Actual, action: Action, *, generation: int, dry_run: bool
@@ -170,6 +187,27 @@ def _room(desired: Desired, model: Actual, action: Action) -> bool:
     limit = capacity(desired, model, provider)
     users = model.consumers(provider)
     return limit is None or action.target in users or len(users) < limit
+
+
+NO_EFFECT_STREAK = 2
+
+
+def _identity(action: Action) -> tuple[object, ...]:
+    return (action.op, action.target, action.remote)
+
+
+def _streaks(
+    previous: dict[tuple[object, ...], int], steps: list[Step]
+) -> dict[tuple[object, ...], int]:
+    """The streaks after a pass: +1 for a Good answer, kept while held, gone otherwise."""
+    streaks = {}
+    for step in steps:
+        key = _identity(step.action)
+        if step.outcome is not None and step.outcome.ok:
+            streaks[key] = previous.get(key, 0) + 1
+        elif step.outcome is None and key in previous:
+            streaks[key] = previous[key]
+    return streaks
 
 
 def _fingerprint(generation: int, model: Actual, action: Action) -> object:

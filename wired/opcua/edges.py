@@ -8,6 +8,7 @@ transport reason loses its session, to be reconnected with backoff.
 
 from __future__ import annotations
 
+from wired.model import ServerScan, analyse
 from wired.model.addressing import normalise_endpoint
 from wired.model.cell import Cell
 from wired.model.desired import Desired
@@ -33,13 +34,17 @@ class OpcuaEdges:
         self._names = {endpoint: name for name, endpoint in desired.endpoints.items()}
         await self.pool.connect_all()
         sessions: dict[str, Session] = {}
-        endpoints = []
+        down: list[ServerScan] = []
         for name, endpoint in desired.endpoints.items():
-            endpoints.append(endpoint)
             client = self.pool.client(name)
             if client is not None:
                 sessions[endpoint] = client.uaclient
-        cell = await self.discoverer.discover(endpoints, sessions=sessions)
+            else:
+                # Not contacted in this pass: the pool paces reconnects (backoff, jitter).
+                reason = self.pool.error(name) or "not connected yet"
+                down.append(ServerScan(endpoint=endpoint, error=reason))
+        scans = await self.discoverer.scan_all(list(sessions), sessions=sessions)
+        cell = analyse([*scans, *down])
         for server in cell.servers:
             owner = self._names.get(normalise_endpoint(server.endpoint))
             if owner is not None and not server.reachable and self.pool.client(owner) is not None:
@@ -58,6 +63,10 @@ class OpcuaEdges:
             self.actuator.forget(client)
             self.pool.lost(action.target.server, outcome.message)
         return outcome
+
+    def next_attempt(self) -> float | None:
+        """When a server without a session is due for another connection attempt."""
+        return self.pool.next_attempt()
 
     async def close(self) -> None:
         """Close every session."""

@@ -26,6 +26,10 @@ PUBLISHING_INTERVAL_MS = 50
 """How often a server may report model changes: the floor of the repair latency."""
 RECONNECT_BASE = 0.5
 RECONNECT_CAP = 30.0
+RECONNECT_SHARE = 8
+"""At most one server in this many is reconnected at once (at least two)."""
+RECONNECT_SPREAD = 1.0
+"""Seconds over which the others are spread again."""
 
 
 @dataclass(slots=True)
@@ -86,14 +90,27 @@ class SessionPool:
         """Which servers have a session."""
         return {name: link.client is not None for name, link in self._links.items()}
 
+    def next_attempt(self) -> float | None:
+        """When the next server without a session may be tried (each has its own jitter)."""
+        times = [link.not_before for link in self._links.values() if link.client is None]
+        return min(times) if times else None
+
     async def connect_all(self) -> None:
-        """Connect every server that has no session and whose backoff has passed."""
+        """Connect the servers without a session whose backoff has passed.
+
+        Servers never tried are all connected at once. Of those that failed or were lost,
+        at most a share per call (``RECONNECT_SHARE``, at least 2): when many servers come
+        back at once, the rest get new jittered times instead of one burst.
+        """
         now = self.clock()
-        due = [
-            n for n, link in self._links.items() if link.client is None and now >= link.not_before
-        ]
+        waiting = [(link.not_before, n) for n, link in self._links.items() if link.client is None]
+        fresh = [n for _, n in waiting if self._links[n].failures == 0]
+        due = sorted(w for w in waiting if now >= w[0] and self._links[w[1]].failures > 0)
+        share = max(2, len(self._links) // RECONNECT_SHARE)
+        for _, name in due[share:]:
+            self._links[name].not_before = now + RECONNECT_SPREAD * (0.1 + 0.9 * self.rng.random())
         async with asyncio.TaskGroup() as group:
-            for name in due:
+            for name in [*fresh, *(n for _, n in due[:share])]:
                 group.create_task(self._connect(name))
 
     async def _connect(self, name: str) -> None:

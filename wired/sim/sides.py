@@ -180,7 +180,11 @@ class SideWorker:
         if self.condition is SideCondition.FAULT and self.detail.startswith("unreachable"):
             await self._say(SideCondition.IDLE, f"wired to {self.wire_label}")
         if self.remote_state == HandoverState.IDLE_LOADED.value:
-            await self._intake(link)
+            try:
+                await self._intake(link)
+            except LinkError as exc:  # the neighbour went away mid-intake (e.g. a restart)
+                await self.fault(IncidentKind.UNREACHABLE, str(exc))
+                return timing.retry
         return timing.poll
 
     async def _current_link(self) -> Link | None:
@@ -312,7 +316,8 @@ class SideWorker:
             exit_worker.wake()
         finally:
             if reservation is not None:  # taken in nothing: free the way out again
-                await reservation.abort()
+                with contextlib.suppress(LinkError):  # it expires by itself if unreachable
+                    await reservation.abort()
             platform.release(holder)
             await turntable.refresh()
 
