@@ -66,6 +66,9 @@ def parser() -> argparse.ArgumentParser:
 
     commands.add_parser("discover", help="recover a cell's architecture", add_help=False)
     commands.add_parser("sim", help="run the simulated production cell", add_help=False)
+    commands.add_parser(
+        "certs", help="make a test PKI (CA, certificates, trust list)", add_help=False
+    )
 
     demo = commands.add_parser("demo", help="the embedded default, end to end")
     demo.add_argument("--keep-running", action="store_true", help="do not exit after the demo")
@@ -85,6 +88,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SpecRejected as rejection:
             print(rejection)
             return 1
+    if args_list and args_list[0] == "certs":
+        from wired.certs import certs_main
+
+        return certs_main(args_list[1:])
     if args_list and args_list[0] == "sim":
         from wired.sim.cli import main as sim_main
 

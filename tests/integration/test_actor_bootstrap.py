@@ -59,3 +59,12 @@ async def test_concurrent_builders_produce_one_valid_cache(tmp_path: Path) -> No
             assert (await client.nodes.objects.read_browse_name()).Name == "Objects"
     finally:
         await stop_server(server)
+
+
+async def test_many_concurrent_new_servers_do_not_deadlock(tmp_path: Path) -> None:
+    """More concurrent new_server calls than worker threads all finish (the cache lock polls)."""
+    servers = await asyncio.wait_for(
+        asyncio.gather(*(new_server(name=f"s{i}", cache_dir=tmp_path) for i in range(10))),
+        timeout=60,
+    )
+    assert len(servers) == 10

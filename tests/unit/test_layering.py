@@ -19,7 +19,8 @@ STDLIB = frozenset(sys.stdlib_module_names)
 # package -> (allowed top-level third-party packages, allowed wired subpackages)
 RULES: dict[str, tuple[frozenset[str], frozenset[str]]] = {
     "contract": (frozenset(), frozenset()),
-    "actor": (frozenset({"asyncua"}), frozenset({"contract", "actor"})),
+    # cryptography comes with asyncua; the SDK uses it for the test PKI and certificates.
+    "actor": (frozenset({"asyncua", "cryptography"}), frozenset({"contract", "actor"})),
     "sim": (
         frozenset({"asyncua", "ruamel", "pydantic"}),
         frozenset({"contract", "actor", "sim"}),

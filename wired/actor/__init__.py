@@ -17,11 +17,14 @@ from wired.actor.access import Account, UserDirectory, hash_password
 from wired.actor.bootstrap import endpoint_url, new_server, stop_server
 from wired.actor.definitions import CapabilityDefinition, DefinitionRegistry, Member, MemberKind
 from wired.actor.host import Actor, ActorHost, Capability, OnChange, WiringChange
+from wired.actor.pki import create_pki
 from wired.actor.remote import ActiveWire, RemoteCapability
+from wired.actor.security import SECURE_POLICIES, secure_server, wiring_client_setup
 from wired.actor.store import StoreIssue
 from wired.actor.wire import Refused, Wire
 
 __all__ = [
+    "SECURE_POLICIES",
     "Account",
     "ActiveWire",
     "Actor",
@@ -38,8 +41,11 @@ __all__ = [
     "UserDirectory",
     "Wire",
     "WiringChange",
+    "create_pki",
     "endpoint_url",
     "hash_password",
     "new_server",
+    "secure_server",
     "stop_server",
+    "wiring_client_setup",
 ]

@@ -8,6 +8,9 @@ is written as ``NAME.dat``/``NAME.dir``: the cache would be rebuilt on every sta
 build it once, atomically, then leave an empty marker file under the exact name.
 
 Stopping a server waits up to a second for its clock task to wake; we cancel that task.
+
+``new_server(certificate=, private_key=, trust=)`` returns a secured server: see
+``wired.actor.security``.
 """
 
 from __future__ import annotations
@@ -41,9 +44,14 @@ async def ensure_address_space_cache(cache_dir: Path) -> Path:
     data file on every read).
     """
     shelf = cache_dir / CACHE_BASENAME
-    lock = await asyncio.to_thread(_lock_exclusive, cache_dir)
+    if shelf.is_file():
+        return shelf
+    # Poll a non-blocking lock rather than block a worker thread on it: asyncua itself
+    # needs worker threads to build the cache, and with every worker blocked on the lock
+    # concurrent callers would deadlock the holder.
+    lock = await _lock_exclusive(cache_dir)
     try:
-        if await asyncio.to_thread(shelf.is_file):
+        if shelf.is_file():
             return shelf
         workdir = Path(await asyncio.to_thread(tempfile.mkdtemp, ".build", "", cache_dir))
         try:
@@ -65,12 +73,16 @@ def _install(workdir: Path, cache_dir: Path, shelf: Path) -> None:
     shelf.touch()
 
 
-def _lock_exclusive(cache_dir: Path) -> int:
+async def _lock_exclusive(cache_dir: Path) -> int:
     """Hold an exclusive flock on the cache's lock file; closing the descriptor releases it."""
-    cache_dir.mkdir(parents=True, exist_ok=True)
+    cache_dir.mkdir(parents=True, exist_ok=True)  # noqa: ASYNC240
     fd = os.open(cache_dir / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
-    fcntl.flock(fd, fcntl.LOCK_EX)
-    return fd
+    while True:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return fd
+        except BlockingIOError:
+            await asyncio.sleep(0.02)
 
 
 async def new_server(
@@ -79,21 +91,39 @@ async def new_server(
     host: str = "127.0.0.1",
     port: int = 0,
     cache_dir: Path | None = None,
-    security: Sequence[ua.SecurityPolicyType] = (ua.SecurityPolicyType.NoSecurity,),
+    security: Sequence[ua.SecurityPolicyType] | None = None,
+    certificate: Path | None = None,
+    private_key: Path | None = None,
+    trust: Sequence[Path] = (),
 ) -> Server:
     """An initialised (not yet started) asyncua server on ``host:port`` using the cache.
 
-    ``security`` defaults to no security, said explicitly rather than asyncua's default
-    list of policies that cannot work without a certificate.
+    Without ``certificate`` the server is unsecured (``security`` defaults to NoSecurity,
+    said explicitly rather than asyncua's default list of policies that cannot work
+    without a certificate). With ``certificate``, ``private_key`` and ``trust`` (folders of
+    trusted CA or client certificates) it is secured as ``secure_server`` says.
     """
     shelf = await ensure_address_space_cache(cache_dir or default_cache_dir())
     server = Server()
     await server.init(shelf_file=shelf)
     server.set_server_name(name)
     server.set_endpoint(f"opc.tcp://{host}:{port}/")
-    server.set_security_policy(list(security))
     # Anonymous only until the vendor enables users (ActorHost.attach(users=...) does).
     server.set_identity_tokens([ua.AnonymousIdentityToken])
+    if certificate is None and private_key is None:
+        server.set_security_policy(list(security or (ua.SecurityPolicyType.NoSecurity,)))
+        return server
+    if certificate is None or private_key is None:
+        raise ValueError("a secured server needs both a certificate and a private key")
+    from wired.actor.security import SECURE_POLICIES, secure_server
+
+    await secure_server(
+        server,
+        certificate=certificate,
+        private_key=private_key,
+        trust=trust,
+        policies=security or SECURE_POLICIES,
+    )
     return server
 
 

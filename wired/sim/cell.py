@@ -30,6 +30,7 @@ from wired.sim.plotter import Plotter
 from wired.sim.protocol import SYNC_SERVER_ID, Leg, Side
 from wired.sim.routing import Layout
 from wired.sim.runner import Runner, ServerFactory
+from wired.sim.security import CellSecurity
 from wired.sim.sides import SideWorker
 from wired.sim.stations import InputStation, OutputStation
 from wired.sim.status import CellView, MachineView, SideView
@@ -83,8 +84,10 @@ class Cell:
         ports: PortMode,
         proxies: bool,
         factory: ServerFactory,
+        security: CellSecurity | None = None,
     ) -> None:
         self.topology = topology
+        self.security = security
         self.physics = Physics(Layout.of(topology.layout))
         self.incident_log = IncidentLog()
         self.machines: dict[str, Machine] = {}
@@ -104,6 +107,7 @@ class Cell:
                 proxy=proxies,
                 factory=factory,
                 check_timeout=topology.timing.call_timeout,
+                security=security.machine(spec.id) if security else None,
             )
 
     def _machine(
@@ -350,6 +354,7 @@ async def start_cell(
     timing: Timing | None = None,
     proxies: bool = True,
     factory: ServerFactory | None = None,
+    security: CellSecurity | None = None,
 ) -> AsyncIterator[Cell]:
     """Start every machine of ``topology`` (default: the paper's cell), yield, stop them all.
 
@@ -357,6 +362,7 @@ async def start_cell(
     ``state_dir``: where machines persist their wirings (a temporary folder when None).
     ``timing``: replaces the topology's timing. ``proxies``: False saves a socket per
     machine but disables latency injection. ``factory``: share one between cells of a process.
+    ``security``: the secured variant (wired/sim/security.py); None: unsecured, anonymous.
     """
     if topology is None:
         topology = default_topology_path()
@@ -373,6 +379,7 @@ async def start_cell(
             ports=ports,
             proxies=proxies,
             factory=factory or ServerFactory(),
+            security=security,
         )
         async with asyncio.TaskGroup() as group:
             try:

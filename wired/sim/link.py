@@ -15,6 +15,7 @@ from typing import Any
 
 from asyncua import Client, ua
 
+from wired.actor.remote import ClientSetup
 from wired.sim.protocol import Direction, Pallet, Reply
 
 SESSION_TIMEOUT_MS = 30_000
@@ -28,8 +29,17 @@ class LinkError(Exception):
 class Link:
     """One side's connection to the provider its wire names."""
 
-    def __init__(self, *, endpoint: str, members: Mapping[str, str], timeout: float) -> None:
+    def __init__(
+        self,
+        *,
+        endpoint: str,
+        members: Mapping[str, str],
+        timeout: float,
+        client_setup: ClientSetup | None = None,
+    ) -> None:
         self.endpoint = endpoint
+        self.client_setup = client_setup
+        """Security for the link's client (the secured cell); None: unsecured."""
         self.members = dict(members)
         self.timeout = timeout
         self._client: Client | None = None
@@ -50,6 +60,8 @@ class Link:
             client.session_timeout = SESSION_TIMEOUT_MS
             try:
                 async with asyncio.timeout(self.timeout):
+                    if self.client_setup is not None:
+                        await self.client_setup(client)
                     await client.connect()
                     for name in ("Initiate", "Start"):
                         parent = await client.get_node(self.members[name]).get_parent()

@@ -15,6 +15,7 @@ from typing import ClassVar
 from asyncua import Server
 
 from wired.actor import ActorHost, Capability
+from wired.actor.remote import ClientSetup
 from wired.sim.incidents import IncidentLog
 from wired.sim.physics import Physics
 from wired.sim.topology import Kind, Timing
@@ -24,6 +25,8 @@ class Machine(abc.ABC):
     """One machine of the cell."""
 
     kind: ClassVar[Kind]
+    client_setup: ClientSetup | None = None
+    """How this machine's clients to other machines are secured (the secured cell)."""
     namespace_uri: ClassVar[str]
 
     def __init__(

@@ -21,6 +21,7 @@ from wired.actor.host import STORE_FILE
 from wired.sim.machine import Machine
 from wired.sim.protocol import SYNC
 from wired.sim.proxy import LatencyProxy
+from wired.sim.security import MachineSecurity
 
 log = logging.getLogger(__name__)
 
@@ -31,10 +32,21 @@ class ServerFactory:
     def __init__(self) -> None:
         self._lock = asyncio.Lock()
 
-    async def new(self, *, name: str, host: str, port: int) -> Server:
-        """An initialised (not started) server on ``host:port``."""
+    async def new(
+        self, *, name: str, host: str, port: int, security: MachineSecurity | None = None
+    ) -> Server:
+        """An initialised (not started) server on ``host:port``, secured if asked."""
         async with self._lock:
-            return await new_server(name=name, host=host, port=port)
+            if security is None:
+                return await new_server(name=name, host=host, port=port)
+            return await new_server(
+                name=name,
+                host=host,
+                port=port,
+                certificate=security.certificate,
+                private_key=security.private_key,
+                trust=security.trust,
+            )
 
 
 class Runner:
@@ -50,8 +62,10 @@ class Runner:
         proxy: bool,
         factory: ServerFactory,
         check_timeout: float,
+        security: MachineSecurity | None = None,
     ) -> None:
         self.machine = machine
+        self.security = security
         self.host = host
         self.port = port
         """The public port: the proxy's, or the server's without a proxy (0: not yet bound)."""
@@ -79,10 +93,20 @@ class Runner:
         if self.server is not None:
             raise RuntimeError(f"{self.machine.id} is already running")
         server_port = 0 if self.proxy is not None else self.port
-        server = await self.factory.new(name=self.machine.id, host=self.host, port=server_port)
-        sdk = await ActorHost.attach(
-            server, state_dir=self.state_dir, definitions=[SYNC], check_timeout=self.check_timeout
+        secured = self.security
+        server = await self.factory.new(
+            name=self.machine.id, host=self.host, port=server_port, security=secured
         )
+        sdk = await ActorHost.attach(
+            server,
+            state_dir=self.state_dir,
+            definitions=[SYNC],
+            check_timeout=self.check_timeout,
+            users=secured.users if secured else None,
+            client_setup=secured.client_setup(self.check_timeout) if secured else None,
+        )
+        if secured is not None:
+            self.machine.client_setup = secured.client_setup(self.check_timeout)
         await self.machine.build(server, sdk)
         await server.start()
         try:

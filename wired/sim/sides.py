@@ -200,6 +200,7 @@ class SideWorker:
                     endpoint=wire.wire.remote_endpoint,
                     members=wire.members,
                     timeout=self.turntable.timing.call_timeout,
+                    client_setup=self.turntable.client_setup,
                 )
         for old in [link for link in self._retired if link.users == 0]:
             self._retired.remove(old)

@@ -1,0 +1,173 @@
+"""Actor servers that die, forget, crawl or flap under a running daemon: safe, calm, converged.
+
+Every test runs ``wired run`` as a process against the simulated cell on loopback, with a
+per-server timeout of 1 s and a resync of 5 s in the spec. Throughout, a watch samples the
+actors every 20 ms: no exclusive provider (every plotter, input and output station has
+MaxWirings=1) is ever the wire target of two turntable sides. After each fault the cell
+converges within ``CONVERGE_WITHIN`` seconds of the fault's end, the listings over OPC UA
+are exactly the correct wiring, and no server received more than ``CALL_BOUND`` wiring
+calls in any 60 s window.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import AsyncIterator
+from pathlib import Path
+
+import pytest
+
+from tests.e2e.harness import Daemon, running_daemon, wires_of
+from tests.faults.support import (
+    CALL_BOUND,
+    busiest_minute,
+    calls,
+    converged,
+    exclusive_violations,
+    expected_listing,
+    opcua_listing,
+    spec_for,
+    watching,
+    wired_part,
+)
+from wired.sim.cell import Cell, start_cell
+
+CONVERGE_WITHIN = 40.0
+"""Seconds from the end of a fault to a converged cell: the pool's reconnect backoff (at most
+30 s) plus one resync (5 s) and a margin."""
+
+
+@pytest.fixture
+async def cell() -> AsyncIterator[Cell]:
+    async with start_cell() as running:
+        yield running
+
+
+async def settled(cell: Cell, daemon: Daemon, *, ended: float) -> float:
+    """Wait for convergence after a fault ended at ``ended``; check it and return the seconds."""
+    assert await cell.wait_until(lambda: converged(cell), within=CONVERGE_WITHIN), (
+        f"not converged within {CONVERGE_WITHIN} s: {[e['event'] for e in daemon.events][-20:]}"
+    )
+    took = time.monotonic() - ended
+    # The daemon also finishes the provider-side listings (the turntables' neighbour link).
+    want = wired_part(expected_listing(cell))
+    for _ in range(30):
+        if wired_part(await opcua_listing(cell)) == want:
+            break
+        await asyncio.sleep(0.5)
+    assert wired_part(await opcua_listing(cell)) == want
+    assert exclusive_violations(cell) == []
+    busiest = busiest_minute(calls(daemon))
+    assert max(busiest.values(), default=0) <= CALL_BOUND, busiest
+    return took
+
+
+@pytest.mark.parametrize("forget", [False, True], ids=["persisted", "forgotten"])
+async def test_turntable_dying_while_the_daemon_applies_is_rewired(
+    cell: Cell, tmp_path: Path, forget: bool
+) -> None:
+    """A turntable stopped between two SetWiring calls of a pass, restarted with or without its
+    stored wirings, ends correctly wired, never with two consumers on a plotter."""
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(spec_for(cell, [], timeout="5s"))
+    cell.set_latency("turntable1", 0.15)  # stretch the pass: six calls on turntable1
+    async with watching(cell) as watch, running_daemon(spec) as daemon:
+        spec.write_text(spec_for(cell, wires_of(cell), timeout="5s"))
+        await daemon.wait_for_event(
+            "wire.applied", within=20, where=lambda e: e["server"] == "turntable1"
+        )
+        await cell.stop_machine("turntable1", forget_wirings=forget)
+        assert not converged(cell)
+        await asyncio.sleep(2)
+        cell.set_latency("turntable1", 0)
+        await cell.start_machine("turntable1")
+        took = await settled(cell, daemon, ended=time.monotonic())
+        print(f"converged {took:.1f} s after the fault ended")
+    assert watch.violations == []
+    assert cell.conflicts == 0
+
+
+async def test_plotter_stopped_during_the_turntables_check_is_wired_once_back(
+    cell: Cell, tmp_path: Path
+) -> None:
+    """A plotter that dies while the turntable checks it for SetWiring fails that call only;
+    once it is back the side is wired to it, and nothing else was ever given to two sides."""
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(spec_for(cell, wires_of(cell, omit=["turntable1/NORTH_CLIENT"]), timeout="5s"))
+    async with watching(cell) as watch, running_daemon(spec) as daemon:
+        assert await cell.wait_until(
+            lambda: len(calls(daemon)) >= 9, within=20
+        )  # the other wires, so the next call is the one to plotter1
+        cell.set_latency("plotter1", 0.4)  # the turntable's check of plotter1 takes seconds
+        spec.write_text(spec_for(cell, wires_of(cell), timeout="5s"))
+        await daemon.wait_for_event(
+            "drift.detected", within=10, where=lambda e: e["capability"] == "NORTH_CLIENT"
+        )
+        await asyncio.sleep(0.5)  # the SetWiring is in flight, the check is connecting
+        await cell.stop_machine("plotter1")
+        await asyncio.sleep(2)
+        cell.set_latency("plotter1", 0)
+        await cell.start_machine("plotter1")
+        took = await settled(cell, daemon, ended=time.monotonic())
+        print(f"converged {took:.1f} s after the fault ended")
+    assert watch.violations == []
+    assert cell.conflicts == 0
+
+
+async def test_server_slower_than_the_call_timeout_is_not_hammered(
+    cell: Cell, tmp_path: Path
+) -> None:
+    """A plotter answering 1.5 s late (timeout 1 s) costs its wire only: the rest of the cell is
+    wired, the turntable is called calmly, and the wire is made once the plotter is quick."""
+    cell.set_latency("plotter2", 1.5)
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(spec_for(cell, wires_of(cell)))
+    async with watching(cell) as watch, running_daemon(spec) as daemon:
+        others = [p for p in cell.plan() if p.remote_machine != "plotter2"]
+        assert await cell.wait_until(
+            lambda: all(
+                cell.side(p.turntable, p.local_capability_id.split("_")[0]).wire is not None
+                for p in others
+            ),
+            within=20,
+        )
+        await asyncio.sleep(20)
+        slow = calls(daemon, since=time.time() - 20)
+        assert len([c for c in slow if c["server"] == "turntable1"]) <= 20, slow
+        cell.set_latency("plotter2", 0)
+        took = await settled(cell, daemon, ended=time.monotonic())
+        print(f"converged {took:.1f} s after the fault ended")
+    assert watch.violations == []
+    assert cell.conflicts == 0
+
+
+async def test_flapping_servers_for_30_seconds_do_not_make_the_daemon_thrash(
+    cell: Cell, tmp_path: Path
+) -> None:
+    """A plotter and a turntable going down and up every second for 30 s: the call bound holds,
+    no plotter ever has two consumers, and the cell converges after the flapping stops."""
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(spec_for(cell, wires_of(cell)))
+    async with watching(cell) as watch, running_daemon(spec) as daemon:
+        assert await cell.wait_until(lambda: converged(cell), within=20)
+        began = time.time()
+
+        async def flap(machine: str, offset: float) -> None:
+            await asyncio.sleep(offset)
+            stop_at = time.monotonic() + 30
+            while time.monotonic() < stop_at:
+                await cell.stop_machine(machine)
+                await asyncio.sleep(1)
+                await cell.start_machine(machine)
+                await asyncio.sleep(1)
+
+        async with asyncio.timeout(45):
+            await asyncio.gather(flap("plotter3", 0), flap("turntable2", 0.5))
+        took = await settled(cell, daemon, ended=time.monotonic())
+        during = calls(daemon, since=began)
+        busiest = busiest_minute(during)
+        assert max(busiest.values(), default=0) <= CALL_BOUND, busiest
+        print(f"flapping: {len(during)} calls, busiest minute {busiest}, converged in {took:.1f} s")
+    assert watch.violations == []
+    assert cell.conflicts == 0

@@ -1,0 +1,120 @@
+"""The daemon itself killed mid-plan, and many servers lost at once: no half-made wires, no herd."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import AsyncIterator
+from pathlib import Path
+
+import pytest
+
+from tests.e2e.harness import Daemon, running_daemon, wires_of
+from tests.faults.support import (
+    converged,
+    exclusive_violations,
+    expected_listing,
+    opcua_listing,
+    spec_for,
+    watching,
+    when,
+    wired_part,
+)
+from wired.sim.cell import Cell, start_cell
+
+
+@pytest.fixture
+async def cell() -> AsyncIterator[Cell]:
+    async with start_cell() as running:
+        yield running
+
+
+async def test_sigkill_in_the_middle_of_a_plan_leaves_no_duplicate_or_half_made_wire(
+    cell: Cell, tmp_path: Path
+) -> None:
+    """SIGKILL after the first calls of the commissioning plan; a new daemon converges, and every
+    capability lists exactly its correct wires, none twice, none half-made."""
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(spec_for(cell, [], timeout="5s"))
+    for turntable in ("turntable1", "turntable2"):
+        cell.set_latency(turntable, 0.15)  # ten calls now take seconds
+    async with watching(cell) as watch:
+        async with running_daemon(spec) as first:
+            spec.write_text(spec_for(cell, wires_of(cell), timeout="5s"))
+            await first.wait_for_event("wire.applied", within=20)
+            first.process.kill()
+            await first.process.wait()
+        made = len(first.named("wire.applied"))
+        assert 1 <= made < 10, f"the kill did not land mid-plan ({made} calls made)"
+        assert not converged(cell)
+        for turntable in ("turntable1", "turntable2"):
+            cell.set_latency(turntable, 0)
+        async with running_daemon(spec) as second:
+            assert await cell.wait_until(lambda: converged(cell), within=30)
+            want = wired_part(expected_listing(cell))
+            assert await _listing_becomes(cell, want, within=15)
+            assert len(second.named("wire.applied")) == 10 - made
+    print(f"sigkill: killed after {made} of 10 calls; the restart made the other {10 - made}")
+    assert watch.violations == []
+    assert exclusive_violations(cell) == []
+    assert cell.conflicts == 0
+
+
+async def _listing_becomes(cell: Cell, want: object, *, within: float) -> bool:
+    deadline = time.monotonic() + within
+    while time.monotonic() < deadline:
+        if wired_part(await opcua_listing(cell)) == want:
+            return True
+        await asyncio.sleep(0.5)
+    return False
+
+
+OTHERS = ("input1", "output1", "plotter1", "plotter2", "plotter3", "plotter4")
+
+
+async def _outage(cell: Cell, daemon: Daemon) -> tuple[list[float], float]:
+    """Stop the six non-turntable machines at once for 6 s, start them at once; return the
+    times (seconds after the restart) of each one's server.up, and the seconds to converge."""
+    assert await cell.wait_until(lambda: converged(cell), within=20)
+    await asyncio.gather(*(cell.stop_machine(m) for m in OTHERS))
+    await asyncio.sleep(6)
+    restarted = time.time()
+    await asyncio.gather(*(cell.start_machine(m) for m in OTHERS))
+    began = time.monotonic()
+
+    def back() -> list[dict[str, object]]:
+        return [
+            e for e in daemon.named("server.up") if e["server"] in OTHERS and when(e) >= restarted
+        ]
+
+    assert await cell.wait_until(lambda: len({e["server"] for e in back()}) == 6, within=40)
+    assert await cell.wait_until(lambda: converged(cell), within=10)
+    took = time.monotonic() - began
+    first: dict[str, float] = {}
+    for event in back():
+        first.setdefault(str(event["server"]), when(event) - restarted)
+    return sorted(first.values()), took
+
+
+async def test_many_servers_back_at_once_are_all_recovered(cell: Cell, tmp_path: Path) -> None:
+    """Six servers unreachable together and back together: each is up again in the daemon's
+    view, and the cell is converged, within 40 s."""
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(spec_for(cell, wires_of(cell)))
+    async with watching(cell) as watch, running_daemon(spec) as daemon:
+        ups, took = await _outage(cell, daemon)
+    print(f"outage: server.up at {[round(u, 3) for u in ups]} s, converged in {took:.1f} s")
+    assert watch.violations == []
+    assert cell.conflicts == 0
+
+
+async def test_many_servers_back_at_once_are_reconnected_spread_out(
+    cell: Cell, tmp_path: Path
+) -> None:
+    """Six servers back at the same instant are reconnected at jittered times spread over at
+    least 0.25 s, not in one burst."""
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(spec_for(cell, wires_of(cell)))
+    async with running_daemon(spec) as daemon:
+        ups, _ = await _outage(cell, daemon)
+    assert ups[-1] - ups[0] >= 0.25, f"server.up at {ups} s after the restart"

@@ -1,0 +1,1 @@
+"""Security: secured channels, certificates, users, and addresses never followed."""
