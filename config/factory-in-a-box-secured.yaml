@@ -14,42 +14,50 @@ servers:
   input1:
     endpoint: "opc.tcp://127.0.0.1:4840"
     security: {policy: Basic256Sha256, mode: SignAndEncrypt,
-               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem}
+               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem,
+               trustList: pki/trusted}
     credentials: {username: wired, passwordFile: pki/wired.password}
   output1:
     endpoint: "opc.tcp://127.0.0.1:4841"
     security: {policy: Basic256Sha256, mode: SignAndEncrypt,
-               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem}
+               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem,
+               trustList: pki/trusted}
     credentials: {username: wired, passwordFile: pki/wired.password}
   plotter1:
     endpoint: "opc.tcp://127.0.0.1:4842"
     security: {policy: Basic256Sha256, mode: SignAndEncrypt,
-               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem}
+               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem,
+               trustList: pki/trusted}
     credentials: {username: wired, passwordFile: pki/wired.password}
   plotter2:
     endpoint: "opc.tcp://127.0.0.1:4843"
     security: {policy: Basic256Sha256, mode: SignAndEncrypt,
-               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem}
+               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem,
+               trustList: pki/trusted}
     credentials: {username: wired, passwordFile: pki/wired.password}
   plotter3:
     endpoint: "opc.tcp://127.0.0.1:4844"
     security: {policy: Basic256Sha256, mode: SignAndEncrypt,
-               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem}
+               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem,
+               trustList: pki/trusted}
     credentials: {username: wired, passwordFile: pki/wired.password}
   plotter4:
     endpoint: "opc.tcp://127.0.0.1:4845"
     security: {policy: Basic256Sha256, mode: SignAndEncrypt,
-               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem}
+               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem,
+               trustList: pki/trusted}
     credentials: {username: wired, passwordFile: pki/wired.password}
   turntable1:
     endpoint: "opc.tcp://127.0.0.1:4846"
     security: {policy: Basic256Sha256, mode: SignAndEncrypt,
-               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem}
+               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem,
+               trustList: pki/trusted}
     credentials: {username: wired, passwordFile: pki/wired.password}
   turntable2:
     endpoint: "opc.tcp://127.0.0.1:4847"
     security: {policy: Basic256Sha256, mode: SignAndEncrypt,
-               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem}
+               certificate: pki/daemon/cert.pem, privateKey: pki/daemon/key.pem,
+               trustList: pki/trusted}
     credentials: {username: wired, passwordFile: pki/wired.password}
 wires:
   - {required: turntable1/WEST_CLIENT,  provided: input1/SyncServer}

@@ -49,6 +49,13 @@ from wired.spec.schema import Server, WiringSpec
 
 EXIT_OK, EXIT_ERROR, EXIT_CHANGES = 0, 1, 2
 
+ASYNCUA_POLICY = {
+    "Basic256Sha256": "Basic256Sha256",
+    "Aes128_Sha256_RsaOaep": "Aes128Sha256RsaOaep",
+    "Aes256_Sha256_RsaPss": "Aes256Sha256RsaPss",
+}
+"""The spec's policy names (the OPC UA specification's) to asyncua's security-string names."""
+
 
 def connection_settings(server: Server) -> ConnectionSettings:
     """The session settings of one spec server (secrets stay references)."""
@@ -61,12 +68,15 @@ def connection_settings(server: Server) -> ConnectionSettings:
         elif credentials.password_env is not None:
             password_ref = f"env:{credentials.password_env}"
     return ConnectionSettings(
-        security=None if security.policy == "None" else f"{security.policy},{security.mode}",
+        security=None
+        if security.policy == "None"
+        else f"{ASYNCUA_POLICY[security.policy]},{security.mode}",
         certificate=Path(security.certificate) if security.certificate else None,
         private_key=Path(security.private_key) if security.private_key else None,
         server_certificate=Path(security.server_certificate)
         if security.server_certificate
         else None,
+        trust_list=Path(security.trust_list) if security.trust_list else None,
         username=credentials.username if credentials else None,
         password_ref=password_ref,
     )

@@ -138,3 +138,22 @@ def _topology_machines() -> list[object]:
     from wired.sim.topology import default_topology_path, load_topology
 
     return list(load_topology(default_topology_path()).machines)
+
+
+async def test_daemon_refuses_servers_whose_certificate_it_does_not_trust(tmp_path: Path) -> None:
+    """With trustList naming another CA, the daemon opens no session and wires nothing."""
+    pki = create_pki(tmp_path / "pki", [m.id for m in _topology_machines()])
+    (tmp_path / "pki" / "wired.password").write_text(SECRET + "\n")
+    stranger = create_pki(tmp_path / "other", ["nobody"])
+    async with start_cell(security=CellSecurity(pki, users=USERS)) as cell:
+        text = secured_spec(cell, tmp_path / "pki").replace(
+            f"trustList: {tmp_path / 'pki'}/trusted", f"trustList: {stranger.trust_dir}"
+        )
+        assert str(stranger.trust_dir) in text
+        spec = tmp_path / "spec.yaml"
+        spec.write_text(text)
+        async with running_daemon(spec) as daemon:
+            await daemon.wait_for_event("server.down", within=20)
+            await asyncio.sleep(2)
+            assert daemon.named("wire.applied") == []
+        assert cell.side("turntable1", "NORTH").wire is None

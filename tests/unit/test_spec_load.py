@@ -217,3 +217,19 @@ def test_structured_garbage_is_rejected_cleanly(document: dict[str, object]) -> 
     except SpecRejected as rejection:
         assert rejection.errors
         assert all(str(e).startswith("fuzz.yaml:") for e in rejection.errors)
+
+
+def test_yaml_merge_keys_load_with_positions() -> None:
+    """A spec using an anchor and a merge key (<<: *x) loads, and errors in it are located."""
+    text = ISSUE_EXAMPLE.replace(
+        '  plotter1:   {endpoint: "opc.tcp://127.0.0.1:4843"}',
+        '  plotter1: &common {endpoint: "opc.tcp://127.0.0.1:4843", timeout: 2s}\n'
+        '  plotter2:\n    <<: *common\n    endpoint: "opc.tcp://127.0.0.1:4844"',
+    )
+    loaded = load_spec_bytes(text.encode(), source="spec.yaml")
+    assert loaded.spec.servers["plotter2"].endpoint == "opc.tcp://127.0.0.1:4844"
+    assert loaded.spec.servers["plotter2"].timeout == "2s"
+    broken = text.replace("<<: *common", "<<: *common\n    suspend: maybe")
+    [error] = rejected(broken)
+    assert error.startswith("spec.yaml:")
+    assert "plotter2.suspend: must be true or false" in error

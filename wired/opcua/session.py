@@ -11,11 +11,15 @@ from __future__ import annotations
 import asyncio
 import contextlib
 from collections.abc import AsyncIterator
+from pathlib import Path
 from typing import Any, Protocol
 
 from asyncua import Client
+from asyncua.crypto.truststore import TrustStore
+from asyncua.crypto.validator import CertificateValidator, CertificateValidatorOptions
+from cryptography import x509
 
-from wired.opcua.settings import ConnectionSettings
+from wired.opcua.settings import ConnectionSettings, SettingsError
 
 SESSION_TIMEOUT_MS = 60_000
 """Asked of the server: a discovery lasts seconds, so a session we lose is freed soon."""
@@ -38,10 +42,21 @@ class Session(Protocol):
 
 
 async def configure(client: Client, settings: ConnectionSettings) -> None:
-    """Apply security and user to a client that is not connected yet."""
+    """Apply security, trust and user to a client that is not connected yet."""
     security = settings.security_string()
     if security is not None:
+        if settings.certificate is not None:
+            # The server checks that our ApplicationUri is the one our certificate names.
+            client.application_uri = certificate_uri(settings.certificate)
         await client.set_security_string(security)
+        if settings.trust_list is not None:
+            store = TrustStore([settings.trust_list], [])
+            await store.load()
+            options = (
+                CertificateValidatorOptions.TRUSTED_VALIDATION
+                | CertificateValidatorOptions.PEER_SERVER
+            )
+            client.certificate_validator = CertificateValidator(options, store)
     if settings.username is not None:
         client.set_user(settings.username)
         password = settings.password()
@@ -74,3 +89,18 @@ async def close_quietly(client: Client) -> None:
             await client.disconnect()
     except Exception:  # the scan already has its answer; a failed goodbye changes nothing
         client.disconnect_socket()
+
+
+def certificate_uri(certificate: Path) -> str:
+    """The ApplicationUri a certificate names (its first SubjectAltName URI)."""
+    data = certificate.read_bytes()
+    loaded = (
+        x509.load_pem_x509_certificate(data)
+        if data.lstrip().startswith(b"-----")
+        else x509.load_der_x509_certificate(data)
+    )
+    names = loaded.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    uris = names.get_values_for_type(x509.UniformResourceIdentifier)
+    if not uris:
+        raise SettingsError(f"{certificate} names no ApplicationUri (SubjectAltName URI)")
+    return str(uris[0])

@@ -34,6 +34,8 @@ class ConnectionSettings:
     certificate: Path | None = None
     private_key: Path | None = None
     server_certificate: Path | None = None
+    trust_list: Path | None = None
+    """A folder of trusted CA or server certificates: servers presenting others are refused."""
     username: str | None = None
     password_ref: str | None = None
 

@@ -95,8 +95,7 @@ class _Builder:
                 if not isinstance(key, str | int | float | bool) or key is None:
                     raise SpecError(self._at(path), dotted(path), "a key must be a plain value")
                 child = (*path, str(key))
-                key_pos = node.lc.key(key)
-                value_pos = node.lc.value(key)
+                key_pos, value_pos = _positions(node, key)
                 self.keys[child] = (key_pos[0], key_pos[1])
                 self.values[child] = (value_pos[0], value_pos[1])
                 result[str(key)] = self.plain(value, child)
@@ -118,6 +117,16 @@ class _Builder:
     def _at(self, path: Path) -> Location:
         line, column = self.values.get(path, (0, 0))
         return Location(self.source, line + 1, column + 1)
+
+
+def _positions(node: CommentedMap, key: Any) -> tuple[tuple[int, int], tuple[int, int]]:
+    """Where a key and its value stand; a key merged in (``<<: *anchor``) has no position
+    of its own in ruamel, so it takes the mapping's."""
+    try:
+        return tuple(node.lc.key(key)), tuple(node.lc.value(key))
+    except (KeyError, TypeError):
+        here = (node.lc.line, node.lc.col)
+        return here, here
 
 
 def dotted(path: Path) -> str:

@@ -75,6 +75,8 @@ class Security(_Strict):
     certificate: str | None = None
     private_key: str | None = Field(default=None, alias="privateKey")
     server_certificate: str | None = Field(default=None, alias="serverCertificate")
+    trust_list: str | None = Field(default=None, alias="trustList")
+    """A folder of trusted CA or server certificates; servers presenting others are refused."""
 
     @model_validator(mode="after")
     def _consistent(self) -> Security:
