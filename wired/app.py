@@ -92,6 +92,11 @@ def spec_endpoints(path: str) -> list[str]:
     return [server.endpoint for server in load_spec(Path(path)).spec.servers.values()]
 
 
+def spec_settings(path: str) -> dict[str, ConnectionSettings]:
+    """Each listed endpoint's session settings (for ``wired discover --spec``)."""
+    return settings_by_endpoint(load_spec(Path(path)).spec)
+
+
 # --------------------------------------------------------------------------- validate
 
 

@@ -79,12 +79,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; return its exit code."""
     args_list = list(sys.argv[1:] if argv is None else argv)
     if args_list and args_list[0] == "discover":
-        from wired.app import spec_endpoints
+        from wired.app import spec_endpoints, spec_settings
         from wired.render.command import discover_main
         from wired.spec import SpecRejected
 
         try:
-            return discover_main(args_list[1:], spec_endpoints=spec_endpoints)
+            return discover_main(
+                args_list[1:], spec_endpoints=spec_endpoints, spec_settings=spec_settings
+            )
         except SpecRejected as rejection:
             print(rejection)
             return 1

@@ -85,3 +85,18 @@ def test_plan_json_is_versioned_and_complete() -> None:
         "+",
     )
     assert document["summary"] == {"add": 1, "change": 0, "remove": 0}
+
+
+def test_discover_with_spec_uses_its_security_settings() -> None:
+    """`wired discover --spec` gets each server's policy, certificate, trust list and user."""
+    from wired.app import spec_settings
+
+    settings = spec_settings(str(CONFIG / "factory-in-a-box-secured.yaml"))
+    one = settings["opc.tcp://127.0.0.1:4846"]
+    assert (
+        one.security_string()
+        == "Basic256Sha256,SignAndEncrypt,pki/daemon/cert.pem,pki/daemon/key.pem"
+    )
+    assert one.trust_list == Path("pki/trusted")
+    assert one.username == "wired"
+    assert one.password_ref == "file:pki/wired.password"

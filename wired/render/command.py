@@ -11,12 +11,12 @@ import argparse
 import asyncio
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import NoReturn, TextIO
 
 from wired.model.cell import Cell, FindingKind
 from wired.opcua.discovery import discover
-from wired.opcua.settings import DiscoveryOptions
+from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
 from wired.render.dot import render_dot
 from wired.render.json_document import render_json
 from wired.render.mermaid import render_mermaid
@@ -32,6 +32,8 @@ FORMATS = ("tree", "json", "dot", "mermaid", "svg")
 
 SpecEndpoints = Callable[[str], Sequence[str]]
 """Hook for ``--spec SPEC``: the endpoints of the servers a desired-state spec lists."""
+SpecSettings = Callable[[str], Mapping[str, ConnectionSettings]]
+"""Hook for ``--spec SPEC``: each listed endpoint's security and user settings."""
 
 
 class _UsageError(Exception):
@@ -107,6 +109,7 @@ def discover_main(
     argv: list[str],
     *,
     spec_endpoints: SpecEndpoints | None = None,
+    spec_settings: SpecSettings | None = None,
     stdout: TextIO | None = None,
     stderr: TextIO | None = None,
 ) -> int:
@@ -120,10 +123,13 @@ def discover_main(
         if args.timeout <= 0 or args.concurrency < 1 or args.max_nodes < 1:
             raise _UsageError("--timeout, --concurrency and --max-nodes must be positive")
         endpoints = list(args.endpoints)
+        settings: dict[str, ConnectionSettings] = {}
         if args.spec is not None:
             if spec_endpoints is None:
                 raise _UsageError("--spec is not available yet: list the endpoints instead")
             endpoints += list(spec_endpoints(args.spec))
+            if spec_settings is not None:
+                settings.update(spec_settings(args.spec))
         if not endpoints:
             raise _UsageError("name at least one ENDPOINT (or --spec SPEC)")
     except _UsageError as exc:
@@ -135,7 +141,7 @@ def discover_main(
     options = DiscoveryOptions(
         timeout=args.timeout, concurrency=args.concurrency, max_nodes=args.max_nodes
     )
-    cell = asyncio.run(discover(endpoints, options=options))
+    cell = asyncio.run(discover(endpoints, options=options, settings=settings))
     try:
         text = render(cell, fmt, colour=fmt == "tree" and _wants_colour(out))
     except GraphvizError as exc:
