@@ -281,6 +281,8 @@ async def run_daemon(options: RunOptions) -> int:
         effector=edges,
         queue=WorkQueue(clock=time.monotonic),
         throttle=Throttle(clock=time.monotonic),
+        on_step=reporter.step,
+        on_plan=reporter.planned,
     )
     daemon = Daemon(
         settings=DaemonSettings(spec_path=options.spec_path, dry_run=options.dry_run),

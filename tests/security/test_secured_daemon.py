@@ -61,13 +61,17 @@ def count_refused_calls(cell: Cell) -> Callable[[], int]:
     return lambda: refused[0]
 
 
-async def test_daemon_commissions_the_secured_cell(tmp_path: Path) -> None:
-    """Over SignAndEncrypt only, with a file-held password, the daemon wires the whole cell."""
+@pytest.mark.parametrize("policy", ["Basic256Sha256", "Aes256_Sha256_RsaPss"])
+async def test_daemon_commissions_the_secured_cell(tmp_path: Path, policy: str) -> None:
+    """Over SignAndEncrypt only, with a file-held password, the daemon wires the whole cell,
+    with Basic256Sha256 and with an Aes policy named as the spec names it."""
     pki = create_pki(tmp_path / "pki", [m.id for m in _topology_machines()])
     (tmp_path / "pki" / "wired.password").write_text(SECRET + "\n")
     async with start_cell(security=CellSecurity(pki, users=USERS)) as cell:
         spec = tmp_path / "spec.yaml"
-        spec.write_text(secured_spec(cell, tmp_path / "pki"))
+        text = secured_spec(cell, tmp_path / "pki")
+        spec.write_text(text.replace("policy: Basic256Sha256", f"policy: {policy}"))
+        assert f"policy: {policy}" in spec.read_text()
         async with running_daemon(spec) as daemon:
             assert await cell.wait_until(lambda: cell.counters().finished > 1, within=60)
             assert len(daemon.named("wire.applied")) >= 8

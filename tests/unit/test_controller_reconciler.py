@@ -208,3 +208,44 @@ async def test_a_call_that_answers_good_but_changes_nothing_backs_off() -> None:
         clock.now += 0.1
     assert len(world.calls) <= 5
     world.execute = real  # type: ignore[method-assign]
+
+
+async def test_events_say_drift_before_its_repair_and_metrics_count_calls() -> None:
+    """A pass logs drift.detected before the wire.applied that repairs it, then
+    drift.resolved on the pass that sees it gone; each call is counted by result."""
+    from prometheus_client import CollectorRegistry
+    from structlog.testing import capture_logs
+
+    from wired.controller.report import Reporter
+    from wired.observability.events import EventLog
+    from wired.observability.logging import get_logger
+    from wired.observability.metrics import Metrics
+
+    world, clock = lab(), Clock()
+    d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
+    registry = CollectorRegistry()
+    metrics = Metrics(registry=registry, drift_kinds=["MissingWire"])
+    with capture_logs() as logs:
+        reporter = Reporter(
+            metrics=metrics,
+            events=EventLog(log=get_logger("wired")),
+            status=StatusBook(name="cell"),
+            wall=clock,
+        )
+        queue = WorkQueue(clock=clock, rng=random.Random(7))
+        r = Reconciler(
+            observer=world,
+            effector=world,
+            queue=queue,
+            clock=clock,
+            on_step=reporter.step,
+            on_plan=reporter.planned,
+        )
+        for _ in range(2):
+            reporter.pass_done(await r.reconcile(d), d, generation=1, trigger="test")
+    names = [e["event"] for e in logs if e["event"].startswith(("drift.", "wire."))]
+    assert names == ["drift.detected", "wire.applied", "drift.resolved"]
+    ok = registry.get_sample_value(
+        "wired_wiring_calls_total", {"method": "SetWiring", "result": "ok"}
+    )
+    assert ok == 1.0

@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 import uuid
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 from wired.controller.queue import Hold, WorkQueue
@@ -50,6 +50,7 @@ class Step:
     """Why it was not called (backing off, permanent failure, dry run, no room now)."""
     duration: float = 0.0
     """Seconds the call took."""
+    reconcile_id: str = ""
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,6 +90,9 @@ class Reconciler:
     clock: Callable[[], float] = time.monotonic
     wall: Callable[[], float] = time.time
     on_step: Callable[[Step], None] = field(default=lambda step: None)
+    """Told of each step as it happens (events carry the time of the call)."""
+    on_plan: Callable[[str, Plan], None] = field(default=lambda reconcile_id, plan: None)
+    """Told of each plan before its calls (drift is reported before its repair)."""
     _streaks: dict[tuple[object, ...], int] = field(default_factory=dict)
     """How many passes in a row an action answered Good and was planned again."""
 
@@ -110,11 +114,13 @@ class Reconciler:
         discovered = self.clock()
         actual = actual_from_cell(cell, desired)
         the_plan = plan(desired, actual)
+        self.on_plan(reconcile_id, the_plan)
         model = actual
         self._no_effect(the_plan.actions, generation, actual)
         steps: list[Step] = []
         for action in the_plan.actions:
             step = await self._step(desired, model, action, generation=generation, dry_run=dry_run)
+            step = replace(step, reconcile_id=reconcile_id)
             steps.append(step)
             self.on_step(step)
             if step.outcome is not None and step.outcome.ok:

@@ -10,10 +10,10 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from wired.controller.reconciler import PassReport
+from wired.controller.reconciler import PassReport, Step
 from wired.controller.status import StatusBook
 from wired.model.desired import Desired, Ref
-from wired.model.plan import DriftKind, capacity
+from wired.model.plan import DriftKind, Plan, capacity
 from wired.observability.events import EventLog
 from wired.observability.metrics import Metrics, StateSnapshot
 from wired.spec import LoadedSpec, SpecRejected
@@ -86,37 +86,16 @@ class Reporter:
         self.metrics.discovery_duration.observe(report.discovery_duration)
         if not failed:
             self.metrics.last_success.set(self.wall())
-        self._drift_events(report)
-        for step in report.steps:
-            if step.outcome is None:
-                continue
-            outcome = step.outcome
-            kind = "ok" if outcome.ok else ("permanent" if outcome.permanent else "retryable")
-            self.metrics.wiring_calls.labels(method=outcome.method, result=kind).inc()
-            self.metrics.wiring_call_duration.labels(method=outcome.method).observe(step.duration)
-            target = step.action.target
-            name = "wire.applied" if outcome.ok else "wire.failed"
-            self.events.emit(
-                name,
-                key=f"call:{target}:{step.action.op}:{step.action.remote}",
-                server=target.server,
-                capability=target.capability,
-                reconcile_id=report.reconcile_id,
-                action=step.action.describe(),
-                status=outcome.status,
-                reason=outcome.reason,
-                message=outcome.message,
-                permanent=outcome.permanent,
-            )
         self._server_events(report, desired)
         self.status.record(report, desired, now=self.wall())
         self.metrics.queue_depth.set(self._queue_depth(report))
         self.metrics.observe_state(self._snapshot(report, desired))
         self.metrics.ready.set(1)
 
-    def _drift_events(self, report: PassReport) -> None:
+    def planned(self, reconcile_id: str, plan: Plan) -> None:
+        """A pass has planned: report drift as found and drift that is gone (before calls)."""
         keys = set()
-        for drift in report.plan.drift:
+        for drift in plan.drift:
             key = f"drift:{drift.ref}:{drift.kind}"
             keys.add(key)
             self.events.emit(
@@ -124,7 +103,7 @@ class Reporter:
                 key=key,
                 server=drift.ref.server,
                 capability=drift.ref.capability,
-                reconcile_id=report.reconcile_id,
+                reconcile_id=reconcile_id,
                 kind=str(drift.kind),
                 message=drift.message,
             )
@@ -137,11 +116,33 @@ class Reporter:
                 key=f"resolved:{ref}:{kind}",
                 server=ref.server,
                 capability=ref.capability,
-                reconcile_id=report.reconcile_id,
+                reconcile_id=reconcile_id,
                 kind=kind,
             )
             self.events.forget(f"resolved:{ref}:{kind}")
         self._drift_keys = keys
+
+    def step(self, step: Step) -> None:
+        """One call of a pass, as it happens: its metrics and its event."""
+        if step.outcome is None:
+            return
+        outcome = step.outcome
+        kind = "ok" if outcome.ok else ("permanent" if outcome.permanent else "retryable")
+        self.metrics.wiring_calls.labels(method=outcome.method, result=kind).inc()
+        self.metrics.wiring_call_duration.labels(method=outcome.method).observe(step.duration)
+        target = step.action.target
+        self.events.emit(
+            "wire.applied" if outcome.ok else "wire.failed",
+            key=f"call:{target}:{step.action.op}:{step.action.remote}",
+            server=target.server,
+            capability=target.capability,
+            reconcile_id=step.reconcile_id,
+            action=step.action.describe(),
+            status=outcome.status,
+            reason=outcome.reason,
+            message=outcome.message,
+            permanent=outcome.permanent,
+        )
 
     def _server_events(self, report: PassReport, desired: Desired) -> None:
         reachable = {s.endpoint: s for s in report.cell.servers}
