@@ -196,6 +196,13 @@ async def test_control_endpoints(cell: Cell, tmp_path: Path) -> None:
         document = await daemon.status()
         assert document["kind"] == "WiringStatus"
         assert {w["required"] for w in document["wires"]} >= {"turntable1/NORTH_CLIENT"}
+        status = await asyncio.create_subprocess_exec(
+            WIRED, "status", "--url", daemon.url, stdout=asyncio.subprocess.PIPE
+        )
+        out, _ = await asyncio.wait_for(status.communicate(), timeout=30)
+        assert status.returncode in (0, 2)  # Ready, or a pass still settling
+        assert "turntable1/NORTH_CLIENT" in out.decode()
+        assert "Ready:" in out.decode()
         started = asyncio.get_running_loop().time()
         daemon.process.send_signal(signal.SIGTERM)
         assert await asyncio.wait_for(daemon.process.wait(), timeout=10) == 0
