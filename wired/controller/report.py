@@ -43,6 +43,7 @@ class Reporter:
         self.metrics.spec_generation.set(generation)
         self.metrics.spec_loaded_timestamp.set(self.wall())
         self.metrics.set_servers(sorted(desired.endpoints))
+        self.metrics.set_suspended(sorted(desired.endpoints), desired.suspended_servers)
         self.status.generation = generation
         self.status.spec_error = None
         self.events.emit(

@@ -202,6 +202,12 @@ class Metrics:
             "Unix time of the last reconcile pass that succeeded; 0 before the first.",
             registry=registry,
         )
+        self.server_suspended = Gauge(
+            "wired_server_suspended",
+            "1 for a server the spec suspends (left alone on purpose), else 0.",
+            ["server"],
+            registry=registry,
+        )
         self.ready = Gauge(
             "wired_ready", "Whether the daemon is ready (1) or not (0).", registry=registry
         )
@@ -224,6 +230,13 @@ class Metrics:
     def observe_state(self, snapshot: StateSnapshot) -> None:
         """Make ``snapshot`` what the current-state gauges report from the next scrape on."""
         self._state.snapshot = snapshot
+
+    def set_suspended(self, servers: Iterable[str], suspended: Iterable[str]) -> None:
+        """Which of the spec's servers are suspended (replaces the previous spec's)."""
+        held = set(suspended)
+        self.server_suspended.clear()
+        for name in servers:
+            self.server_suspended.labels(name).set(1 if name in held else 0)
 
     def set_servers(self, names: Iterable[str]) -> None:
         """Replace the known servers (on a spec reload); servers no longer named disappear."""

@@ -274,6 +274,13 @@ tests:
         values: "1 1 0x10"
       - series: 'wired_server_up{job="wired",instance="edge1",cell="c1",server="robot"}'
         values: "1x12"
+      # plotter9 is suspended in the spec and switched off: down, but no alert.
+      - series: 'wired_server_up{job="wired",instance="edge1",cell="c1",server="plotter9"}'
+        values: "0x12"
+      - series: 'wired_server_suspended{job="wired",instance="edge1",cell="c1",server="plotter9"}'
+        values: "1x12"
+      - series: 'wired_server_suspended{job="wired",instance="edge1",cell="c1",server="gripper"}'
+        values: "0x12"
     alert_rule_test:
       - eval_time: 3m
         alertname: WiredServerDown

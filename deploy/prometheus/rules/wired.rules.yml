@@ -120,7 +120,8 @@ groups:
           runbook_url: "file:///usr/share/doc/wired/operations.md#wiredspecrejected"
 
       - alert: WiredServerDown
-        expr: wired_server_up == 0
+        # A server suspended in the spec is switched off on purpose: no alert for it.
+        expr: wired_server_up == 0 unless on(job, instance, server) wired_server_suspended == 1
         for: 2m
         labels:
           severity: warning
