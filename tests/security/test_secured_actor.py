@@ -183,3 +183,34 @@ async def test_allow_list_refuses_an_unlisted_endpoint_without_contacting_it(
             await asyncio.sleep(0.5)
         assert bait.accepted == []
         assert robot.gripper_client.wires == {}
+
+
+async def test_wired_sim_runs_the_secured_cell_from_the_command_line(tmp_path: Path) -> None:
+    """`wired sim --pki DIR --password-file F` starts the secured cell and stops by itself."""
+    import subprocess
+    import sys
+
+    from wired.actor.pki import create_pki
+
+    names = ["input1", "output1", "plotter1", "plotter2", "plotter3", "plotter4"]
+    create_pki(tmp_path / "pki", [*names, "turntable1", "turntable2"])
+    (tmp_path / "pw").write_text("pw-1\n")
+    wired = str(Path(sys.executable).parent / "wired")
+    done = await asyncio.to_thread(
+        subprocess.run,
+        [
+            wired,
+            "sim",
+            "--pki",
+            str(tmp_path / "pki"),
+            "--password-file",
+            str(tmp_path / "pw"),
+            "--duration",
+            "1.5",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "8 machines up" in done.stdout

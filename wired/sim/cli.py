@@ -19,7 +19,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
+from wired.actor import Account, UserDirectory, hash_password
+from wired.actor.pki import Pki
+from wired.contract import WIRING_ROLE
 from wired.sim.cell import PortMode, start_cell
+from wired.sim.security import CellSecurity
 from wired.sim.status import render
 from wired.sim.topology import Topology, TopologyError, default_topology_path, load_topology
 from wired.sim.wiring import apply_plan
@@ -36,6 +40,9 @@ class Options:
     interval: float
     state_dir: Path | None
     verbose: bool
+    pki: Path | None = None
+    wiring_user: str = "wired"
+    password_file: Path | None = None
 
 
 def parse(argv: list[str] | None = None) -> Options:
@@ -69,6 +76,21 @@ def parse(argv: list[str] | None = None) -> Options:
         "--state-dir", type=Path, default=None, help="keep wirings here (default: temporary)"
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="log the simulator's events")
+    parser.add_argument(
+        "--pki",
+        type=Path,
+        default=None,
+        help="secure the cell with this PKI (made by `wired certs DIR --names <machines>`)",
+    )
+    parser.add_argument(
+        "--wiring-user", default="wired", help="with --pki: the user allowed to rewire"
+    )
+    parser.add_argument(
+        "--password-file",
+        type=Path,
+        default=None,
+        help="with --pki: the wiring user's password (first line); without, nobody may rewire",
+    )
     args = parser.parse_args(argv)
     return Options(
         topology=args.topology,
@@ -78,6 +100,9 @@ def parse(argv: list[str] | None = None) -> Options:
         interval=args.interval,
         state_dir=args.state_dir,
         verbose=args.verbose,
+        pki=args.pki,
+        wiring_user=args.wiring_user,
+        password_file=args.password_file,
     )
 
 
@@ -118,9 +143,25 @@ async def run(options: Options, *, out: TextIO = sys.stdout) -> int:
     return 1 if failed else 0
 
 
+def _security(options: Options) -> CellSecurity | None:
+    """The secured cell's settings, when ``--pki`` asks for one."""
+    if options.pki is None:
+        return None
+    accounts = []
+    if options.password_file is not None:
+        password = options.password_file.read_text(encoding="utf-8").splitlines()[0]
+        accounts.append(
+            Account(options.wiring_user, hash_password(password), frozenset({WIRING_ROLE}))
+        )
+    return CellSecurity(Pki(options.pki), users=UserDirectory(accounts))
+
+
 async def _serve(topology: Topology, options: Options, stop: asyncio.Event, out: TextIO) -> None:
     began = time.monotonic()
-    async with start_cell(topology, ports=options.ports, state_dir=options.state_dir) as cell:
+    security = _security(options)
+    async with start_cell(
+        topology, ports=options.ports, state_dir=options.state_dir, security=security
+    ) as cell:
         up = time.monotonic() - began
         print(f"{topology.name}: {len(cell.machines)} machines up in {up:.2f}s", file=out)
         for machine_id in cell.machines:
