@@ -245,7 +245,48 @@ async def test_events_say_drift_before_its_repair_and_metrics_count_calls() -> N
             reporter.pass_done(await r.reconcile(d), d, generation=1, trigger="test")
     names = [e["event"] for e in logs if e["event"].startswith(("drift.", "wire."))]
     assert names == ["drift.detected", "wire.applied", "drift.resolved"]
+    ups = [e for e in logs if e["event"] == "server.up"]
+    assert ups
+    assert all(e["reconcile_id"] for e in ups)
     ok = registry.get_sample_value(
         "wired_wiring_calls_total", {"method": "SetWiring", "result": "ok"}
     )
     assert ok == 1.0
+    assert registry.get_sample_value("wired_workqueue_retries_total") == 0.0
+
+
+async def test_retryable_failures_are_counted_as_workqueue_retries() -> None:
+    """Each call that failed for a reason worth retrying adds one to the retries counter."""
+    from prometheus_client import CollectorRegistry
+
+    from wired.controller.report import Reporter
+    from wired.observability.events import EventLog
+    from wired.observability.logging import get_logger
+    from wired.observability.metrics import Metrics
+
+    world, clock = lab(), Clock()
+    d = desired_of(
+        world, ("t1/NORTH_CLIENT", "p1/SyncServer"), ("t1/SOUTH_CLIENT", "p2/SyncServer")
+    )
+    world.fail["t1/NORTH_CLIENT"] = "BadCommunicationError"
+    world.fail["t1/SOUTH_CLIENT"] = "BadTypeMismatch"
+    registry = CollectorRegistry()
+    reporter = Reporter(
+        metrics=Metrics(registry=registry),
+        events=EventLog(log=get_logger("wired")),
+        status=StatusBook(name="cell"),
+        wall=clock,
+    )
+    r = Reconciler(
+        observer=world,
+        effector=world,
+        queue=WorkQueue(clock=clock, rng=random.Random(7)),
+        clock=clock,
+        on_step=reporter.step,
+    )
+    await r.reconcile(d)
+    assert registry.get_sample_value("wired_workqueue_retries_total") == 1.0
+    permanent = registry.get_sample_value(
+        "wired_wiring_calls_total", {"method": "SetWiring", "result": "permanent"}
+    )
+    assert permanent == 1.0

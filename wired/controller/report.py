@@ -131,6 +131,8 @@ class Reporter:
         kind = "ok" if outcome.ok else ("permanent" if outcome.permanent else "retryable")
         self.metrics.wiring_calls.labels(method=outcome.method, result=kind).inc()
         self.metrics.wiring_call_duration.labels(method=outcome.method).observe(step.duration)
+        if not outcome.ok and not outcome.permanent:
+            self.metrics.queue_retries.inc()  # the work queue will try it again after backoff
         target = step.action.target
         self.events.emit(
             "wire.applied" if outcome.ok else "wire.failed",
@@ -157,6 +159,7 @@ class Reporter:
                 server=name,
                 endpoint=endpoint,
                 reason=(server.error if server and not up else None),
+                reconcile_id=report.reconcile_id,
             )
 
     def _queue_depth(self, report: PassReport) -> int:
