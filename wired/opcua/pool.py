@@ -63,6 +63,7 @@ class SessionPool:
         self.clock = clock
         self.rng = rng or random.Random()
         self._links: dict[str, _Link] = {}
+        self._closing: set[asyncio.Task[None]] = set()
         self.connects = 0
 
     def set_servers(self, endpoints: Mapping[str, str]) -> list[str]:
@@ -71,7 +72,7 @@ class SessionPool:
         for name in dropped:
             link = self._links.pop(name)
             if link.client is not None:
-                asyncio.get_running_loop().create_task(close_quietly(link.client))
+                self._retire(link.client)
         for name, endpoint in endpoints.items():
             self._links.setdefault(name, _Link(endpoint))
         return dropped
@@ -158,8 +159,14 @@ class SessionPool:
         link.error = reason
         link.failures += 1
         link.not_before = self.clock() + RECONNECT_BASE * (0.5 + 0.5 * self.rng.random())
-        asyncio.get_running_loop().create_task(close_quietly(client))
+        self._retire(client)
         self.on_change(name)
+
+    def _retire(self, client: Client) -> None:
+        """Close a dropped client in the background; ``close`` waits for every such close."""
+        task = asyncio.get_running_loop().create_task(close_quietly(client))
+        self._closing.add(task)
+        task.add_done_callback(self._closing.discard)
 
     async def close(self) -> None:
         """Close every session, concurrently and bounded."""
@@ -169,3 +176,5 @@ class SessionPool:
         async with asyncio.TaskGroup() as group:
             for client in clients:
                 group.create_task(close_quietly(client))
+        if self._closing:
+            await asyncio.wait(set(self._closing), timeout=2.0)
