@@ -140,6 +140,22 @@ async def call(client: Client, wiring: Capability, method: str, *args: str) -> u
     return result
 
 
+async def wire_gripper(
+    client: Client, robot: Robot, gripper: Gripper, *, role: str = ""
+) -> ua.CallMethodResult:
+    """SetWiring of the robot's GripperClient to the gripper's GripServer, as a client would."""
+    return await call(
+        client,
+        robot.wiring,
+        "SetWiring",
+        "GripperClient",
+        "GripServer",
+        gripper.url,
+        gripper.capability.node_id,
+        role,
+    )
+
+
 async def listed_wires(client: Client, capability_node_id: str) -> list[dict[str, str]]:
     """The wires shown under a capability's Wirings folder, read with a plain client."""
     capability = client.get_node(capability_node_id)

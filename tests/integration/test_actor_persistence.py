@@ -9,7 +9,14 @@ from pathlib import Path
 
 from asyncua import Client
 
-from tests.integration.sdk_cell import call, gripper_server, listed_wires, robot_server, status_name
+from tests.integration.sdk_cell import (
+    call,
+    gripper_server,
+    listed_wires,
+    robot_server,
+    status_name,
+    wire_gripper,
+)
 from wired.actor.host import STORE_FILE
 
 
@@ -23,16 +30,7 @@ async def test_wire_survives_a_restart_of_the_actor_server(tmp_path: Path) -> No
     """A wire set before a restart is listed again and handed to the subsystem after it."""
     async with gripper_server() as gripper:
         async with robot_server(state_dir=tmp_path) as robot, Client(robot.url) as client:
-            result = await call(
-                client,
-                robot.wiring,
-                "SetWiring",
-                "GripperClient",
-                "GripServer",
-                gripper.url,
-                gripper.capability.node_id,
-                "Default",
-            )
+            result = await wire_gripper(client, robot, gripper, role="Default")
             assert status_name(result) == "Good"
         async with robot_server(state_dir=tmp_path) as again, Client(again.url) as client:
             wires = await listed_wires(client, again.gripper_client.node_id)
@@ -106,14 +104,5 @@ async def test_unknown_and_corrupt_store_entries_do_not_stop_the_actor(tmp_path:
                 "GripperClient[0]: a wire must be an object, not int",
                 "Vanished: no such capability here",
             ]
-            result = await call(
-                client,
-                robot.wiring,
-                "SetWiring",
-                "GripperClient",
-                "GripServer",
-                gripper.url,
-                gripper.capability.node_id,
-                "",
-            )
+            result = await wire_gripper(client, robot, gripper)
             assert status_name(result) == "Good"

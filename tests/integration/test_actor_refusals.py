@@ -14,6 +14,7 @@ from tests.integration.sdk_cell import (
     listed_wires,
     robot_server,
     status_name,
+    wire_gripper,
 )
 from wired.actor import ActorHost, CapabilityDefinition, endpoint_url, new_server, stop_server
 
@@ -221,32 +222,14 @@ async def test_allow_list_refuses_endpoints_not_listed() -> None:
             robot_server(allowed_endpoints=["opc.tcp://127.0.0.1:4999"]) as robot,
             Client(robot.url) as client,
         ):
-            result = await call(
-                client,
-                robot.wiring,
-                "SetWiring",
-                "GripperClient",
-                "GripServer",
-                gripper.url,
-                gripper.capability.node_id,
-                "",
-            )
+            result = await wire_gripper(client, robot, gripper)
             assert status_name(result) == "BadInvalidArgument"
             assert result.InputArgumentResults[2].is_good() is False
         async with (
             robot_server(allowed_endpoints=[gripper.url + "/"]) as robot,
             Client(robot.url) as client,
         ):
-            result = await call(
-                client,
-                robot.wiring,
-                "SetWiring",
-                "GripperClient",
-                "GripServer",
-                gripper.url,
-                gripper.capability.node_id,
-                "",
-            )
+            result = await wire_gripper(client, robot, gripper)
             assert status_name(result) == "Good"
 
 

@@ -14,6 +14,7 @@ from tests.integration.sdk_cell import (
     listed_wires,
     robot_server,
     status_name,
+    wire_gripper,
 )
 from wired.contract import WIRING_TYPE_URI, Native
 
@@ -67,16 +68,7 @@ async def test_provided_capability_shows_max_wirings_and_implemented_by() -> Non
 async def test_set_wiring_records_lists_and_tells_the_subsystem() -> None:
     """SetWiring succeeds, the wire appears under Wirings, the callback gets resolved members."""
     async with gripper_server() as gripper, robot_server() as robot, Client(robot.url) as client:
-        result = await call(
-            client,
-            robot.wiring,
-            "SetWiring",
-            "GripperClient",
-            "GripServer",
-            gripper.url,
-            gripper.capability.node_id,
-            "Default",
-        )
+        result = await wire_gripper(client, robot, gripper, role="Default")
         assert status_name(result) == "Good"
         assert await listed_wires(client, robot.gripper_client.node_id) == [
             {
@@ -104,16 +96,7 @@ async def test_set_wiring_on_required_replaces_the_previous_wire() -> None:
         Client(robot.url) as client,
     ):
         for gripper in (first, second):
-            result = await call(
-                client,
-                robot.wiring,
-                "SetWiring",
-                "GripperClient",
-                "GripServer",
-                gripper.url,
-                gripper.capability.node_id,
-                "",
-            )
+            result = await wire_gripper(client, robot, gripper)
             assert status_name(result) == "Good"
         wires = await listed_wires(client, robot.gripper_client.node_id)
         assert [w["RemoteEndpoint"] for w in wires] == [second.url]
@@ -221,16 +204,7 @@ async def test_rewiring_emits_a_model_change_event() -> None:
         await subscription.subscribe_events(
             client.nodes.server, ua.NodeId(ua.ObjectIds.GeneralModelChangeEventType)
         )
-        result = await call(
-            client,
-            robot.wiring,
-            "SetWiring",
-            "GripperClient",
-            "GripServer",
-            gripper.url,
-            gripper.capability.node_id,
-            "",
-        )
+        result = await wire_gripper(client, robot, gripper)
         assert status_name(result) == "Good"
         event = await asyncio.wait_for(heard.get(), timeout=5)
         [change] = event.Changes  # type: ignore[attr-defined]

@@ -16,6 +16,7 @@ from asyncua import Server
 
 from wired.actor import ActorHost, Capability
 from wired.actor.remote import ClientSetup
+from wired.sim.handover import HandoverServer, Provider
 from wired.sim.incidents import IncidentLog
 from wired.sim.physics import Physics
 from wired.sim.topology import Kind, Timing
@@ -38,6 +39,17 @@ class Machine(abc.ABC):
         self.incidents = incidents
         self.capabilities: dict[str, Capability] = {}
         self.server: Server | None = None
+
+    def handover_server(self, provider: Provider) -> HandoverServer:
+        """The sync capability of a station or plotter: it stands at its own position."""
+        return HandoverServer(
+            machine=self.id,
+            position=self.id,
+            provider=provider,
+            physics=self.physics,
+            incidents=self.incidents,
+            reservation=self.timing.reservation,
+        )
 
     async def build(self, server: Server, host: ActorHost) -> None:
         """Add this machine's node set and capabilities to a fresh (not yet started) server."""

@@ -16,7 +16,7 @@ from asyncua import Node, Server
 
 from wired.actor import ActorHost
 from wired.sim import nodes
-from wired.sim.handover import Denied, Handover, HandoverServer
+from wired.sim.handover import Denied, Handover
 from wired.sim.incidents import IncidentLog
 from wired.sim.machine import Machine
 from wired.sim.physics import Physics
@@ -47,14 +47,7 @@ class Plotter(Machine):
         self.drawn = 0
         self._loaded = asyncio.Event()
         self._nodes: dict[str, Node] = {}
-        self.handover = HandoverServer(
-            machine=machine_id,
-            position=machine_id,
-            provider=self,
-            physics=physics,
-            incidents=incidents,
-            reservation=timing.reservation,
-        )
+        self.handover = self.handover_server(self)
 
     async def expose(self, server: Server, host: ActorHost, ns: int) -> None:
         device = await nodes.add_object(server.nodes.objects, ns, "Plotter")

@@ -17,7 +17,7 @@ from asyncua import Node, Server
 
 from wired.actor import ActorHost
 from wired.sim import nodes
-from wired.sim.handover import Denied, Handover, HandoverServer
+from wired.sim.handover import Denied, Handover
 from wired.sim.incidents import IncidentKind, IncidentLog
 from wired.sim.machine import Machine
 from wired.sim.physics import Physics
@@ -61,14 +61,7 @@ class InputStation(Machine):
         self._empty = asyncio.Event()
         self._planned_at = 0.0
         self._nodes: dict[str, Node] = {}
-        self.handover = HandoverServer(
-            machine=machine_id,
-            position=machine_id,
-            provider=self,
-            physics=physics,
-            incidents=incidents,
-            reservation=timing.reservation,
-        )
+        self.handover = self.handover_server(self)
 
     async def expose(self, server: Server, host: ActorHost, ns: int) -> None:
         unit = await nodes.add_object(server.nodes.objects, ns, "InputStation")
@@ -173,14 +166,7 @@ class OutputStation(Machine):
         self.pending: Pallet | None = None
         self._arrived = asyncio.Event()
         self._nodes: dict[str, Node] = {}
-        self.handover = HandoverServer(
-            machine=machine_id,
-            position=machine_id,
-            provider=self,
-            physics=physics,
-            incidents=incidents,
-            reservation=timing.reservation,
-        )
+        self.handover = self.handover_server(self)
 
     async def expose(self, server: Server, host: ActorHost, ns: int) -> None:
         station = await nodes.add_object(server.nodes.objects, ns, "OutputStation")
