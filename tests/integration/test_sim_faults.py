@@ -9,7 +9,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 
 import pytest
 import pytest_asyncio
@@ -17,6 +17,9 @@ from asyncua import Client, Node, ua
 
 from wired.contract import Native
 from wired.sim import Cell, Malformation, PlannedWire, SideCondition, Timing, start_cell
+from wired.sim.protocol import Side
+from wired.sim.stations import InputStation
+from wired.sim.turntable import Turntable
 from wired.sim.wiring import call_wiring
 
 FAST = Timing(transfer=0.02, rotate=0.02, plot=0.1, feed=0.02, count=0.01, poll=0.02, retry=0.3)
@@ -236,3 +239,49 @@ async def test_provided_of_the_wrong_data_type_is_exposed_and_refused(shared: Ce
                 client, wiring.object_id, wiring.set_wiring_id, *shared.wire_arguments(planned)
             )
         assert status == "BadTypeMismatch"
+
+
+#: Slow transfers: a switch-off lands inside a handover's Start, not beside it.
+SLOW_TRANSFER = FAST.model_copy(update={"transfer": 0.4})
+
+
+async def switch_off_during(cell: Cell, executing: Callable[[], bool], machine: str) -> None:
+    """Wait until ``executing`` holds, then switch ``machine`` off at once and on again."""
+    assert await cell.wait_until(executing, within=15, interval=0.005)
+    await cell.stop_machine(machine)
+    await asyncio.sleep(SLOW_TRANSFER.transfer * 2)  # the neighbour finishes its half
+    await cell.start_machine(machine)
+
+
+async def test_turntable_cut_off_mid_delivery_keeps_no_ghost_of_the_pallet() -> None:
+    """A turntable cut off while its neighbour takes its pallet drops the record and goes on."""
+    async with asyncio.timeout(40), start_cell(timing=SLOW_TRANSFER) as cell:
+        await cell.wire_correctly()
+        receiver = cell.machines["turntable2"]
+        assert isinstance(receiver, Turntable)
+        west = receiver.servers[Side.WEST]
+
+        def delivering() -> bool:
+            return west.active is not None and west.active.executing
+
+        await switch_off_during(cell, delivering, "turntable1")
+        assert await cell.wait_until(lambda: not cell.ghosts() and not cell.unaccounted(), within=5)
+        before = cell.counters().finished
+        assert await cell.wait_until(lambda: cell.counters().finished > before, within=15)
+
+
+async def test_turntable_cut_off_mid_intake_takes_the_arrived_pallet_on_board() -> None:
+    """A turntable switched off while the input station hands it a pallet records that pallet."""
+    async with asyncio.timeout(40), start_cell(timing=SLOW_TRANSFER) as cell:
+        await cell.wire_correctly()
+        station = cell.machines["input1"]
+        assert isinstance(station, InputStation)
+
+        def handing_out() -> bool:
+            active = station.handover.active
+            return active is not None and active.executing
+
+        await switch_off_during(cell, handing_out, "turntable1")
+        assert await cell.wait_until(lambda: not cell.ghosts() and not cell.unaccounted(), within=5)
+        before = cell.counters().finished
+        assert await cell.wait_until(lambda: cell.counters().finished > before, within=15)

@@ -281,6 +281,33 @@ class Cell:
             started_per_plotter=started,
         )
 
+    def unaccounted(self) -> dict[str, str]:
+        """Pallets whose holder in the ledger has no record of them (pallet id: machine).
+
+        Empty in a healthy cell, but for a moment during a handover (the pallet has moved,
+        the consumer has not had the reply yet): a machine switched off mid-handover must
+        not lose a pallet that reached it.
+        """
+        return {
+            pallet: at
+            for pallet, at in self.physics.pallets().items()
+            if pallet not in self.machines[at].pallets_on_record()
+        }
+
+    def ghosts(self) -> dict[str, str]:
+        """Pallet records held by a machine the ledger says does not hold them (id: machine).
+
+        A ghost blocks its machine (it waits to hand on a pallet that is not there); a
+        machine switched off mid-handover must drop the record of a pallet that left.
+        """
+        where = self.physics.pallets()
+        return {
+            pallet: machine_id
+            for machine_id, machine in self.machines.items()
+            for pallet in machine.pallets_on_record()
+            if where.get(pallet) != machine_id
+        }
+
     def incidents(self, kind: IncidentKind | None = None) -> list[Incident]:
         """The incidents so far (of one kind), oldest first; repeats are aggregated."""
         return self.incident_log.incidents(kind)

@@ -70,5 +70,9 @@ class Machine(abc.ABC):
         self.server = None
 
     @abc.abstractmethod
+    def pallets_on_record(self) -> set[str]:
+        """The ids of the pallets this machine's own records say it holds."""
+
+    @abc.abstractmethod
     def status(self) -> str:
         """A few words on what the machine is doing."""

@@ -92,6 +92,9 @@ class Plotter(Machine):
         await nodes.write(self.server, self._nodes.get("Job"), job)
         await nodes.write(self.server, self._nodes.get("Drawn"), self.drawn)
 
+    def pallets_on_record(self) -> set[str]:
+        return {self.pallet.id} if self.pallet is not None else set()
+
     def status(self) -> str:
         if self.pallet is None:
             doing = "empty"

@@ -81,6 +81,19 @@ class Reservation:
             self.link.users -= 1
 
 
+@dataclass(frozen=True, slots=True)
+class Incoming:
+    """A pallet whose intake was started but whose outcome the deck has not seen yet."""
+
+    pallet: Pallet
+    """Its record as the neighbour offered it (not yet advanced past this turntable's leg)."""
+    exit: Side
+    source: str
+    """The machine it comes from."""
+    until: float
+    """When to stop expecting it while it is still at ``source``."""
+
+
 _FAULT_KINDS = {
     Reason.WRONG_POSITION: None,  # the provider reports these itself
     Reason.CONFLICT: None,
@@ -162,6 +175,7 @@ class SideWorker:
     async def _step(self) -> float | None:
         platform = self.turntable.platform
         timing = self.turntable.timing
+        self.turntable.sense_deck()
         if platform.pallet is not None and platform.exit is self.side and platform.holder is None:
             return await self._deliver()
         link = await self._current_link()
@@ -301,6 +315,10 @@ class SideWorker:
                 await link.abort(self.position, reply.token)
                 return
             await turntable.turn(self.side)
+            loop = asyncio.get_running_loop()
+            until = loop.time() + 2 * turntable.timing.call_timeout
+            source = turntable.physics.holder(offered.id) or ""
+            platform.incoming = Incoming(offered, exit_side, source, until)
             try:
                 done = await link.start(reply.token, self.position)
             except LinkError as exc:
@@ -309,8 +327,10 @@ class SideWorker:
                     return
                 done = Reply(Outcome.COMPLETE, pallet=offered)
             if done.status is not Outcome.COMPLETE:
+                platform.incoming = None
                 await self.refused(done)
                 return
+            platform.incoming = None
             platform.load((done.pallet or offered).advanced(), exit_side, reservation)
             reservation = None
             await self._say(SideCondition.IDLE, f"took {offered.id}, on to {exit_side.value}")

@@ -100,6 +100,9 @@ class InputStation(Machine):
         plotter = self.next.plotter if self.next else ""
         await nodes.write(self.server, self._nodes.get("NextPlotter"), plotter)
 
+    def pallets_on_record(self) -> set[str]:
+        return {self.next.id} if self.next is not None else set()
+
     def status(self) -> str:
         upcoming = f"next for {self.next.plotter}" if self.next else "feeding"
         return f"{self.handover.state.value} {upcoming}, started {self.started}"
@@ -120,6 +123,12 @@ class InputStation(Machine):
     async def execute(self, handover: Handover) -> Pallet:
         await asyncio.sleep(self.timing.transfer)
         self.physics.move(handover.pallet.id, self.id, machine_of(handover.consumer))
+        # The pallet is gone the moment it moves: a switch-off before ``finished`` must not
+        # leave its record here to be offered again.
+        self.started += 1
+        self.started_for[handover.pallet.plotter] += 1
+        self.next = None
+        self._empty.set()
         return handover.pallet
 
     async def release(self, handover: Handover) -> None:
@@ -140,10 +149,6 @@ class InputStation(Machine):
         await self._publish()
 
     async def finished(self, handover: Handover) -> None:
-        self.started += 1
-        self.started_for[handover.pallet.plotter] += 1
-        self.next = None
-        self._empty.set()
         await self._publish()
 
     def keeps_consumer(self, handover: Handover) -> bool:
@@ -209,6 +214,9 @@ class OutputStation(Machine):
     async def _publish(self) -> None:
         await nodes.write(self.server, self._nodes.get("Finished"), self.finished_total)
         await nodes.write(self.server, self._nodes.get("Rejected"), self.rejected)
+
+    def pallets_on_record(self) -> set[str]:
+        return {self.pending.id} if self.pending is not None else set()
 
     def status(self) -> str:
         rejected = f", rejected {self.rejected}" if self.rejected else ""

@@ -10,6 +10,7 @@ Start) and status live under ``Turntable/Sides/<SIDE>`` and are named by Impleme
 from __future__ import annotations
 
 import asyncio
+import logging
 from dataclasses import dataclass
 
 from asyncua import Node, Server
@@ -32,8 +33,10 @@ from wired.sim.protocol import (
     server_capability_id,
 )
 from wired.sim.routing import SIDES, position
-from wired.sim.sides import Reservation, SideWorker
+from wired.sim.sides import Incoming, Reservation, SideWorker
 from wired.sim.topology import Kind, Timing
+
+log = logging.getLogger(__name__)
 
 
 class Platform:
@@ -47,11 +50,13 @@ class Platform:
         self.facing = Side.NORTH
         self.holder: str | None = None
         """What is using the deck: ``intake WEST``, ``serving WEST``, ``delivering EAST``."""
+        self.incoming: Incoming | None = None
+        """Kept across a switch-off, like a PLC's retained memory: see ``Turntable.sense_deck``."""
 
     @property
     def free(self) -> bool:
-        """No pallet on board and nobody using the deck."""
-        return self.pallet is None and self.holder is None
+        """No pallet on board (or on its way in) and nobody using the deck."""
+        return self.pallet is None and self.holder is None and self.incoming is None
 
     def claim(self, holder: str) -> bool:
         """Take the free deck for ``holder``; False if it is not free."""
@@ -240,6 +245,35 @@ class Turntable(Machine):
             await server.reset()
         await super().switched_off()
 
+    def sense_deck(self) -> None:
+        """Make the deck's record agree with its sensor (where physics says each pallet is).
+
+        A handover whose Start was cut off (the turntable was switched off or the call timed
+        out) may still have completed at the neighbour: a delivered pallet whose record is
+        still on board has left, and an incoming pallet that arrived is taken on board with
+        the record kept in ``Platform.incoming``. Without this a restart mid-handover leaves
+        a ghost record that blocks the deck, or an unknown pallet on it.
+        """
+        platform = self.platform
+        if platform.holder is not None:
+            return  # a handover is under way: its own outcome decides
+        pallet = platform.pallet
+        if pallet is not None and self.physics.holder(pallet.id) != self.id:
+            log.info("%s: %s left the deck while its handover was cut off", self.id, pallet.id)
+            if platform.reservation is not None:
+                platform.reservation.drop()
+            platform.clear()
+        incoming = platform.incoming
+        if incoming is None:
+            return
+        holder = self.physics.holder(incoming.pallet.id)
+        if holder == self.id and platform.pallet is None:
+            log.info("%s: %s arrived while its handover was cut off", self.id, incoming.pallet.id)
+            platform.load(incoming.pallet.advanced(), incoming.exit, None)
+            platform.incoming = None
+        elif holder != incoming.source or asyncio.get_running_loop().time() > incoming.until:
+            platform.incoming = None
+
     async def turn(self, side: Side) -> None:
         """Turn the deck to face ``side``."""
         if self.platform.facing is not side:
@@ -254,6 +288,9 @@ class Turntable(Machine):
         shown = f"{pallet.id} -> {self.platform.exit}" if pallet is not None else ""
         await nodes.write(self.server, self._nodes.get("Pallet"), shown)
         await nodes.write(self.server, self._nodes.get("Facing"), self.platform.facing.value)
+
+    def pallets_on_record(self) -> set[str]:
+        return {self.platform.pallet.id} if self.platform.pallet is not None else set()
 
     def status(self) -> str:
         pallet = self.platform.pallet
