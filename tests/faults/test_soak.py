@@ -2,8 +2,9 @@
 
 Every 1-3 s one of: a wire cleared behind the daemon's back, a side moved to the wrong
 plotter (its rightful user cleared first), a machine restarted with or without its stored
-wirings. Each drift must be repaired before the next; production must keep rising; the
-daemon's resident memory and its established TCP connections must stay flat.
+wirings. Each drift must be repaired before the next; production must keep rising, also
+after the last drift, with no machine left holding the record of a pallet that is not
+there; the daemon's resident memory and its established TCP connections must stay flat.
 WIRED_SOAK_SECONDS (default 90) and WIRED_SOAK_SEED (default 7) change the run.
 
 The wrong-wire injection is two calls; the daemon may re-set the cleared side between
@@ -100,6 +101,9 @@ async def test_soak_with_random_drift_repairs_everything_and_stays_flat(tmp_path
                 tcp.append(established_tcp(pid))
                 await asyncio.sleep(rng.uniform(1, 3))
             await asyncio.sleep(6)  # a resync: sessions of restarted machines are settled
+            assert await cell.wait_until(lambda: not cell.ghosts(), within=5), cell.ghosts()
+            still = cell.counters().finished
+            assert await cell.wait_until(lambda: cell.counters().finished > still, within=20)
             rss_end, tcp_end = rss_kib(pid), established_tcp(pid)
             produced = cell.counters().finished - produced_start
             assert (await daemon.get("/healthz"))[0] == 200
