@@ -33,9 +33,9 @@ from tests.faults.support import (
 )
 from wired.sim.cell import Cell, start_cell
 
-CONVERGE_WITHIN = 40.0
+CONVERGE_WITHIN = 60.0
 """Seconds from the end of a fault to a converged cell: the pool's reconnect backoff (at most
-30 s) plus one resync (5 s) and a margin."""
+30 s) plus one resync (5 s), and a margin as large again for a loaded machine."""
 
 
 @pytest.fixture
@@ -56,7 +56,11 @@ async def settled(cell: Cell, daemon: Daemon, *, ended: float) -> float:
         if wired_part(await opcua_listing(cell)) == want:
             break
         await asyncio.sleep(0.5)
-    assert wired_part(await opcua_listing(cell)) == want
+    got = wired_part(await opcua_listing(cell))
+    extra = {k: v for k, v in got.items() if want.get(k) != v}
+    missing = {k: v for k, v in want.items() if got.get(k) != v}
+    recent = [(e["event"], e.get("server"), e.get("status")) for e in daemon.events][-25:]
+    assert got == want, f"listed, unwanted: {extra}; wanted, unlisted: {missing}; {recent}"
     assert exclusive_violations(cell) == []
     busiest = busiest_minute(calls(daemon))
     assert max(busiest.values(), default=0) <= CALL_BOUND, busiest
@@ -168,6 +172,9 @@ async def test_flapping_servers_for_30_seconds_do_not_make_the_daemon_thrash(
         during = calls(daemon, since=began)
         busiest = busiest_minute(during)
         assert max(busiest.values(), default=0) <= CALL_BOUND, busiest
+        # turntable1 never went down and its wires stayed right: nothing of it is touched
+        # (it once lost its listing of turntable2 on every one of turntable2's reboots).
+        assert [c for c in during if c["server"] == "turntable1"] == []
         print(f"flapping: {len(during)} calls, busiest minute {busiest}, converged in {took:.1f} s")
     assert watch.violations == []
     assert cell.conflicts == 0

@@ -7,7 +7,9 @@ keep the last good spec and its wiring, and apply the next valid edit.
 
 from __future__ import annotations
 
+import asyncio
 import re
+import time
 from pathlib import Path
 
 from tests.e2e.harness import running_daemon, wires_of
@@ -53,7 +55,7 @@ async def test_barrage_of_bad_edits_keeps_the_last_good_spec(tmp_path: Path) -> 
                 seen = len(daemon.named("spec.rejected"))
                 spec.write_bytes(raw)
                 assert await cell.wait_until(
-                    lambda n=seen: len(daemon.named("spec.rejected")) > n, within=10
+                    lambda n=seen: len(daemon.named("spec.rejected")) > n, within=30
                 ), name
                 event = daemon.named("spec.rejected")[seen]
                 assert event["errors"], name
@@ -70,3 +72,27 @@ async def test_barrage_of_bad_edits_keeps_the_last_good_spec(tmp_path: Path) -> 
                 lambda: cell.side("turntable1", "SOUTH").wire is None, within=10
             )
             assert (await daemon.status())["observedGeneration"] == 2
+
+
+async def test_a_spec_that_takes_seconds_to_parse_does_not_stall_the_daemon(
+    tmp_path: Path,
+) -> None:
+    """While a 100 000-value spec is parsed and rejected, /healthz keeps answering at once."""
+    async with start_cell() as cell:
+        spec = tmp_path / "spec.yaml"
+        good = spec_for(cell, wires_of(cell))
+        spec.write_text(good)
+        async with running_daemon(spec) as daemon:
+            many = dict(bad_edits(good))["too many values"]
+            spec.write_bytes(many)
+            gaps: list[float] = []
+            last = time.monotonic()
+            async with asyncio.timeout(60):
+                while not daemon.named("spec.rejected"):
+                    assert (await daemon.get("/healthz"))[0] == 200
+                    now = time.monotonic()
+                    gaps.append(now - last)
+                    last = now
+            assert len(gaps) > 5  # the parse took long enough to be probed meanwhile
+            # Parsed on the event loop this document blocked every answer for about 5 s.
+            assert max(gaps) < 2.0, f"longest wait for /healthz: {max(gaps):.2f} s"

@@ -15,6 +15,7 @@ from tests.faults.support import (
     exclusive_violations,
     expected_listing,
     opcua_listing,
+    sdk_listing,
     spec_for,
     watching,
     when,
@@ -41,11 +42,17 @@ async def test_sigkill_in_the_middle_of_a_plan_leaves_no_duplicate_or_half_made_
     async with watching(cell) as watch:
         async with running_daemon(spec) as first:
             spec.write_text(spec_for(cell, wires_of(cell), timeout="5s"))
-            await first.wait_for_event("wire.applied", within=20)
+            # Killed on what the cell shows, not on the daemon's log (which lags a call).
+            assert await cell.wait_until(
+                lambda: len(wired_part(sdk_listing(cell))) >= 1, within=20, interval=0.005
+            )
             first.process.kill()
             await first.process.wait()
-        made = len(first.named("wire.applied"))
-        assert 1 <= made < 10, f"the kill did not land mid-plan ({made} calls made)"
+        await asyncio.sleep(1.0)  # a call sent before the kill may still take effect
+        in_place = len(wired_part(sdk_listing(cell)))
+        logged = len(first.named("wire.applied"))
+        assert 1 <= in_place < 10, f"the kill did not land mid-plan ({in_place} wires made)"
+        assert logged <= in_place  # a call is logged only once it took effect
         assert not converged(cell)
         for turntable in ("turntable1", "turntable2"):
             cell.set_latency(turntable, 0)
@@ -53,8 +60,9 @@ async def test_sigkill_in_the_middle_of_a_plan_leaves_no_duplicate_or_half_made_
             assert await cell.wait_until(lambda: converged(cell), within=30)
             want = wired_part(expected_listing(cell))
             assert await _listing_becomes(cell, want, within=15)
-            assert len(second.named("wire.applied")) == 10 - made
-    print(f"sigkill: killed after {made} of 10 calls; the restart made the other {10 - made}")
+            assert len(want) == 10
+            assert len(second.named("wire.applied")) == 10 - in_place
+    print(f"sigkill: killed with {in_place} of 10 wires made; the restart made the others")
     assert watch.violations == []
     assert exclusive_violations(cell) == []
     assert cell.conflicts == 0

@@ -79,6 +79,8 @@ async def test_soak_with_random_drift_repairs_everything_and_stays_flat(tmp_path
             pid = daemon.process.pid
             assert await cell.wait_until(lambda: converged(cell), within=20)
             await asyncio.sleep(5)  # warm: the first passes and sessions are made
+            one_each = len(cell.machines)  # one session per governed server
+            assert await cell.wait_until(lambda: established_tcp(pid) == one_each, within=10)
             rss_start, tcp_start = rss_kib(pid), established_tcp(pid)
             produced_start = cell.counters().finished
             repairs: list[float] = []
@@ -100,10 +102,14 @@ async def test_soak_with_random_drift_repairs_everything_and_stays_flat(tmp_path
                 rss.append(rss_kib(pid))
                 tcp.append(established_tcp(pid))
                 await asyncio.sleep(rng.uniform(1, 3))
+                if injected[-1].startswith("wrong"):
+                    await asyncio.sleep(3)  # its own conflict may be reported late: not the next's
             await asyncio.sleep(6)  # a resync: sessions of restarted machines are settled
             assert await cell.wait_until(lambda: not cell.ghosts(), within=5), cell.ghosts()
             still = cell.counters().finished
             assert await cell.wait_until(lambda: cell.counters().finished > still, within=20)
+            # A session being re-made after a stall counts twice for a moment: sample settled.
+            await cell.wait_until(lambda: established_tcp(pid) <= tcp_start, within=15)
             rss_end, tcp_end = rss_kib(pid), established_tcp(pid)
             produced = cell.counters().finished - produced_start
             assert (await daemon.get("/healthz"))[0] == 200

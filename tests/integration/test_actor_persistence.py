@@ -54,7 +54,7 @@ async def test_restored_wire_with_unreachable_remote_stays_and_is_rechecked(tmp_
         [active] = robot.gripper_client.wires.values()
         assert active.remote is None
         async with gripper_server(port=port):
-            for _ in range(100):
+            for _ in range(400):  # rechecks back off: 1, 3, 7, 15 s after the start
                 [active] = robot.gripper_client.wires.values()
                 if active.remote is not None:
                     break

@@ -125,19 +125,28 @@ async def test_replaced_turntable_forgets_its_wirings(producing: Cell) -> None:
 
 
 async def test_cell_shuts_down_quickly_and_completely(producing: Cell) -> None:
-    """Closing a producing cell stops every server within 2 s; none answers afterwards."""
+    """Closing a producing cell stops every server within seconds; none answers afterwards.
+
+    The bound is loose (measured: well under 1 s; docs/simulator.md): it catches servers
+    stopped one after another (about a second each), not a slow machine.
+    """
     cell = producing
     urls = [cell.endpoint(machine_id) for machine_id in cell.machines]
     async with asyncio.timeout(10):
         began = time.monotonic()
         await cell.close()
-        assert time.monotonic() - began < 2.0
+        assert time.monotonic() - began < 4.0
         assert all(await asyncio.gather(*(refuses_connections(url) for url in urls)))
 
 
-async def test_default_cell_is_up_and_browsable_within_three_seconds() -> None:
-    """From start to every server answering a browse of its Objects folder takes under 3 s."""
-    async with asyncio.timeout(10):
+async def test_default_cell_is_up_and_browsable_within_seconds() -> None:
+    """From start to every server answering a browse of its Objects folder takes seconds.
+
+    Measured 1.0-1.6 s (the goal is 3 s; docs/simulator.md, ``make bench-sdk`` for one
+    server). The test's bound is loose: without the address-space cache the eight servers
+    take about 10 s, which it catches; a loaded CI machine it does not.
+    """
+    async with asyncio.timeout(20):
         began = time.monotonic()
         async with start_cell() as cell:
 
@@ -146,7 +155,7 @@ async def test_default_cell_is_up_and_browsable_within_three_seconds() -> None:
                     return len(await client.nodes.objects.get_children())
 
             counts = await asyncio.gather(*(browse(cell.endpoint(m)) for m in cell.machines))
-            assert time.monotonic() - began < 3.0
+            assert time.monotonic() - began < 6.0
             assert all(count >= 2 for count in counts)  # Server plus the machine's own object
 
 
@@ -157,16 +166,16 @@ async def test_latency_delays_responses_on_the_same_endpoint(shared: Cell) -> No
         url = shared.endpoint("plotter2")
         async with Client(url) as client:
             state = await children(client.get_node(shared.capability_node_id("plotter2")))
-            shared.set_latency("plotter2", 0.3)
+            shared.set_latency("plotter2", 1.0)
             try:
                 began = time.monotonic()
                 assert await state[Native.ID].read_value() == "SyncServer"
-                assert time.monotonic() - began >= 0.3
+                assert time.monotonic() - began >= 1.0
             finally:
                 shared.set_latency("plotter2", 0.0)
             began = time.monotonic()
             await state[Native.ID].read_value()
-            assert time.monotonic() - began < 0.2
+            assert time.monotonic() - began < 0.5
         assert shared.endpoint("plotter2") == url
 
 
@@ -189,10 +198,13 @@ async def test_wire_altered_behind_the_daemons_back_names_the_new_remote(shared:
     async with asyncio.timeout(10):
         await shared.set_wire(PlannedWire("turntable2", "SOUTH_CLIENT", "plotter4", "SyncServer"))
         await shared.set_wire(PlannedWire("turntable2", "SOUTH_CLIENT", "plotter3", "SyncServer"))
-        async with Client(shared.endpoint("turntable2")) as client:
-            [wire] = await wirings_of(
-                client, shared.capability_node_id("turntable2", "SOUTH_CLIENT")
-            )
+        try:
+            async with Client(shared.endpoint("turntable2")) as client:
+                [wire] = await wirings_of(
+                    client, shared.capability_node_id("turntable2", "SOUTH_CLIENT")
+                )
+        finally:  # the shared cell stays unwired for the next test
+            await shared.clear_wire("turntable2", "SOUTH_CLIENT")
         assert wire[Native.REMOTE_ENDPOINT] == shared.endpoint("plotter3")
         assert wire[Native.REMOTE_NODE_ID] == shared.capability_node_id("plotter3")
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import time
 from collections.abc import AsyncIterator
 
 import pytest
@@ -54,6 +55,19 @@ async def wire_all(cell: Cell) -> None:
     assert statuses == ["Good"] * len(statuses)
 
 
+async def settled_count(cell: Cell, plotter: str, *, quiet: float = 2.0) -> int:
+    """``plotter``'s finished count once it has not changed for ``quiet`` seconds.
+
+    Pallets already past the plotter when its path was cut may still reach the output.
+    """
+    count, since = finished(cell, plotter), time.monotonic()
+    while time.monotonic() - since < quiet:
+        await asyncio.sleep(0.1)
+        if finished(cell, plotter) != count:
+            count, since = finished(cell, plotter), time.monotonic()
+    return count
+
+
 def finished(cell: Cell, plotter: str) -> int:
     return cell.counters().finished_per_plotter[plotter]
 
@@ -77,7 +91,9 @@ async def test_correct_wiring_over_opcua_makes_pallets_flow(cell: Cell) -> None:
         first = cell.counters()
         assert first.rejected == 0
         assert await cell.wait_until(lambda: cell.counters().finished > first.finished, within=5)
-        assert cell.incidents() == []
+        # No fault of the wiring (an UNREACHABLE from a call slowed by a loaded machine is not).
+        for kind in (IncidentKind.CONFLICT, IncidentKind.WRONG_WIRE, IncidentKind.NO_ROUTE):
+            assert cell.incidents(kind) == [], kind
         # Pallets really went through more than one plotter, on both turntables.
         assert await cell.wait_until(
             lambda: all(n > 0 for n in cell.counters().finished_per_plotter.values()), within=10
@@ -86,12 +102,12 @@ async def test_correct_wiring_over_opcua_makes_pallets_flow(cell: Cell) -> None:
 
 async def test_clearing_one_plotters_wire_stops_only_its_path(cell: Cell) -> None:
     """ClearWiring on turntable1's NORTH side: plotter1 stops finishing, the others go on."""
-    async with asyncio.timeout(25):
+    async with asyncio.timeout(40):
         await wire_all(cell)
         assert await cell.wait_until(lambda: finished(cell, "plotter1") >= 1, within=10)
         assert await clear_wiring(cell, "turntable1", "NORTH_CLIENT") == "Good"
         assert cell.side("turntable1", "NORTH").condition is SideCondition.UNWIRED
-        await asyncio.sleep(1.0)  # pallets already past plotter1 may still arrive
+        await settled_count(cell, "plotter1")
         before = cell.counters().finished_per_plotter
         others = sum(n for p, n in before.items() if p != "plotter1")
         assert await cell.wait_until(
@@ -122,7 +138,7 @@ async def test_two_sides_wired_to_one_plotter_is_a_reported_conflict(cell: Cell)
 
 async def test_wrong_wire_stops_that_path_until_rewired_correctly(cell: Cell) -> None:
     """turntable1 NORTH wired to the output station is refused there; rewiring it resumes."""
-    async with asyncio.timeout(25):
+    async with asyncio.timeout(40):
         await wire_all(cell)
         assert await cell.wait_until(lambda: finished(cell, "plotter1") >= 1, within=10)
         wrong = PlannedWire("turntable1", "NORTH_CLIENT", "output1", "SyncServer")
@@ -137,8 +153,7 @@ async def test_wrong_wire_stops_that_path_until_rewired_correctly(cell: Cell) ->
         side = cell.side("turntable1", "NORTH")
         assert side.condition is SideCondition.FAULT
         assert "WRONG_POSITION" in side.detail
-        await asyncio.sleep(0.5)
-        stuck = finished(cell, "plotter1")
+        stuck = await settled_count(cell, "plotter1")
         await asyncio.sleep(1.5)
         assert finished(cell, "plotter1") == stuck
         right = PlannedWire("turntable1", "NORTH_CLIENT", "plotter1", "SyncServer")

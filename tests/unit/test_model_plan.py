@@ -175,6 +175,22 @@ def test_provider_with_wiring_endpoint_is_told_its_consumer() -> None:
     ]
 
 
+def test_provider_keeps_its_consumer_while_the_consumers_server_is_down() -> None:
+    """A provider's listing of a consumer on a server that does not answer is left alone."""
+    east = facts("t1", "EAST_CLIENT", provided=False)
+    west = facts("t2", "WEST_SERVER", provided=True, max_wirings=1)
+    d = desired(("t1/EAST_CLIENT", "t2/WEST_SERVER"))
+    # t1 is down: its capabilities are not seen, so t2's listing of t1 resolves to nothing.
+    a = cell(west, wires={west.ref: (east.remote,)}, down=frozenset({"t1"}))
+    result = plan(d, a)
+    assert result.actions == ()
+    assert DriftKind.EXTRA_WIRE not in {x.kind for x in result.drift}
+    # A listing that points at a server the spec does not list is still removed.
+    stranger = Remote("opc.tcp://stranger:4840", "ns=2;s=capability/X", "X")
+    a = cell(west, wires={west.ref: (east.remote, stranger)}, down=frozenset({"t1"}))
+    assert [(x.op, x.remote) for x in plan(d, a).actions] == [(Op.CLEAR, stranger)]
+
+
 def test_overloaded_provider_is_reported() -> None:
     """Two consumers on an exclusive provider right now is ProviderOverloaded (the crash case)."""
     a = cell(T1N, T1S, P1, wires={T1N.ref: (P1.remote,), T1S.ref: (P1.remote,)})

@@ -134,7 +134,7 @@ class Daemon:
 
     async def run(self) -> None:
         """Run until ``request_stop``; then close the sessions."""
-        self._read_spec()
+        await self._read_spec()
         try:
             async with asyncio.TaskGroup() as group:
                 group.create_task(self._watch_spec())
@@ -226,14 +226,18 @@ class Daemon:
             self._spec_stamp = stamp
             if hup:
                 self.notifier.notify("RELOADING=1", f"MONOTONIC_USEC={time.monotonic_ns() // 1000}")
-            self._read_spec()
+            await self._read_spec()
             if hup:
                 self.notifier.notify("READY=1")
 
-    def _read_spec(self) -> None:
-        """Load the spec file; keep the last good one if it does not validate."""
+    async def _read_spec(self) -> None:
+        """Load the spec file; keep the last good one if it does not validate.
+
+        Parsing runs in a worker thread: a spec of a megabyte takes seconds of pure-Python
+        YAML, during which /healthz, /metrics and the watchdog must still answer.
+        """
         try:
-            loaded = load_spec(self.settings.spec_path)
+            loaded = await asyncio.to_thread(load_spec, self.settings.spec_path)
         except SpecRejected as rejection:
             self.reporter.spec_rejected(rejection, generation=self.generation)
             return

@@ -279,7 +279,7 @@ class _Planner:
             listed = self.actual.listed(provider)
             for remote in listed:
                 ref = self.actual.resolve(remote)
-                if ref in keep:
+                if ref in keep or (ref is None and self._waits(remote)):
                     continue
                 self.report(
                     provider,
@@ -312,6 +312,18 @@ class _Planner:
                         f"consumer {consumer}",
                     )
                 )
+
+    def _waits(self, remote: Remote) -> bool:
+        """Whether ``remote`` is on a listed server that is down or suspended.
+
+        Its capabilities are not seen, so nothing can be said of the wire: like the
+        consumer's own, it waits (a reboot of the consumer must not cost the provider's
+        record of it).
+        """
+        server = self.desired.server_of(remote.address[0])
+        return server is not None and (
+            server in self.actual.down or server in self.desired.suspended_servers
+        )
 
     def _listed_consumer(self, provider: Ref, consumer: Ref) -> bool:
         return any(self.actual.resolve(r) == consumer for r in self.actual.listed(provider))
