@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import random
 
-from tests.unit.fake_cell import FakeWorld, desired_of, lab
+from tests.unit.fake_cell import FakeCapability, FakeServer, FakeWorld, desired_of, lab
 from wired.controller.queue import WorkQueue
 from wired.controller.reconciler import Reconciler
 from wired.controller.status import StatusBook
 from wired.model.desired import Ref
+from wired.model.plan import DriftKind
 
 
 class Clock:
@@ -290,3 +291,33 @@ async def test_retryable_failures_are_counted_as_workqueue_retries() -> None:
         "wired_wiring_calls_total", {"method": "SetWiring", "result": "permanent"}
     )
     assert permanent == 1.0
+
+
+async def test_a_consumer_on_a_down_server_still_occupies_its_exclusive_provider() -> None:
+    """While t2 is down, its last-seen wire to p1 keeps p1 taken: t1 is not put on p1 until
+    t2 is back and moved away, so p1 never has two consumers when t2 returns."""
+    world, clock = lab(), Clock()
+    world.servers["t2"] = FakeServer(
+        "t2", {"NORTH_CLIENT": FakeCapability("NORTH_CLIENT", provided=False)}
+    )
+    world.wire("t2/NORTH_CLIENT", "p1/SyncServer")
+    r = reconciler(world, clock)
+    before = desired_of(world, ("t2/NORTH_CLIENT", "p1/SyncServer"))
+    assert (await r.reconcile(before)).steps == ()
+    world.servers["t2"].up = False
+    after = desired_of(
+        world, ("t1/NORTH_CLIENT", "p1/SyncServer"), ("t2/NORTH_CLIENT", "p2/SyncServer")
+    )
+    waiting = await r.reconcile(after, generation=2)
+    assert world.calls == []
+    [why] = [
+        d
+        for d in waiting.plan.drift
+        if d.ref == Ref.parse("t1/NORTH_CLIENT") and d.kind is DriftKind.PROVIDER_OVERLOADED
+    ]
+    assert "t2/NORTH_CLIENT used it when last seen" in why.message
+    world.servers["t2"].up = True  # back with its stored wire to p1
+    back = await r.reconcile(after, generation=2)
+    assert [str(s.action.target) for s in back.applied] == ["t2/NORTH_CLIENT", "t1/NORTH_CLIENT"]
+    assert world.wired_to("t1/NORTH_CLIENT") == ["p1/SyncServer"]
+    assert world.wired_to("t2/NORTH_CLIENT") == ["p2/SyncServer"]

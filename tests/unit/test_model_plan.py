@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from wired.contract import Dialect
-from wired.model.actual import Actual, Facts, Remote, Rewire
+from wired.model.actual import Actual, Facts, Remote, Rewire, remember
 from wired.model.desired import Desired, DesiredWire, Ref
 from wired.model.plan import REPAIRABLE, DriftKind, Op, apply, capacity, plan
 
@@ -189,6 +189,21 @@ def test_provider_keeps_its_consumer_while_the_consumers_server_is_down() -> Non
     stranger = Remote("opc.tcp://stranger:4840", "ns=2;s=capability/X", "X")
     a = cell(west, wires={west.ref: (east.remote, stranger)}, down=frozenset({"t1"}))
     assert [(x.op, x.remote) for x in plan(d, a).actions] == [(Op.CLEAR, stranger)]
+
+
+def test_a_down_server_is_remembered_as_last_seen_while_it_stays_down() -> None:
+    """remember() carries a down server's last-seen capabilities and wires, and only those."""
+    t2n = facts("t2", "NORTH_CLIENT", provided=False)
+    seen = cell(T1N, t2n, P1, wires={t2n.ref: (P1.remote,)})
+    d = desired(("t2/NORTH_CLIENT", "p1/SyncServer"))
+    now = cell(T1N, P1, down=frozenset({"t2"}))
+    kept = remember(now, seen, d)
+    assert kept.remembered == {"t2"}
+    assert kept.consumers(P1.ref) == {t2n.ref}
+    assert kept.capabilities[T1N.ref] is now.capabilities[T1N.ref]
+    assert remember(cell(T1N, t2n, P1), seen, d).remembered == frozenset()  # it is back
+    moved = desired(("t2/NORTH_CLIENT", "p1/SyncServer"), servers=("t1", "p1", "p2"))
+    assert remember(now, seen, replace(moved, endpoints={**moved.endpoints, "t2": "x"})) == now
 
 
 def test_overloaded_provider_is_reported() -> None:

@@ -17,7 +17,7 @@ from typing import Protocol
 
 from wired.controller.queue import Hold, WorkQueue
 from wired.controller.throttle import Throttle
-from wired.model.actual import Actual, actual_from_cell
+from wired.model.actual import Actual, actual_from_cell, remember
 from wired.model.cell import Cell
 from wired.model.desired import Desired
 from wired.model.plan import Action, Op, Plan, apply, capacity, plan
@@ -93,6 +93,8 @@ class Reconciler:
     """Told of each step as it happens (events carry the time of the call)."""
     on_plan: Callable[[str, Plan], None] = field(default=lambda reconcile_id, plan: None)
     """Told of each plan before its calls (drift is reported before its repair)."""
+    _last_seen: Actual | None = None
+    """The previous pass's wiring: what a server that went down had (``remember``)."""
     _streaks: dict[tuple[object, ...], int] = field(default_factory=dict)
     """How many passes in a row an action answered Good and was planned again."""
 
@@ -112,7 +114,8 @@ class Reconciler:
         started, wall = self.clock(), self.wall()
         cell = await self.observer.observe(desired)
         discovered = self.clock()
-        actual = actual_from_cell(cell, desired)
+        actual = remember(actual_from_cell(cell, desired), self._last_seen, desired)
+        self._last_seen = actual
         the_plan = plan(desired, actual)
         self.on_plan(reconcile_id, the_plan)
         model = actual

@@ -78,6 +78,8 @@ class Actual:
     wires: Mapping[Ref, tuple[Remote, ...]] = field(default_factory=dict)
     down: frozenset[str] = frozenset()
     """Listed servers that did not answer: nothing of theirs is touched."""
+    remembered: frozenset[str] = frozenset()
+    """Down servers whose capabilities and wires are the last seen (see ``remember``)."""
 
     def listed(self, ref: Ref) -> tuple[Remote, ...]:
         """The wires ``ref`` lists (none if it lists none)."""
@@ -137,6 +139,39 @@ def actual_from_cell(cell: Cell, desired: Desired) -> Actual:
         if not any(desired.server_of(normalise_endpoint(s.endpoint)) == name for s in cell.servers):
             down.add(name)
     return Actual(capabilities=capabilities, wires=wires, down=frozenset(down))
+
+
+def remember(actual: Actual, previous: Actual | None, desired: Desired) -> Actual:
+    """``actual`` with each down server's capabilities and wires as last seen in ``previous``.
+
+    A server that does not answer may still be wired: its machine may be running, or it
+    restores its stored wires when it comes back. Counting its last-seen consumers keeps
+    an exclusive provider from being given a second consumer meanwhile (two robots in one
+    machine the moment the server is back). Nothing of a down server is acted on. The
+    memory lasts while the server stays down at the endpoint the spec gives it.
+    """
+    if previous is None or not actual.down:
+        return actual
+    capabilities = dict(actual.capabilities)
+    wires = dict(actual.wires)
+    remembered: set[str] = set()
+    for ref, facts in previous.capabilities.items():
+        server = ref.server
+        if server not in actual.down or ref in capabilities:
+            continue
+        if desired.endpoints.get(server) != normalise_endpoint(facts.endpoint):
+            continue
+        capabilities[ref] = facts
+        wires[ref] = previous.listed(ref)
+        remembered.add(server)
+    if not remembered:
+        return actual
+    return replace(
+        actual,
+        capabilities=capabilities,
+        wires=wires,
+        remembered=actual.remembered | frozenset(remembered),
+    )
 
 
 def _capabilities(

@@ -8,7 +8,8 @@ Rules it keeps:
   its capacity (the spec's ``maxConsumers``, else its ``MaxWirings``);
 * a capability the spec does not govern is never touched; with ``prune`` the wires of
   unnamed capabilities on listed servers are removed, without it they are reported;
-* nothing on an unreachable or suspended server is applied or removed: it waits;
+* nothing on an unreachable or suspended server is applied or removed: it waits; the
+  wires it had when last seen (``actual.remember``) still occupy their providers;
 * what cannot be fixed by a call (type mismatch, wrong direction, a missing capability, an
   actor without a Wiring endpoint) is drift that is reported, not retried.
 """
@@ -421,10 +422,20 @@ class _Planner:
             first = pending.pop(0)  # its provider is full with consumers the plan does not move
             dropped.add(first.target)
             provider = model.resolve(first.remote) if first.remote else None
+            unseen = sorted(
+                str(c)
+                for c in (model.consumers(provider) if provider else ())
+                if c.server in self.actual.down
+            )
+            why = (
+                f"{', '.join(unseen)} used it when last seen, on a server that does not answer"
+                if unseen
+                else "its consumers are not ours to move"
+            )
             self.report(
                 first.target,
                 DriftKind.PROVIDER_OVERLOADED,
-                f"{provider} has no room for {first.target}: its consumers are not ours to move",
+                f"{provider} has no room for {first.target}: {why}",
             )
         # A provider is told of a consumer only when the consumer's own side is wired.
         provider_sets = [a for a in self.provider_sets if self._consumer_of(a) not in dropped]
