@@ -67,11 +67,14 @@ async def test_barrage_of_bad_edits_keeps_the_last_good_spec(tmp_path: Path) -> 
             assert sdk_listing(cell) == wiring
             _, metrics = await daemon.get("/metrics")
             assert "wired_spec_rejections_total 12.0" in metrics
+            assert "wired_spec_rejected 1.0" in metrics
             spec.write_text(spec_for(cell, wires_of(cell, omit=["turntable1/SOUTH_CLIENT"])))
             assert await cell.wait_until(
                 lambda: cell.side("turntable1", "SOUTH").wire is None, within=10
             )
             assert (await daemon.status())["observedGeneration"] == 2
+            _, metrics = await daemon.get("/metrics")
+            assert "wired_spec_rejected 0.0" in metrics
 
 
 async def test_a_spec_that_takes_seconds_to_parse_does_not_stall_the_daemon(

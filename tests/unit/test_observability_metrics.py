@@ -73,6 +73,7 @@ def test_every_known_series_is_zero_after_construction(
         "wired_workqueue_retries_total",
         "wired_spec_generation",
         "wired_spec_rejections_total",
+        "wired_spec_rejected",
         "wired_spec_last_loaded_timestamp_seconds",
         "wired_last_successful_reconcile_timestamp_seconds",
         "wired_ready",

@@ -41,6 +41,7 @@ class Reporter:
     def spec_loaded(self, loaded: LoadedSpec, desired: Desired, *, generation: int) -> None:
         """A new valid spec is in force."""
         self.metrics.spec_generation.set(generation)
+        self.metrics.spec_rejected.set(0)
         self.metrics.spec_loaded_timestamp.set(self.wall())
         self.metrics.set_servers(sorted(desired.endpoints))
         self.metrics.set_suspended(sorted(desired.endpoints), desired.suspended_servers)
@@ -58,12 +59,14 @@ class Reporter:
 
     def spec_unchanged(self) -> None:
         """The file was touched but says the same: a former rejection is over."""
+        self.metrics.spec_rejected.set(0)
         self.status.spec_error = None
         self.events.forget("spec-rejected")
 
     def spec_rejected(self, rejection: SpecRejected, *, generation: int) -> None:
         """The file does not validate: keep the last good spec."""
         self.metrics.spec_rejections.inc()
+        self.metrics.spec_rejected.set(1)
         errors = [str(error) for error in rejection.errors]
         self.status.spec_error = "; ".join(errors)
         self.events.emit(

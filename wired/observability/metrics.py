@@ -192,6 +192,11 @@ class Metrics:
             "Spec files that failed to load; the previous spec stays in force.",
             registry=registry,
         )
+        self.spec_rejected = Gauge(
+            "wired_spec_rejected",
+            "1 while the spec file on disk does not load (the last good spec stays in force).",
+            registry=registry,
+        )
         self.spec_loaded_timestamp = Gauge(
             "wired_spec_last_loaded_timestamp_seconds",
             "Unix time the spec in force was loaded.",

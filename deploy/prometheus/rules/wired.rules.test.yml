@@ -203,19 +203,18 @@ tests:
         exp_alerts: []
 
   # ------------------------------------------------------------ WiredSpecRejected
-  - name: a rejected edit alerts for 15 minutes; a daemon started on a bad file alerts until fixed
+  - name: a rejected file alerts until it loads again; a daemon started on a bad file alerts too
     interval: 1m
     input_series:
-      # edge1: running on generation 1, an edit rejected at minute 6.
-      - series: 'wired_spec_rejections_total{job="wired",instance="edge1",cell="c1"}'
+      # edge1: running on generation 1, an edit rejected at minute 6 and never fixed.
+      - series: 'wired_spec_rejected{job="wired",instance="edge1",cell="c1"}'
         values: "0x5 1x30"
-      - series: 'wired_spec_generation{job="wired",instance="edge1",cell="c1"}'
-        values: "1x35"
       # edge2: started on a bad file, never had a spec.
-      - series: 'wired_spec_rejections_total{job="wired",instance="edge2",cell="c2"}'
+      - series: 'wired_spec_rejected{job="wired",instance="edge2",cell="c2"}'
         values: "1x35"
-      - series: 'wired_spec_generation{job="wired",instance="edge2",cell="c2"}'
-        values: "0x35"
+      # edge4: an edit rejected at minute 6, fixed at minute 12.
+      - series: 'wired_spec_rejected{job="wired",instance="edge4",cell="c4"}'
+        values: "0x5 1x6 0x24"
     alert_rule_test:
       - eval_time: 10m
         alertname: WiredSpecRejected
@@ -238,9 +237,27 @@ tests:
               summary: "the spec file of edge2 was rejected"
               description: "wired on edge2 (cell c2) could not load its spec file; it goes on with the last good spec (if any). `wired validate` names the errors with line and column."
               runbook_url: "file:///usr/share/doc/wired/operations.md#wiredspecrejected"
+          - exp_labels:
+              severity: warning
+              job: wired
+              instance: edge4
+              cell: c4
+            exp_annotations:
+              summary: "the spec file of edge4 was rejected"
+              description: "wired on edge4 (cell c4) could not load its spec file; it goes on with the last good spec (if any). `wired validate` names the errors with line and column."
+              runbook_url: "file:///usr/share/doc/wired/operations.md#wiredspecrejected"
       - eval_time: 30m
         alertname: WiredSpecRejected
         exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: wired
+              instance: edge1
+              cell: c1
+            exp_annotations:
+              summary: "the spec file of edge1 was rejected"
+              description: "wired on edge1 (cell c1) could not load its spec file; it goes on with the last good spec (if any). `wired validate` names the errors with line and column."
+              runbook_url: "file:///usr/share/doc/wired/operations.md#wiredspecrejected"
           - exp_labels:
               severity: warning
               job: wired
@@ -254,7 +271,7 @@ tests:
   - name: accepted edits raise the generation and alert nothing
     interval: 1m
     input_series:
-      - series: 'wired_spec_rejections_total{job="wired",instance="edge3",cell="c3"}'
+      - series: 'wired_spec_rejected{job="wired",instance="edge3",cell="c3"}'
         values: "0x35"
       - series: 'wired_spec_generation{job="wired",instance="edge3",cell="c3"}'
         values: "1x5 2x10 3x20"

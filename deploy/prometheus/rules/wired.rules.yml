@@ -103,11 +103,9 @@ groups:
 
       - alert: WiredSpecRejected
         # A rejected edit keeps the last good spec in force, so nothing breaks, but the change
-        # someone made is not applied. The second part covers a daemon that started on a bad
-        # file (its counter is 1 from the first scrape, so increase() sees nothing).
-        expr: >-
-          increase(wired_spec_rejections_total[15m]) > 0
-          or (wired_spec_rejections_total > 0 unless wired_spec_generation > 0)
+        # someone made is not applied. The gauge is 1 from the rejection until the file loads
+        # again (or is put back as it was), also for a daemon that started on a bad file.
+        expr: wired_spec_rejected == 1
         for: 0m
         labels:
           severity: warning
