@@ -75,6 +75,7 @@ async def test_barrage_of_bad_edits_keeps_the_last_good_spec(tmp_path: Path) -> 
             assert (await daemon.status())["observedGeneration"] == 2
             _, metrics = await daemon.get("/metrics")
             assert "wired_spec_rejected 0.0" in metrics
+            assert 'wired_spec_info{name="e2e-cell"} 1.0' in metrics
 
 
 async def test_a_spec_that_takes_seconds_to_parse_does_not_stall_the_daemon(

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import pytest
 from prometheus_client import CollectorRegistry, generate_latest
 from prometheus_client.parser import text_string_to_metric_families
@@ -213,6 +216,15 @@ def test_snapshot_is_a_copy_that_cannot_change() -> None:
         snapshot.servers_up["press"] = False  # type: ignore[index]
 
 
+def test_spec_name_is_one_series_for_the_spec_in_force(
+    metrics: Metrics, registry: CollectorRegistry
+) -> None:
+    """wired_spec_info carries the name of the spec in force; a new name replaces the old."""
+    metrics.set_spec_name("cell-a")
+    metrics.set_spec_name("cell-b")
+    assert labelled(scrape(registry), "wired_spec_info", "name") == {"cell-b": 1}
+
+
 def test_registries_are_independent() -> None:
     """Two Metrics on two registries coexist; a second one on the same registry is refused."""
     first, second = CollectorRegistry(), CollectorRegistry()
@@ -220,3 +232,16 @@ def test_registries_are_independent() -> None:
     Metrics(registry=second)
     with pytest.raises(ValueError, match="Duplicated"):
         Metrics(registry=first)
+
+
+def test_every_exported_metric_is_documented(registry: CollectorRegistry) -> None:
+    """The metrics table of docs/operations.md names exactly the families wired exports."""
+    Metrics(registry=registry)
+    exported = {
+        family.name + ("_total" if family.type == "counter" else "")
+        for family in registry.collect()
+    }
+    docs = Path(__file__).resolve().parents[2] / "docs" / "operations.md"
+    table = docs.read_text().split("**Metrics**", 1)[1].split("\n\n", 2)[1]
+    documented = set(re.findall(r"^\| `(wired_[a-z_]+)`", table, flags=re.MULTILINE))
+    assert documented == exported

@@ -42,6 +42,7 @@ class Reporter:
         """A new valid spec is in force."""
         self.metrics.spec_generation.set(generation)
         self.metrics.spec_rejected.set(0)
+        self.metrics.set_spec_name(loaded.spec.metadata.name)
         self.metrics.spec_loaded_timestamp.set(self.wall())
         self.metrics.set_servers(sorted(desired.endpoints))
         self.metrics.set_suspended(sorted(desired.endpoints), desired.suspended_servers)

@@ -216,6 +216,12 @@ class Metrics:
         self.ready = Gauge(
             "wired_ready", "Whether the daemon is ready (1) or not (0).", registry=registry
         )
+        self.spec_info = Gauge(
+            "wired_spec_info",
+            "Always 1; the name in the spec's metadata of the spec in force is in the label.",
+            ["name"],
+            registry=registry,
+        )
         self.build_info = Gauge(
             "wired_build_info",
             "Always 1; the version is in the label.",
@@ -231,6 +237,11 @@ class Metrics:
         self.build_info.labels(version).set(1)
         self._state = _StateCollector(servers=servers, drift_kinds=drift_kinds)
         registry.register(self._state)
+
+    def set_spec_name(self, name: str) -> None:
+        """Export ``wired_spec_info{name}`` for the spec now in force (one series)."""
+        self.spec_info.clear()
+        self.spec_info.labels(name).set(1)
 
     def observe_state(self, snapshot: StateSnapshot) -> None:
         """Make ``snapshot`` what the current-state gauges report from the next scrape on."""
