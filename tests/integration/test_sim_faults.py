@@ -164,7 +164,9 @@ async def test_latency_delays_responses_on_the_same_endpoint(shared: Cell) -> No
     """Added latency makes every answer of the machine slower; its URL stays the same."""
     async with asyncio.timeout(20):
         url = shared.endpoint("plotter2")
-        async with Client(url) as client:
+        # No keep-alive reads of the client's own: one in flight would be delayed as well,
+        # and one answered later than its 1 s interval makes the client drop the session.
+        async with Client(url, watchdog_intervall=60) as client:
             state = await children(client.get_node(shared.capability_node_id("plotter2")))
             shared.set_latency("plotter2", 1.0)
             try:
