@@ -90,13 +90,15 @@ async def test_a_spec_that_takes_seconds_to_parse_does_not_stall_the_daemon(
             many = dict(bad_edits(good))["too many values"]
             spec.write_bytes(many)
             gaps: list[float] = []
-            last = time.monotonic()
+            written = last = time.monotonic()
             async with asyncio.timeout(60):
                 while not daemon.named("spec.rejected"):
                     assert (await daemon.get("/healthz"))[0] == 200
                     now = time.monotonic()
                     gaps.append(now - last)
                     last = now
-            assert len(gaps) > 5  # the parse took long enough to be probed meanwhile
+            # The file is read within 0.7 s of the write (poll and debounce), so most of
+            # this is the parse, during which /healthz was probed.
+            assert time.monotonic() - written > 2.5, "the parse was too quick to show anything"
             # Parsed on the event loop this document blocked every answer for about 5 s.
             assert max(gaps) < 2.0, f"longest wait for /healthz: {max(gaps):.2f} s"

@@ -315,9 +315,44 @@ async def test_a_consumer_on_a_down_server_still_occupies_its_exclusive_provider
         for d in waiting.plan.drift
         if d.ref == Ref.parse("t1/NORTH_CLIENT") and d.kind is DriftKind.PROVIDER_OVERLOADED
     ]
-    assert "t2/NORTH_CLIENT used it when last seen" in why.message
+    assert "used by t2/NORTH_CLIENT; t2/NORTH_CLIENT as last seen" in why.message
     world.servers["t2"].up = True  # back with its stored wire to p1
     back = await r.reconcile(after, generation=2)
     assert [str(s.action.target) for s in back.applied] == ["t2/NORTH_CLIENT", "t1/NORTH_CLIENT"]
     assert world.wired_to("t1/NORTH_CLIENT") == ["p1/SyncServer"]
     assert world.wired_to("t2/NORTH_CLIENT") == ["p2/SyncServer"]
+
+
+def _with_t2(world: FakeWorld) -> FakeWorld:
+    world.servers["t2"] = FakeServer(
+        "t2", {"NORTH_CLIENT": FakeCapability("NORTH_CLIENT", provided=False)}
+    )
+    return world
+
+
+async def test_what_a_server_is_remembered_by_includes_the_calls_of_its_last_pass() -> None:
+    """t2 moved to p2 by wired, then down: p2 counts as taken, not p1 as before the move."""
+    world, clock = _with_t2(lab()), Clock()
+    world.wire("t2/NORTH_CLIENT", "p1/SyncServer")
+    r = reconciler(world, clock)
+    moved = await r.reconcile(desired_of(world, ("t2/NORTH_CLIENT", "p2/SyncServer")))
+    assert [str(s.action.target) for s in moved.applied] == ["t2/NORTH_CLIENT"]
+    world.servers["t2"].up = False
+    world.calls.clear()
+    await r.reconcile(desired_of(world, ("t1/NORTH_CLIENT", "p2/SyncServer")), generation=2)
+    assert world.calls == []
+    await r.reconcile(desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer")), generation=3)
+    assert [str(a.target) for a in world.calls] == ["t1/NORTH_CLIENT"]  # p1 is free
+
+
+async def test_a_set_wiring_without_answer_counts_as_maybe_made_while_its_server_is_down() -> None:
+    """A SetWiring that timed out may have been done: its provider stays taken while t2 is down."""
+    world, clock = _with_t2(lab()), Clock()
+    world.fail["t2/NORTH_CLIENT"] = "Timeout"
+    r = reconciler(world, clock)
+    attempt = await r.reconcile(desired_of(world, ("t2/NORTH_CLIENT", "p1/SyncServer")))
+    assert [s.outcome.status for s in attempt.failed if s.outcome] == ["Timeout"]
+    world.servers["t2"].up = False
+    world.calls.clear()
+    await r.reconcile(desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer")), generation=2)
+    assert world.calls == []

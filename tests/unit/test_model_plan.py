@@ -191,6 +191,25 @@ def test_provider_keeps_its_consumer_while_the_consumers_server_is_down() -> Non
     assert [(x.op, x.remote) for x in plan(d, a).actions] == [(Op.CLEAR, stranger)]
 
 
+def test_remembered_consumers_and_providers_of_a_down_server_are_left_alone() -> None:
+    """A remembered consumer the spec does not govern stays listed by its provider; a
+    remembered provider with two consumers is no drift of now (it is not seen)."""
+    east = facts("t1", "EAST_CLIENT", provided=False)
+    west = facts("t2", "WEST_SERVER", provided=True, max_wirings=1)
+    south = facts("t3", "SOUTH_CLIENT", provided=False)
+    d = desired(("t3/SOUTH_CLIENT", "t2/WEST_SERVER"), servers=("t1", "t2", "t3", "p1"))
+    seen = cell(east, west, south, wires={west.ref: (east.remote,), east.ref: (west.remote,)})
+    lost = cell(west, south, wires={west.ref: (east.remote,)}, down=frozenset({"t1"}))
+    result = plan(d, remember(lost, seen, d))
+    assert [a for a in result.actions if a.op is Op.CLEAR] == []
+    assert [a for a in result.actions if a.target == south.ref] == []  # west is taken
+    t2n = facts("t2", "NORTH_CLIENT", provided=False)
+    crowded = cell(T1N, t2n, P1, wires={T1N.ref: (P1.remote,), t2n.ref: (P1.remote,)})
+    gone = remember(cell(T1N, t2n, down=frozenset({"p1"})), crowded, desired())
+    kinds = {x.kind for x in plan(desired(), gone).drift if x.ref == P1.ref}
+    assert DriftKind.PROVIDER_OVERLOADED not in kinds
+
+
 def test_a_down_server_is_remembered_as_last_seen_while_it_stays_down() -> None:
     """remember() carries a down server's last-seen capabilities and wires, and only those."""
     t2n = facts("t2", "NORTH_CLIENT", provided=False)

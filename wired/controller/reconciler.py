@@ -115,19 +115,23 @@ class Reconciler:
         cell = await self.observer.observe(desired)
         discovered = self.clock()
         actual = remember(actual_from_cell(cell, desired), self._last_seen, desired)
-        self._last_seen = actual
         the_plan = plan(desired, actual)
         self.on_plan(reconcile_id, the_plan)
         model = actual
         self._no_effect(the_plan.actions, generation, actual)
         steps: list[Step] = []
-        for action in the_plan.actions:
-            step = await self._step(desired, model, action, generation=generation, dry_run=dry_run)
-            step = replace(step, reconcile_id=reconcile_id)
-            steps.append(step)
-            self.on_step(step)
-            if step.outcome is not None and step.outcome.ok:
-                model = apply(model, action)
+        try:
+            for action in the_plan.actions:
+                step = await self._step(
+                    desired, model, action, generation=generation, dry_run=dry_run
+                )
+                step = replace(step, reconcile_id=reconcile_id)
+                steps.append(step)
+                self.on_step(step)
+                if step.outcome is not None and step.outcome.ok:
+                    model = apply(model, action)
+        finally:
+            self._last_seen = _memory(model, steps)
         self._streaks = _streaks(self._streaks, steps)
         return PassReport(
             reconcile_id=reconcile_id,
@@ -181,6 +185,23 @@ class Reconciler:
                 permanent=outcome.permanent,
             )
         return Step(action, outcome=outcome, duration=took)
+
+
+def _memory(model: Actual, steps: list[Step]) -> Actual:
+    """What to remember of this pass: the wiring after its calls, and a SetWiring on a
+    required capability that got no answer counted as maybe made (a server lost in the
+    middle of a call may have done it; while it is down, both wires occupy providers)."""
+    for step in steps:
+        action, outcome = step.action, step.outcome
+        if outcome is None or not outcome.unknown or action.op is not Op.SET:
+            continue
+        facts = model.capabilities.get(action.target)
+        if action.remote is None or facts is None or facts.provided:
+            continue
+        listed = model.listed(action.target)
+        if action.remote.address not in {r.address for r in listed}:
+            model = model.with_wires(action.target, (*listed, action.remote))
+    return model
 
 
 def _room(desired: Desired, model: Actual, action: Action) -> bool:

@@ -280,7 +280,7 @@ class _Planner:
             listed = self.actual.listed(provider)
             for remote in listed:
                 ref = self.actual.resolve(remote)
-                if ref in keep or (ref is None and self._waits(remote)):
+                if ref in keep or self._waits(remote, ref):
                     continue
                 self.report(
                     provider,
@@ -314,14 +314,15 @@ class _Planner:
                     )
                 )
 
-    def _waits(self, remote: Remote) -> bool:
-        """Whether ``remote`` is on a listed server that is down or suspended.
+    def _waits(self, remote: Remote, ref: Ref | None) -> bool:
+        """Whether ``remote`` (resolved to ``ref``) is on a listed server that is down or
+        suspended.
 
-        Its capabilities are not seen, so nothing can be said of the wire: like the
-        consumer's own, it waits (a reboot of the consumer must not cost the provider's
-        record of it).
+        Nothing can be done about the wire there: like the consumer's own, it waits (a
+        reboot of the consumer must not cost the provider's record of it), whether or not
+        the consumer's capabilities are remembered from before it went down.
         """
-        server = self.desired.server_of(remote.address[0])
+        server = ref.server if ref is not None else self.desired.server_of(remote.address[0])
         return server is not None and (
             server in self.actual.down or server in self.desired.suspended_servers
         )
@@ -379,8 +380,8 @@ class _Planner:
         """Providers that have more consumers right now than they can serve: the crash case."""
         for ref in sorted(self.actual.capabilities):
             facts = self.actual.capabilities[ref]
-            if not facts.provided:
-                continue
+            if not facts.provided or ref.server in self.actual.down:
+                continue  # a down server's provider is not seen now: its consumers wait
             limit = capacity(self.desired, self.actual, ref)
             users = self.actual.consumers(ref)
             if limit is not None and len(users) > limit:
@@ -422,13 +423,11 @@ class _Planner:
             first = pending.pop(0)  # its provider is full with consumers the plan does not move
             dropped.add(first.target)
             provider = model.resolve(first.remote) if first.remote else None
-            unseen = sorted(
-                str(c)
-                for c in (model.consumers(provider) if provider else ())
-                if c.server in self.actual.down
-            )
+            users = sorted(model.consumers(provider) if provider else ())
+            unseen = [c for c in users if c.server in self.actual.remembered]
             why = (
-                f"{', '.join(unseen)} used it when last seen, on a server that does not answer"
+                f"used by {', '.join(map(str, users))};"
+                f" {', '.join(map(str, unseen))} as last seen, on a server that does not answer"
                 if unseen
                 else "its consumers are not ours to move"
             )

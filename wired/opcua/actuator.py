@@ -21,6 +21,8 @@ from wired.contract import Dialect, Native, Prototype
 from wired.model.plan import Action, Op
 from wired.opcua.errors import status_name
 
+UNKNOWN_OUTCOME = frozenset({"Timeout", "ConnectionLost"})
+"""Failures after which the actor may or may not have done what it was asked."""
 PERMANENT = frozenset(
     {
         "BadTypeMismatch",
@@ -52,6 +54,11 @@ class Outcome:
     status: str
     """``Good``, a Bad status name, or ``Timeout``, ``ConnectionLost``, ``UnexpectedAnswer``."""
     message: str = ""
+
+    @property
+    def unknown(self) -> bool:
+        """Whether the call may have taken effect although it failed (no answer came)."""
+        return not self.ok and self.status in UNKNOWN_OUTCOME
 
     @property
     def permanent(self) -> bool:

@@ -175,7 +175,8 @@ class SideWorker:
     async def _step(self) -> float | None:
         platform = self.turntable.platform
         timing = self.turntable.timing
-        self.turntable.sense_deck()
+        if self.turntable.sense_deck():
+            await self.turntable.refresh()
         if platform.pallet is not None and platform.exit is self.side and platform.holder is None:
             return await self._deliver()
         link = await self._current_link()
@@ -316,7 +317,10 @@ class SideWorker:
                 return
             await turntable.turn(self.side)
             loop = asyncio.get_running_loop()
-            until = loop.time() + 2 * turntable.timing.call_timeout
+            # The neighbour finishes its half even when our call times out: expect the
+            # pallet as long as that can take, twice over.
+            timing = turntable.timing
+            until = loop.time() + 2 * (timing.call_timeout + timing.rotate + timing.transfer)
             source = turntable.physics.holder(offered.id) or ""
             platform.incoming = Incoming(offered, exit_side, source, until)
             try:

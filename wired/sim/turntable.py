@@ -245,34 +245,40 @@ class Turntable(Machine):
             await server.reset()
         await super().switched_off()
 
-    def sense_deck(self) -> None:
+    def sense_deck(self) -> bool:
         """Make the deck's record agree with its sensor (where physics says each pallet is).
 
         A handover whose Start was cut off (the turntable was switched off or the call timed
         out) may still have completed at the neighbour: a delivered pallet whose record is
         still on board has left, and an incoming pallet that arrived is taken on board with
         the record kept in ``Platform.incoming``. Without this a restart mid-handover leaves
-        a ghost record that blocks the deck, or an unknown pallet on it.
+        a ghost record that blocks the deck, or an unknown pallet on it. True if the record
+        changed (the deck's State should be shown again).
         """
         platform = self.platform
         if platform.holder is not None:
-            return  # a handover is under way: its own outcome decides
+            return False  # a handover is under way: its own outcome decides
+        changed = False
         pallet = platform.pallet
         if pallet is not None and self.physics.holder(pallet.id) != self.id:
             log.info("%s: %s left the deck while its handover was cut off", self.id, pallet.id)
             if platform.reservation is not None:
                 platform.reservation.drop()
             platform.clear()
+            changed = True
         incoming = platform.incoming
         if incoming is None:
-            return
+            return changed
         holder = self.physics.holder(incoming.pallet.id)
         if holder == self.id and platform.pallet is None:
             log.info("%s: %s arrived while its handover was cut off", self.id, incoming.pallet.id)
             platform.load(incoming.pallet.advanced(), incoming.exit, None)
             platform.incoming = None
-        elif holder != incoming.source or asyncio.get_running_loop().time() > incoming.until:
+            return True
+        if holder != incoming.source or asyncio.get_running_loop().time() > incoming.until:
             platform.incoming = None
+            return True
+        return changed
 
     async def turn(self, side: Side) -> None:
         """Turn the deck to face ``side``."""
