@@ -26,6 +26,7 @@ from wired.actor import (
     new_server,
     stop_server,
 )
+from wired.actor.remote import ClientSetup
 from wired.contract import Native
 
 GRIPPER_URI = "urn:example:capability:gripper:1"
@@ -60,9 +61,14 @@ class Robot:
 
 
 @asynccontextmanager
-async def gripper_server(*, port: int = 0, max_wirings: int | None = 1) -> AsyncIterator[Gripper]:
-    """A started gripper server whose GripServer capability lists its members."""
-    server = await new_server(name="gripper", port=port)
+async def gripper_server(
+    *, port: int = 0, max_wirings: int | None = 1, server: Server | None = None
+) -> AsyncIterator[Gripper]:
+    """A started gripper server whose GripServer capability lists its members.
+
+    ``server``: a new, not yet started server to build on (e.g. a secured one).
+    """
+    server = server or await new_server(name="gripper", port=port)
     host = await ActorHost.attach(server, definitions=[GRIPPER])
     idx = await server.register_namespace("urn:example:gripper")
     device = await server.nodes.objects.add_object(idx, "Gripper")
@@ -93,9 +99,14 @@ async def robot_server(
     allowed_endpoints: Sequence[str] | None = None,
     check_timeout: float = 2.0,
     port: int = 0,
+    client_setup: ClientSetup | None = None,
+    server: Server | None = None,
 ) -> AsyncIterator[Robot]:
-    """A started robot server: requires a gripper, provides picking, can be rewired."""
-    server = await new_server(name="robot", port=port)
+    """A started robot server: requires a gripper, provides picking, can be rewired.
+
+    ``server``: a new, not yet started server to build on (e.g. a secured one).
+    """
+    server = server or await new_server(name="robot", port=port)
     host = await ActorHost.attach(
         server,
         state_dir=state_dir,
@@ -103,6 +114,7 @@ async def robot_server(
         users=users,
         allowed_endpoints=allowed_endpoints,
         check_timeout=check_timeout,
+        client_setup=client_setup,
     )
     idx = await server.register_namespace("urn:example:robot")
     robot_node = await server.nodes.objects.add_object(idx, "Robot")

@@ -11,8 +11,8 @@ from typing import Any
 
 from asyncua import Client, ua
 
-from tests.integration.sdk_cell import GRIPPER, GRIPPER_URI, Gripper, Robot, _noop
-from wired.actor import ActorHost, UserDirectory, WiringChange, endpoint_url, stop_server
+from tests.integration.sdk_cell import Gripper, Robot, gripper_server, robot_server
+from wired.actor import UserDirectory
 from wired.actor.bootstrap import new_server
 from wired.actor.pki import Identity, Pki, create_pki
 from wired.actor.remote import ClientSetup
@@ -49,22 +49,8 @@ async def _secured(pki: Pki, name: str) -> Any:
 @asynccontextmanager
 async def secured_gripper(pki: Pki) -> AsyncIterator[Gripper]:
     """A started, secured gripper server providing GripServer."""
-    server = await _secured(pki, "gripper")
-    host = await ActorHost.attach(server, definitions=[GRIPPER])
-    idx = await server.register_namespace("urn:example:gripper")
-    device = await server.nodes.objects.add_object(idx, "Gripper")
-    grip = await device.add_method(idx, "Grip", _noop, [], [])
-    opened = await device.add_variable(idx, "Opened", True)
-    actor = await host.actor(device)
-    capability = await actor.provide(
-        "GripServer", GRIPPER_URI, role="Default", implemented_by=[grip, opened], max_wirings=1
-    )
-    await server.start()
-    try:
-        yield Gripper(server, host, capability, endpoint_url(server))
-    finally:
-        await host.stop()
-        await stop_server(server)
+    async with gripper_server(server=await _secured(pki, "gripper")) as gripper:
+        yield gripper
 
 
 @asynccontextmanager
@@ -77,33 +63,11 @@ async def secured_robot(
     secured: bool = True,
 ) -> AsyncIterator[Robot]:
     """A started robot server (secured unless ``secured=False``) with a Wiring endpoint."""
-    server = await _secured(pki, "robot") if secured else await new_server(name="robot")
-    host = await ActorHost.attach(
-        server,
-        definitions=[GRIPPER],
-        users=users,
-        allowed_endpoints=allowed_endpoints,
-        client_setup=client_setup,
-    )
-    idx = await server.register_namespace("urn:example:robot")
-    actor = await host.actor(await server.nodes.objects.add_object(idx, "Robot"))
-    changes: list[WiringChange] = []
-
-    async def remember(change: WiringChange) -> None:
-        changes.append(change)
-
-    client_cap = await actor.require(
-        "GripperClient", GRIPPER_URI, role="Default", on_change=remember
-    )
-    pick = await actor.provide("PickServer", "urn:example:capability:pick:1")
-    wiring = await actor.enable_wiring()
-    await server.start()
-    await host.start()
-    try:
-        yield Robot(server, host, client_cap, pick, wiring, endpoint_url(server), changes)
-    finally:
-        await host.stop()
-        await stop_server(server)
+    server = await _secured(pki, "robot") if secured else None
+    async with robot_server(
+        server=server, users=users, allowed_endpoints=allowed_endpoints, client_setup=client_setup
+    ) as robot:
+        yield robot
 
 
 async def secure_client(
