@@ -220,3 +220,18 @@ def _write_key(path: Path, key: rsa.RSAPrivateKey) -> None:
 def _now() -> datetime.datetime:
     # A little in the past: clocks of the machines in a cell differ by seconds.
     return datetime.datetime.now(datetime.UTC) - datetime.timedelta(minutes=5)
+
+
+def certificate_uri(certificate: Path) -> str:
+    """The (first) ApplicationUri a certificate names in its SubjectAltName."""
+    data = certificate.read_bytes()
+    cert = (
+        x509.load_pem_x509_certificate(data)
+        if data.lstrip().startswith(b"-----")
+        else x509.load_der_x509_certificate(data)
+    )
+    names = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    uris = names.get_values_for_type(x509.UniformResourceIdentifier)
+    if not uris:
+        raise ValueError(f"{certificate} names no ApplicationUri (a SubjectAltName URI)")
+    return str(uris[0])

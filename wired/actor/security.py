@@ -16,8 +16,8 @@ from asyncua import Client, Server, ua
 from asyncua.crypto import security_policies
 from asyncua.crypto.truststore import TrustStore
 from asyncua.crypto.validator import CertificateValidator, CertificateValidatorOptions
-from cryptography import x509
 
+from wired.actor.pki import certificate_uri
 from wired.actor.remote import ClientSetup
 from wired.actor.wire import Refused
 from wired.contract import Refusal
@@ -108,21 +108,6 @@ async def trust_validator(trust: Sequence[Path], *, peer: str) -> CertificateVal
         else CertificateValidatorOptions.PEER_SERVER
     )
     return CertificateValidator(options, store)
-
-
-def certificate_uri(certificate: Path) -> str:
-    """The (first) ApplicationUri a certificate names in its SubjectAltName."""
-    data = certificate.read_bytes()
-    cert = (
-        x509.load_pem_x509_certificate(data)
-        if data.lstrip().startswith(b"-----")
-        else x509.load_der_x509_certificate(data)
-    )
-    names = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
-    uris = names.get_values_for_type(x509.UniformResourceIdentifier)
-    if not uris:
-        raise ValueError(f"{certificate} names no ApplicationUri (a SubjectAltName URI)")
-    return str(uris[0])
 
 
 def wiring_client_setup(

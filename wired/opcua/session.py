@@ -3,7 +3,9 @@
 Discovery only Browses, BrowseNexts and Reads, so a ``Session`` is any object with those
 three services taking asyncua's parameter structures; ``client.uaclient`` of a connected
 asyncua ``Client`` is one. The daemon keeps its own clients and passes their sessions in;
-the CLI opens one per server with ``open_session``.
+the CLI opens one per server with ``open_session``. Certificates are read and trusted
+with the SDK's helpers (``wired.actor.pki``, ``wired.actor.security``), so that the daemon
+and the actors apply the same checks.
 """
 
 from __future__ import annotations
@@ -11,14 +13,12 @@ from __future__ import annotations
 import asyncio
 import contextlib
 from collections.abc import AsyncIterator
-from pathlib import Path
 from typing import Any, Protocol
 
 from asyncua import Client
-from asyncua.crypto.truststore import TrustStore
-from asyncua.crypto.validator import CertificateValidator, CertificateValidatorOptions
-from cryptography import x509
 
+from wired.actor.pki import certificate_uri
+from wired.actor.security import trust_validator
 from wired.opcua.settings import ConnectionSettings, SettingsError
 
 SESSION_TIMEOUT_MS = 60_000
@@ -47,16 +47,15 @@ async def configure(client: Client, settings: ConnectionSettings) -> None:
     if security is not None:
         if settings.certificate is not None:
             # The server checks that our ApplicationUri is the one our certificate names.
-            client.application_uri = certificate_uri(settings.certificate)
+            try:
+                client.application_uri = certificate_uri(settings.certificate)
+            except ValueError as exc:
+                raise SettingsError(str(exc)) from None
         await client.set_security_string(security)
         if settings.trust_list is not None:
-            store = TrustStore([settings.trust_list], [])
-            await store.load()
-            options = (
-                CertificateValidatorOptions.TRUSTED_VALIDATION
-                | CertificateValidatorOptions.PEER_SERVER
+            client.certificate_validator = await trust_validator(
+                [settings.trust_list], peer="server"
             )
-            client.certificate_validator = CertificateValidator(options, store)
     if settings.username is not None:
         client.set_user(settings.username)
         password = settings.password()
@@ -89,18 +88,3 @@ async def close_quietly(client: Client) -> None:
             await client.disconnect()
     except Exception:  # the scan already has its answer; a failed goodbye changes nothing
         client.disconnect_socket()
-
-
-def certificate_uri(certificate: Path) -> str:
-    """The ApplicationUri a certificate names (its first SubjectAltName URI)."""
-    data = certificate.read_bytes()
-    loaded = (
-        x509.load_pem_x509_certificate(data)
-        if data.lstrip().startswith(b"-----")
-        else x509.load_der_x509_certificate(data)
-    )
-    names = loaded.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
-    uris = names.get_values_for_type(x509.UniformResourceIdentifier)
-    if not uris:
-        raise SettingsError(f"{certificate} names no ApplicationUri (SubjectAltName URI)")
-    return str(uris[0])
