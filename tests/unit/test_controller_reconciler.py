@@ -315,7 +315,7 @@ async def test_a_consumer_on_a_down_server_still_occupies_its_exclusive_provider
         for d in waiting.plan.drift
         if d.ref == Ref.parse("t1/NORTH_CLIENT") and d.kind is DriftKind.PROVIDER_OVERLOADED
     ]
-    assert "used by t2/NORTH_CLIENT; t2/NORTH_CLIENT as last seen" in why.message
+    assert "used by t2/NORTH_CLIENT (as last seen, on a server that does not answer)" in why.message
     world.servers["t2"].up = True  # back with its stored wire to p1
     back = await r.reconcile(after, generation=2)
     assert [str(s.action.target) for s in back.applied] == ["t2/NORTH_CLIENT", "t1/NORTH_CLIENT"]

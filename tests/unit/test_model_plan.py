@@ -125,7 +125,7 @@ def test_spec_giving_an_exclusive_provider_two_consumers_applies_only_one() -> N
     d = desired(("t1/NORTH_CLIENT", "p1/SyncServer"), ("t1/SOUTH_CLIENT", "p1/SyncServer"))
     result = plan(d, cell(T1N, T1S, P1))
     assert [a.target for a in result.actions] == [T1N.ref]
-    assert any(x.kind is DriftKind.PROVIDER_OVERLOADED and x.ref == T1S.ref for x in result.drift)
+    assert any(x.kind is DriftKind.SPEC_EXCEEDS_CAPACITY and x.ref == T1S.ref for x in result.drift)
 
 
 def test_unreachable_server_is_neither_wired_nor_unwired() -> None:
@@ -143,7 +143,7 @@ def test_prune_removes_unnamed_wires_and_no_prune_only_reports() -> None:
     assert [(x.op, x.target) for x in pruned.actions] == [(Op.CLEAR, T1S.ref), (Op.SET, T1N.ref)]
     kept = plan(desired(("t1/NORTH_CLIENT", "p1/SyncServer"), prune=False), a)
     assert [(x.op, x.target) for x in kept.actions] == [(Op.SET, T1N.ref)]
-    assert any(x.kind is DriftKind.EXTRA_WIRE and x.ref == T1S.ref for x in kept.drift)
+    assert any(x.kind is DriftKind.UNGOVERNED_WIRE and x.ref == T1S.ref for x in kept.drift)
 
 
 def test_type_mismatch_and_missing_capability_are_reported_not_called() -> None:
@@ -185,9 +185,12 @@ def test_provider_keeps_its_consumer_while_the_consumers_server_is_down() -> Non
     result = plan(d, a)
     assert result.actions == ()
     assert DriftKind.EXTRA_WIRE not in {x.kind for x in result.drift}
-    # A listing that points at a server the spec does not list is still removed.
+    # A listing that points at a server the spec does not list is kept while t1 is down
+    # (it may be t1 at a mistyped address), and removed once every server answers.
     stranger = Remote("opc.tcp://stranger:4840", "ns=2;s=capability/X", "X")
     a = cell(west, wires={west.ref: (east.remote, stranger)}, down=frozenset({"t1"}))
+    assert plan(d, a).actions == ()
+    a = cell(east, west, wires={east.ref: (west.remote,), west.ref: (east.remote, stranger)})
     assert [(x.op, x.remote) for x in plan(d, a).actions] == [(Op.CLEAR, stranger)]
 
 

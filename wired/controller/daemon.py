@@ -22,7 +22,7 @@ from wired.controller.reconciler import Effector, Observer, PassReport, Reconcil
 from wired.controller.report import Reporter
 from wired.model.desired import Desired
 from wired.spec import LoadedSpec, SpecRejected, load_spec, parse_duration
-from wired.spec.desired import desired_from_spec
+from wired.spec.desired import desired_from_loaded
 
 
 class Edges(Observer, Effector, Protocol):
@@ -245,7 +245,7 @@ class Daemon:
             self.reporter.spec_unchanged()
             return
         self.loaded = loaded
-        self.desired = desired_from_spec(loaded.spec)
+        self.desired = desired_from_loaded(loaded)
         self.generation += 1
         self.reporter.spec_loaded(loaded, self.desired, generation=self.generation)
         self.wake("spec")

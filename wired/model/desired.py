@@ -34,6 +34,8 @@ class DesiredWire:
     consumer: Ref
     provider: Ref
     suspended: bool = False
+    origin: str = field(default="", compare=False)
+    """Where the spec says so, ``file:line`` (empty when the wire was not read from a file)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,9 +60,18 @@ class Desired:
             or consumer_type in self.compatible.get(provider_type, frozenset())
         )
 
+    _names: Mapping[str, str] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        names: dict[str, str] = {}
+        for name, endpoint in self.endpoints.items():
+            names.setdefault(endpoint, name)
+        object.__setattr__(self, "_names", names)
+
     def server_of(self, endpoint: str) -> str | None:
         """The spec's name of the server at a normalised endpoint, if the spec lists it."""
-        for name, listed in self.endpoints.items():
-            if listed == endpoint:
-                return name
-        return None
+        return self._names.get(endpoint)
+
+    def origin_of(self, consumer: Ref) -> str:
+        """``file:line`` of the wire whose required end is ``consumer`` (empty if unknown)."""
+        return next((w.origin for w in self.wires if w.consumer == consumer), "")

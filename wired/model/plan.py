@@ -11,7 +11,14 @@ Rules it keeps:
 * nothing on an unreachable or suspended server is applied or removed: it waits; the
   wires it had when last seen (``actual.remember``) still occupy their providers;
 * what cannot be fixed by a call (type mismatch, wrong direction, a missing capability, an
-  actor without a Wiring endpoint) is drift that is reported, not retried.
+  actor without a Wiring endpoint) is drift that is reported, not retried;
+* a name of the spec that a reachable server does not resolve freezes its neighbourhood
+  (``wired.model.resolution``): nothing there is set, cleared or pruned;
+* a wire to an endpoint the spec does not list is cleared only when every server of the
+  spec answered and every name resolved: it may be a server of the spec at a mistyped
+  address; without ``prune`` it is left alone as ungoverned;
+* a spec that gives a provider more consumers than it serves is reported once, on the
+  provider; consumers already using it keep it, the others wait.
 """
 
 from __future__ import annotations
@@ -21,7 +28,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass, replace
 
 from wired.model.actual import Actual, Facts, Remote, Rewire
-from wired.model.desired import Desired, Ref
+from wired.model.desired import Desired, DesiredWire, Ref
+from wired.model.resolution import Unresolved, frozen, unresolved
 
 
 class DriftKind(enum.StrEnum):
@@ -38,6 +46,12 @@ class DriftKind(enum.StrEnum):
     NOT_REWIRABLE = "NotRewirable"
     SERVER_UNREACHABLE = "ServerUnreachable"
     SUSPENDED = "Suspended"
+    SPEC_EXCEEDS_CAPACITY = "SpecExceedsCapacity"
+    """The spec gives a provider more consumers than it serves."""
+    SPEC_UNRESOLVED = "SpecUnresolved"
+    """Left as it is: a name of the spec near it does not resolve."""
+    UNGOVERNED_WIRE = "UngovernedWire"
+    """A wire the spec does not name, left alone because prune is off."""
 
 
 #: Drift that a wiring call can repair; the rest waits for people or for the server.
@@ -98,6 +112,8 @@ class Plan:
 
     drift: tuple[Drift, ...]
     actions: tuple[Action, ...]
+    unresolved: tuple[Unresolved, ...] = ()
+    """Names of the spec that reachable servers do not have (errors of the spec)."""
 
     @property
     def changes(self) -> bool:
@@ -127,8 +143,9 @@ def plan(desired: Desired, actual: Actual) -> Plan:
     planner.providing_side()
     planner.prune()
     planner.overloads()
+    planner.hold_frozen()
     actions = planner.order()  # may report drift of its own: order before collecting it
-    return Plan(tuple(sorted(set(planner.drift))), actions)
+    return Plan(tuple(sorted(set(planner.drift))), actions, planner.unresolved)
 
 
 def apply(actual: Actual, action: Action) -> Actual:
@@ -157,6 +174,11 @@ class _Planner:
         self.sets: list[Action] = []
         self.provider_sets: list[Action] = []
         self.clears: list[Action] = []
+        self.unresolved = unresolved(desired, actual)
+        self.by_name = {u.ref: u for u in self.unresolved}
+        self.frozen = frozen(desired, actual, self.unresolved)
+        self.uncertain = self._uncertainty()
+        """Why a wire to an unlisted endpoint may be ours after all (empty: it is not)."""
 
     def report(self, ref: Ref, kind: DriftKind, message: str) -> None:
         self.drift.append(Drift(ref, kind, message))
@@ -164,30 +186,61 @@ class _Planner:
     # -------------------------------------------------------------- requiring side
 
     def requiring_side(self) -> None:
-        taken: dict[Ref, list[Ref]] = {}
+        by_provider: dict[Ref, list[DesiredWire]] = {}
+        for wire in self.desired.wires:
+            self.governed.update((wire.consumer, wire.provider))
+            by_provider.setdefault(wire.provider, []).append(wire)
+        keepers = {
+            w.consumer
+            for provider, wires in by_provider.items()
+            for w in self._within(provider, wires)
+        }
         for wire in self.desired.wires:
             consumer, provider = wire.consumer, wire.provider
-            self.governed.update((consumer, provider))
             blocked = self._blocked(wire.suspended, consumer, provider)
             if blocked is not None:
                 self.held.add(consumer)
                 self.report(consumer, *blocked)
                 continue
-            limit = capacity(self.desired, self.actual, provider)
-            users = taken.setdefault(provider, [])
-            if limit is not None and len(users) >= limit:
+            if consumer not in keepers:
                 self.held.add(consumer)
-                self.report(
-                    consumer,
-                    DriftKind.PROVIDER_OVERLOADED,
-                    f"{provider} serves at most {limit} consumer(s) and the spec already gives"
-                    f" it {', '.join(map(str, users))}",
-                )
-                continue
-            users.append(consumer)
+                continue  # reported by ``_within``
             self.want[consumer] = provider
         for consumer, provider in sorted(self.want.items()):
             self._require(consumer, provider)
+
+    def _within(self, provider: Ref, wires: list[DesiredWire]) -> list[DesiredWire]:
+        """The spec's wires to ``provider`` that fit its capacity; the rest is reported once.
+
+        Consumers that use the provider now keep it (no churn), then the spec's order.
+        """
+        limit = capacity(self.desired, self.actual, provider)
+        if limit is None or len(wires) <= limit:
+            return wires
+        users = self.actual.consumers(provider)
+        ranked = sorted(wires, key=lambda w: w.consumer not in users)
+        keep, over = ranked[:limit], ranked[limit:]
+        override = self.desired.max_consumers.get(provider)
+        source = f"capabilities.{provider}.maxConsumers" if override is not None else "MaxWirings"
+        listed = ", ".join(
+            f"{w.consumer} ({w.origin})" if w.origin else str(w.consumer) for w in wires
+        )
+        self.report(
+            provider,
+            DriftKind.SPEC_EXCEEDS_CAPACITY,
+            f"{provider} serves at most {limit} consumer(s) ({source}), but the spec gives it"
+            f" {len(wires)}: {listed}. Wire the others elsewhere, or raise its capacity if"
+            " the machine can serve more.",
+        )
+        kept = ", ".join(str(w.consumer) for w in keep)
+        for wire in over:
+            self.report(
+                wire.consumer,
+                DriftKind.SPEC_EXCEEDS_CAPACITY,
+                f"{wire.consumer} waits: the spec gives {provider} more consumers than it serves"
+                f" ({limit}), and {kept} keep(s) it",
+            )
+        return keep
 
     def _blocked(
         self, suspended: bool, consumer: Ref, provider: Ref
@@ -203,9 +256,12 @@ class _Planner:
                 )
         for ref in (consumer, provider):
             if ref not in self.actual.capabilities:
+                name = self.by_name.get(ref)
                 return (
                     DriftKind.CAPABILITY_MISSING,
-                    f"server {ref.server} has no capability {ref.capability}",
+                    name.message()
+                    if name is not None
+                    else f"server {ref.server} has no capability {ref.capability}",
                 )
         c, p = self.actual.capabilities[consumer], self.actual.capabilities[provider]
         if c.provided or not p.provided:
@@ -282,6 +338,8 @@ class _Planner:
                 ref = self.actual.resolve(remote)
                 if ref in keep or self._waits(remote, ref):
                     continue
+                if self._kept(provider, remote, ref):
+                    continue
                 self.report(
                     provider,
                     DriftKind.EXTRA_WIRE,
@@ -327,6 +385,53 @@ class _Planner:
             server in self.actual.down or server in self.desired.suspended_servers
         )
 
+    def _uncertainty(self) -> str:
+        reasons = []
+        down = sorted(self.actual.down - self.desired.suspended_servers)
+        if down:
+            reasons.append(f"server(s) {', '.join(down)} of the spec do not answer")
+        if self.unresolved:
+            reasons.append("names of the spec do not resolve")
+        return " and ".join(reasons)
+
+    def _foreign(self, remote: Remote) -> bool:
+        """Whether ``remote`` is on an endpoint the spec does not list."""
+        return self.desired.server_of(remote.address[0]) is None
+
+    def _kept(self, owner: Ref, remote: Remote, ref: Ref | None) -> bool:
+        """Whether a wire that is not in the spec must be left alone, reporting why.
+
+        Not ours to remove: a wire of a consumer the spec does not name, without prune;
+        a wire to an endpoint the spec does not list while some server of the spec does
+        not answer or some name does not resolve (it may be that server at another address).
+        """
+        if ref is not None and ref not in self.governed and not self.desired.prune:
+            self.report(
+                owner,
+                DriftKind.UNGOVERNED_WIRE,
+                f"{owner} lists {ref}, which the spec does not name: left alone (prune is off)",
+            )
+            return True
+        if ref is None and self._foreign(remote):
+            if not self.desired.prune:
+                self.report(
+                    owner,
+                    DriftKind.UNGOVERNED_WIRE,
+                    f"{owner} is wired to {name_of(self.actual, remote)}, an endpoint the spec"
+                    " does not list: left alone (prune is off)",
+                )
+                return True
+            if self.uncertain:
+                self.report(
+                    owner,
+                    DriftKind.EXTRA_WIRE,
+                    f"{owner} is wired to {name_of(self.actual, remote)}, an endpoint the spec"
+                    f" does not list; not removed while {self.uncertain}: it may be a server"
+                    " of the spec at a mistyped address",
+                )
+                return True
+        return False
+
     def _listed_consumer(self, provider: Ref, consumer: Ref) -> bool:
         return any(self.actual.resolve(r) == consumer for r in self.actual.listed(provider))
 
@@ -346,8 +451,20 @@ class _Planner:
             if not self.desired.prune:
                 self.report(
                     ref,
+                    DriftKind.UNGOVERNED_WIRE,
+                    f"{ref} is wired to {names}, which the spec does not name: left alone"
+                    " (prune is off)",
+                )
+                continue
+            if self.uncertain and any(
+                self.actual.resolve(r) is None and self._foreign(r) for r in listed
+            ):
+                self.report(
+                    ref,
                     DriftKind.EXTRA_WIRE,
-                    f"{ref} is wired to {names}, which the spec does not name (prune is off)",
+                    f"{ref} is wired to {names}, which the spec does not name; not removed"
+                    f" while {self.uncertain}: it may be a server of the spec at a mistyped"
+                    " address",
                 )
                 continue
             self.report(
@@ -392,6 +509,36 @@ class _Planner:
                     f" {', '.join(sorted(map(str, users)))}",
                 )
 
+    # -------------------------------------------------------------- unresolved names
+
+    def hold_frozen(self) -> None:
+        """Drop every call that touches a frozen capability, saying which name froze it."""
+        if not self.frozen:
+            return
+
+        def touches(action: Action) -> Unresolved | None:
+            remote = self.actual.resolve(action.remote) if action.remote else None
+            return self.frozen.get(action.target) or (
+                self.frozen.get(remote) if remote is not None else None
+            )
+
+        for actions in (self.sets, self.provider_sets, self.clears):
+            kept = []
+            for action in actions:
+                name = touches(action)
+                if name is None:
+                    kept.append(action)
+                    continue
+                self.held.add(action.target)
+                where = f" ({name.origin})" if name.origin else ""
+                self.report(
+                    action.target,
+                    DriftKind.SPEC_UNRESOLVED,
+                    f"{action.target} is left as it is while the spec names {name.ref}{where},"
+                    f" which server {name.ref.server} does not have",
+                )
+            actions[:] = kept
+
     # -------------------------------------------------------------- ordering
 
     def order(self) -> tuple[Action, ...]:
@@ -424,17 +571,11 @@ class _Planner:
             dropped.add(first.target)
             provider = model.resolve(first.remote) if first.remote else None
             users = sorted(model.consumers(provider) if provider else ())
-            unseen = [c for c in users if c.server in self.actual.remembered]
-            why = (
-                f"used by {', '.join(map(str, users))};"
-                f" {', '.join(map(str, unseen))} as last seen, on a server that does not answer"
-                if unseen
-                else "its consumers are not ours to move"
-            )
+            why = "; ".join(f"{user} {self._why_there(user)}" for user in users)
             self.report(
                 first.target,
                 DriftKind.PROVIDER_OVERLOADED,
-                f"{provider} has no room for {first.target}: {why}",
+                f"{provider} has no room for {first.target}: it is used by {why}",
             )
         # A provider is told of a consumer only when the consumer's own side is wired.
         provider_sets = [a for a in self.provider_sets if self._consumer_of(a) not in dropped]
@@ -443,6 +584,20 @@ class _Planner:
             self.report(action.target, DriftKind.MISSING_WIRE, message)
         ordered.extend(sorted(provider_sets, key=_key))
         return tuple(ordered)
+
+    def _why_there(self, user: Ref) -> str:
+        """Why a consumer that blocks a move is not moved itself."""
+        if user.server in self.actual.remembered:
+            return "(as last seen, on a server that does not answer)"
+        if user not in self.governed:
+            return "(which the spec does not name)"
+        if user in self.frozen:
+            return f"(left as it is while {self.frozen[user].ref} does not resolve)"
+        if user.server in self.actual.down or user.server in self.desired.suspended_servers:
+            return "(on a server that waits)"
+        if user in self.held:
+            return "(whose own wire waits)"
+        return "(the spec wires it there too)"
 
     def _consumer_of(self, action: Action) -> Ref | None:
         return self.actual.resolve(action.remote) if action.remote else None

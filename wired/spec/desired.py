@@ -3,22 +3,36 @@
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Sequence
 
 from wired.model.addressing import normalise_endpoint
 from wired.model.desired import Desired, DesiredWire, Ref
+from wired.spec.load import LoadedSpec
 from wired.spec.schema import WiringSpec
 
 
-def desired_from_spec(spec: WiringSpec) -> Desired:
-    """The planner's view of a valid spec."""
+def desired_from_loaded(loaded: LoadedSpec) -> Desired:
+    """The planner's view of a loaded spec, each wire knowing its ``file:line``."""
+    return desired_from_spec(
+        loaded.spec, origins=[loaded.wire_origin(i) for i in range(len(loaded.spec.wires))]
+    )
+
+
+def desired_from_spec(spec: WiringSpec, *, origins: Sequence[str] = ()) -> Desired:
+    """The planner's view of a valid spec (``origins``: ``file:line`` of each wire)."""
     compatible: dict[str, set[str]] = defaultdict(set)
     for entry in spec.compatibility:
         compatible[entry.type].update(entry.compatible_with)
     return Desired(
         endpoints={name: normalise_endpoint(s.endpoint) for name, s in spec.servers.items()},
         wires=tuple(
-            DesiredWire(Ref.parse(w.required), Ref.parse(w.provided), suspended=w.suspend)
-            for w in spec.wires
+            DesiredWire(
+                Ref.parse(w.required),
+                Ref.parse(w.provided),
+                suspended=w.suspend,
+                origin=origins[i] if i < len(origins) else "",
+            )
+            for i, w in enumerate(spec.wires)
         ),
         prune=spec.policy.prune,
         suspended_servers=frozenset(name for name, s in spec.servers.items() if s.suspend),

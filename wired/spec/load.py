@@ -29,6 +29,13 @@ class LoadedSpec:
     spec: WiringSpec
     source: str
     digest: str
+    wire_lines: tuple[int, ...] = ()
+    """The line of each entry of ``wires``, in order (for messages naming ``file:line``)."""
+
+    def wire_origin(self, index: int) -> str:
+        """``file:line`` of ``wires[index]``."""
+        line = self.wire_lines[index] if index < len(self.wire_lines) else 0
+        return f"{self.source}:{line}" if line else self.source
 
 
 def load_spec(path: FilePath) -> LoadedSpec:
@@ -61,7 +68,12 @@ def load_spec_bytes(raw: bytes, *, source: str) -> LoadedSpec:
     errors = list(_cross_check(spec, document))
     if errors:
         raise SpecRejected(source, _in_file_order(errors))
-    return LoadedSpec(spec=spec, source=source, digest=hashlib.sha256(raw).hexdigest())
+    return LoadedSpec(
+        spec=spec,
+        source=source,
+        digest=hashlib.sha256(raw).hexdigest(),
+        wire_lines=tuple(document.locate(("wires", i)).line for i in range(len(spec.wires))),
+    )
 
 
 def _in_file_order(errors: list[SpecError]) -> list[SpecError]:
