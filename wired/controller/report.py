@@ -14,6 +14,7 @@ from wired.controller.reconciler import PassReport, Step
 from wired.controller.status import StatusBook
 from wired.model.desired import Desired, Ref
 from wired.model.plan import DriftKind, Plan, capacity
+from wired.model.verdict import judge
 from wired.observability.events import EventLog
 from wired.observability.metrics import Metrics, StateSnapshot
 from wired.spec import LoadedSpec, SpecRejected
@@ -35,6 +36,7 @@ class Reporter:
         self.status = status
         self.wall = wall
         self._drift_keys: set[str] = set()
+        self._unresolved_keys: set[str] = set()
 
     # ------------------------------------------------------------------ spec
 
@@ -92,7 +94,9 @@ class Reporter:
         if not failed:
             self.metrics.last_success.set(self.wall())
         self._server_events(report, desired)
-        self.status.record(report, desired, now=self.wall())
+        verdict = judge(desired, report.actual, report.plan)
+        self._unresolved_events(report)
+        self.status.record(report, desired, now=self.wall(), verdict=verdict)
         self.metrics.queue_depth.set(self._queue_depth(report))
         self.metrics.observe_state(self._snapshot(report, desired))
         self.metrics.ready.set(1)
@@ -150,6 +154,28 @@ class Reporter:
             message=outcome.message,
             permanent=outcome.permanent,
         )
+
+    def _unresolved_events(self, report: PassReport) -> None:
+        """A name of the spec that the cell does not resolve: once when it appears."""
+        keys = set()
+        for name in report.plan.unresolved:
+            key = f"unresolved:{name.ref}"
+            keys.add(key)
+            self.events.emit(
+                "spec.unresolved",
+                key=key,
+                server=name.ref.server,
+                capability=name.ref.capability,
+                reconcile_id=report.reconcile_id,
+                origin=name.origin,
+                suggestions=list(name.suggestions),
+                message=name.message(),
+            )
+        for gone in sorted(self._unresolved_keys - keys):
+            self.events.forget(gone)
+            self.events.emit("spec.resolved", key=gone, reconcile_id=report.reconcile_id)
+            self.events.forget(gone)
+        self._unresolved_keys = keys
 
     def _server_events(self, report: PassReport, desired: Desired) -> None:
         reachable = {s.endpoint: s for s in report.cell.servers}

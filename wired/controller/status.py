@@ -16,6 +16,7 @@ from typing import Any
 from wired.controller.reconciler import PassReport, Step
 from wired.model.desired import Desired, Ref
 from wired.model.plan import REPAIRABLE, DriftKind
+from wired.model.verdict import Reason, Verdict, judge
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +49,8 @@ _RANK = [
     DriftKind.TYPE_MISMATCH,
     DriftKind.WRONG_DIRECTION,
     DriftKind.CAPABILITY_MISSING,
+    DriftKind.SPEC_UNRESOLVED,
+    DriftKind.SPEC_EXCEEDS_CAPACITY,
     DriftKind.NOT_REWIRABLE,
     DriftKind.PROVIDER_OVERLOADED,
     DriftKind.DANGLING_ENDPOINT,
@@ -84,8 +87,11 @@ class StatusBook:
         since = old.last_transition if old and (old.status, old.reason) == (status, reason) else now
         target[kind] = Condition(kind, status, reason, message, since, self.generation)
 
-    def record(self, report: PassReport, desired: Desired, *, now: float) -> None:
-        """Fold one pass into the status."""
+    def record(
+        self, report: PassReport, desired: Desired, *, now: float, verdict: Verdict | None = None
+    ) -> None:
+        """Fold one pass into the status (``verdict``: the plan's, else judged here)."""
+        verdict = verdict or judge(desired, report.actual, report.plan)
         by_ref: dict[Ref, list[tuple[DriftKind, str]]] = {}
         for drift in report.plan.drift:
             by_ref.setdefault(drift.ref, []).append((drift.kind, drift.message))
@@ -118,11 +124,20 @@ class StatusBook:
                 f"{last.action.target}: {outcome.method} {outcome.status} {outcome.message}".strip()
             )
             self.last_error_time = now
-        ready = all(c["Wired"].status == "True" for c in self.wires.values())
+        ready = verdict.matches and all(c["Wired"].status == "True" for c in self.wires.values())
         if not failed:
             self.last_success_time = now
         pending = sum(1 for c in self.wires.values() if c["Wired"].status != "True")
-        if ready:
+        if not ready and verdict.reason not in {Reason.CONVERGED, Reason.CHANGES}:
+            self.set(
+                self.conditions,
+                "Ready",
+                "False",
+                str(verdict.reason),
+                verdict.summary(),
+                now,
+            )
+        elif ready:
             self.set(
                 self.conditions,
                 "Ready",
@@ -138,6 +153,25 @@ class StatusBook:
                 "False",
                 "Drift",
                 f"{pending} wire(s) not as the spec says",
+                now,
+            )
+        unresolved = report.plan.unresolved
+        if unresolved:
+            self.set(
+                self.conditions,
+                "SpecResolved",
+                "False",
+                str(Reason.UNKNOWN_CAPABILITY),
+                "; ".join(u.message() for u in unresolved),
+                now,
+            )
+        else:
+            self.set(
+                self.conditions,
+                "SpecResolved",
+                "True",
+                "Resolved",
+                "every name of the spec is a capability of its server",
                 now,
             )
 

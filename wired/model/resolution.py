@@ -108,7 +108,7 @@ def frozen(desired: Desired, actual: Actual, names: Iterable[Unresolved]) -> dic
             continue
         result[ref] = name
         stack.extend((n, name) for n in neighbours.get(ref, ()) if n not in result)
-    return result
+    return {ref: name for ref, name in result.items() if ref in actual.capabilities}
 
 
 def _neighbours(desired: Desired, actual: Actual) -> dict[Ref, set[Ref]]:

@@ -135,7 +135,9 @@ class Compatibility(_Strict):
 class Policy(_Strict):
     """How the daemon reconciles."""
 
-    prune: bool = True
+    prune: bool = False
+    """Remove wires of capabilities the spec does not name. Off by default: a spec that
+    forgot a wire must not unwire production (see docs/spec.md, "What wired removes")."""
     resync: Duration = "30s"
 
 
