@@ -448,6 +448,18 @@ class _Planner:
             if not listed:
                 continue
             names = ", ".join(name_of(self.actual, r) for r in listed)
+            name = self.frozen.get(ref)
+            if name is not None:
+                self.held.add(ref)
+                where = f" ({name.origin})" if name.origin else ""
+                self.report(
+                    ref,
+                    DriftKind.SPEC_UNRESOLVED,
+                    f"{ref} is wired to {names}, which the spec does not name; left as it is"
+                    f" while the spec names {name.ref}{where}, which server {name.ref.server}"
+                    " does not have",
+                )
+                continue
             if not self.desired.prune:
                 self.report(
                     ref,

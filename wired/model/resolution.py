@@ -58,6 +58,7 @@ def unresolved(desired: Desired, actual: Actual) -> tuple[Unresolved, ...]:
     ids: dict[str, list[str]] = {}
     for ref in actual.capabilities:
         ids.setdefault(ref.server, []).append(ref.capability)
+    governed = {w.consumer for w in desired.wires} | {w.provider for w in desired.wires}
     found: dict[Ref, Unresolved] = {}
     for wire in desired.wires:
         if wire.suspended:
@@ -70,6 +71,9 @@ def unresolved(desired: Desired, actual: Actual) -> tuple[Unresolved, ...]:
                 continue
             there = sorted(ids.get(server, ()))
             close = difflib.get_close_matches(ref.capability, there, n=3, cutoff=0.6)
+            # The Id meant is most likely one the spec does not name elsewhere.
+            free = [c for c in close if Ref(server, c) not in governed]
+            close = free or close
             found[ref] = Unresolved(
                 ref=ref,
                 side=side,
