@@ -79,6 +79,7 @@ async def test_plan_reports_the_overcommitted_provider_once(contradictory: TwoRo
     assert "~ robot1/GripperClient -> GripServer" in text
     assert "matches" not in text
     assert "not ours" not in text
+    assert "? robot2/GripperClient could use gripperB/GripServer (1 free)" in text
     code, _ = await plan_of(spec)
     assert code == 1
 

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from wired.model.advice import Advice
 from wired.model.plan import REPAIRABLE, Action, DriftKind, Op, Plan
 from wired.model.verdict import Verdict
 
@@ -49,6 +50,7 @@ def plan_text(
     title: str,
     verdict: Verdict | None = None,
     silent: Sequence[Silent] = (),
+    advice: Sequence[Advice] = (),
 ) -> str:
     """The plan as text: spec errors, silent servers, the calls with the drift they repair,
     the drift no call repairs (why, and what would fix it), what the spec leaves alone,
@@ -83,6 +85,10 @@ def plan_text(
         for d in unrepairable:
             fix = FIXES.get(d.kind)
             lines.append(f"  ! {d.ref}: {d.kind}: {d.message}" + (f" (fix: {fix})" if fix else ""))
+        lines.append("")
+    if advice:
+        lines.append("Compatible providers (best first) for what is unwired or wired wrongly:")
+        lines.extend(f"  ? {a.text()}" for a in advice)
         lines.append("")
     held = list(verdict.held) if verdict else []
     if held:
@@ -137,6 +143,7 @@ def plan_json(
     verdict: Verdict | None = None,
     silent: Sequence[Silent] = (),
     exit_code: int | None = None,
+    advice: Sequence[Advice] = (),
 ) -> str:
     """The plan as a versioned JSON document, with each drift's repair and the verdict."""
     unrepairable = {(d.ref, d.kind) for d in verdict.unrepairable} if verdict else set()
@@ -178,6 +185,22 @@ def plan_json(
             {"server": s.name, "endpoint": s.endpoint, "cause": s.cause} for s in silent
         ],
         "summary": summary_counts(plan),
+        "compatible": [
+            {
+                "capability": str(a.consumer),
+                "why": a.why,
+                "providers": [
+                    {
+                        "capability": str(c.provider),
+                        "type": c.type,
+                        "free": c.free,
+                        "exact": c.exact,
+                    }
+                    for c in a.choices
+                ],
+            }
+            for a in advice
+        ],
     }
     if verdict is not None:
         document["result"] = {
