@@ -65,6 +65,7 @@ def parser() -> argparse.ArgumentParser:
     status.add_argument("--json", action="store_true")
 
     commands.add_parser("discover", help="recover a cell's architecture", add_help=False)
+    commands.add_parser("export", help="write a spec of the wiring as it is", add_help=False)
     commands.add_parser("sim", help="run the simulated production cell", add_help=False)
     commands.add_parser(
         "certs", help="make a test PKI (CA, certificates, trust list)", add_help=False
@@ -90,6 +91,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SpecRejected as rejection:
             print(rejection)
             return 1
+    if args_list and args_list[0] == "export":
+        from wired.app import spec_settings
+        from wired.render.export_command import export_main
+
+        return export_main(args_list[1:], spec_settings=spec_settings)
     if args_list and args_list[0] == "certs":
         from wired.certs import certs_main
 

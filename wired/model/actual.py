@@ -58,6 +58,8 @@ class Facts:
     max_wirings: int | None = None
     role: str | None = None
     rewire: Rewire | None = None
+    actor: str = ""
+    """NodeId of its actor ("": unknown); no provider of a consumer's own actor is offered."""
 
     @property
     def remote(self) -> Remote:
@@ -202,6 +204,7 @@ def _capabilities(
             max_wirings=capability.max_wirings,
             role=capability.role,
             rewire=rewire,
+            actor=actor.node_id,
         )
         listed = tuple(
             Remote(w.remote_endpoint, w.remote_node_id, w.remote_capability_id, w.remote_role)

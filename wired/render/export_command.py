@@ -1,0 +1,200 @@
+"""``wired export``: discover a running cell and write a spec of its wiring as it is.
+
+``wired export ENDPOINT... [--spec SPEC] [-o FILE] [--name NAME]``. With ``--spec`` the
+spec's servers are discovered too, and its names, server settings, capability overrides and
+compatibility are kept. The text is checked by the spec loader before it is written; with
+``-o`` it replaces FILE atomically. A summary goes to stderr, so stdout can be redirected.
+
+Exit codes: 0 written; 3 a server did not answer (nothing is written: a spec missing a
+server would adopt the rest without it); 1 the command failed (bad arguments, a rejected
+``--spec``, discovery cut short by the node limit, a file that cannot be written).
+``wired.cli`` calls ``export_main`` with its arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import re
+import sys
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import NoReturn, TextIO
+
+from wired.model.cell import Cell
+from wired.opcua.discovery import discover
+from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
+from wired.render.spec_export import render_spec_export
+from wired.spec import SpecRejected, WiringSpec, load_spec, load_spec_bytes
+from wired.spec.document import MAX_BYTES
+
+EXIT_OK = 0
+EXIT_ERROR = 1
+EXIT_UNREACHABLE = 3
+DEFAULT_NAME = "cell"
+_DEFAULTS = DiscoveryOptions()
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+
+SpecSettings = Callable[[str], Mapping[str, ConnectionSettings]]
+"""Hook for ``--spec SPEC``: each listed endpoint's security and user settings."""
+
+
+class _UsageError(Exception):
+    """Bad arguments; argparse's own exit code (2) means nothing here."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise _UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``wired export``."""
+    parser = _Parser(
+        prog="wired export",
+        description="Discover a running cell and write a spec of its wiring as it is"
+        " (prune off; unwired required capabilities listed with compatible providers).",
+        epilog="Exit codes: 0 written, 3 a server unreachable (nothing written), 1 error.",
+    )
+    parser.add_argument("endpoints", nargs="*", metavar="ENDPOINT", help="opc.tcp://host:port")
+    parser.add_argument(
+        "--spec", metavar="SPEC", help="also the servers of SPEC, keeping its names and settings"
+    )
+    parser.add_argument("-o", "--output", metavar="FILE", help="write here (default: stdout)")
+    parser.add_argument("--name", metavar="NAME", help="metadata.name (default: SPEC's, or cell)")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=_DEFAULTS.timeout,
+        metavar="S",
+        help="seconds per server for connecting, browsing and reading (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--max-nodes",
+        type=int,
+        default=_DEFAULTS.max_nodes,
+        metavar="N",
+        help="nodes browsed per server at most (default: %(default)s)",
+    )
+    return parser
+
+
+def export_main(
+    argv: list[str],
+    *,
+    spec_settings: SpecSettings | None = None,
+    stdout: TextIO | None = None,
+    stderr: TextIO | None = None,
+) -> int:
+    """Run ``wired export`` with ``argv`` (without the program name); the exit code."""
+    out, err = stdout or sys.stdout, stderr or sys.stderr
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.timeout <= 0 or args.max_nodes < 1:
+            raise _UsageError("--timeout and --max-nodes must be positive")
+        base = load_spec(Path(args.spec)).spec if args.spec is not None else None
+        endpoints = list(args.endpoints)
+        settings: dict[str, ConnectionSettings] = {}
+        if base is not None:
+            endpoints += [server.endpoint for server in base.servers.values()]
+            if spec_settings is not None:
+                settings.update(spec_settings(args.spec))
+        if not endpoints:
+            raise _UsageError("name at least one ENDPOINT (or --spec SPEC)")
+        name = args.name or (base.metadata.name if base else DEFAULT_NAME)
+        if not _NAME.fullmatch(name):
+            raise _UsageError(f"--name {name!r} is not a valid name (letters, digits, _ . -)")
+    except _UsageError as exc:
+        print(f"{parser.prog}: error: {exc}", file=err)
+        return EXIT_ERROR
+    except SpecRejected as rejection:
+        print(rejection, file=err)
+        return EXIT_ERROR
+    except SystemExit as exc:  # --help
+        return exc.code if isinstance(exc.code, int) else EXIT_OK
+    options = DiscoveryOptions(timeout=args.timeout, max_nodes=args.max_nodes)
+    compatible = [
+        (c.type, o) for c in (base.compatibility if base else ()) for o in c.compatible_with
+    ]
+    cell = asyncio.run(
+        discover(endpoints, options=options, settings=settings, compatible_types=compatible)
+    )
+    refused = _refusal(cell, parser.prog, err)
+    if refused is not None:
+        return refused
+    checked = _checked_text(cell, name=name, base=base, prog=parser.prog, err=err)
+    if checked is None:
+        return EXIT_ERROR
+    text, spec = checked
+    try:
+        _write(text, args.output, out)
+    except OSError as exc:
+        print(f"{parser.prog}: cannot write {args.output}: {exc.strerror or exc}", file=err)
+        return EXIT_ERROR
+    print(
+        f"{parser.prog}: {_count(len(spec.servers), 'server')} and"
+        f" {_count(len(spec.wires), 'wire')} written to {args.output or 'stdout'};"
+        " review the comments, then `wired plan` it",
+        file=err,
+    )
+    return EXIT_OK
+
+
+def _refusal(cell: Cell, prog: str, err: TextIO) -> int | None:
+    """Why no spec may be written from ``cell`` (said on ``err``), as an exit code; or None."""
+    down = [s for s in cell.servers if not s.reachable]
+    for server in down:
+        print(f"{prog}: {server.endpoint} did not answer: {server.error or 'no reason'}", file=err)
+    if down:
+        print(f"{prog}: no spec written: every server must answer to be adopted", file=err)
+        return EXIT_UNREACHABLE
+    cut = [s for s in cell.servers if s.truncated]
+    for server in cut:
+        print(
+            f"{prog}: discovery of {server.endpoint} stopped after {server.nodes_browsed} nodes:"
+            " raise --max-nodes",
+            file=err,
+        )
+    return EXIT_ERROR if cut else None
+
+
+def _checked_text(
+    cell: Cell, *, name: str, base: WiringSpec | None, prog: str, err: TextIO
+) -> tuple[str, WiringSpec] | None:
+    """The spec text, loaded back to prove it valid; without hints if too big with them."""
+    text = render_spec_export(cell, name=name, base=base)
+    if len(text.encode()) > MAX_BYTES:
+        print(f"{prog}: too big with hints for unwired capabilities; written without", file=err)
+        text = render_spec_export(cell, name=name, base=base, hints=False)
+    try:
+        loaded = load_spec_bytes(text.encode(), source="<wired export>")
+    except SpecRejected as rejection:  # a bug of the export, or a spec that cannot hold it
+        print(f"{prog}: the spec of this cell would not be valid:\n{rejection}", file=err)
+        return None
+    return text, loaded.spec
+
+
+def _write(text: str, output: str | None, out: TextIO) -> None:
+    if output is None or output == "-":
+        out.write(text)
+        out.flush()
+        return
+    target = Path(output)
+    temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    # os.open rather than mkstemp: the file gets the umask's mode (0644), not 0600.
+    fd = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, target)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def _count(number: int, word: str) -> str:
+    return f"{number} {word}{'' if number == 1 else 's'}"
