@@ -23,6 +23,7 @@ from prometheus_client import CollectorRegistry, disable_created_metrics
 
 from wired import __version__
 from wired.controller.daemon import Daemon, DaemonSettings
+from wired.controller.memory import MemoryStore
 from wired.controller.queue import WorkQueue
 from wired.controller.reconciler import PassReport, Reconciler, Step
 from wired.controller.report import Reporter
@@ -247,6 +248,8 @@ class RunOptions:
     log_level: str = "info"
     subscribe: bool = True
     """Subscribe to the servers' model-change events; without, changes are seen at resync."""
+    state_dir: Path | None = None
+    """Where what down servers had when last seen outlives a restart (None: not kept)."""
 
 
 async def run_daemon(options: RunOptions) -> int:
@@ -275,7 +278,14 @@ async def run_daemon(options: RunOptions) -> int:
         loaded = daemon_box[0].loaded if daemon_box else None
         return loaded.spec if loaded else None
 
+    def spec_name() -> str:
+        spec = current_spec()
+        return spec.metadata.name if spec is not None else status.name
+
     edges = _LazyEdges(changed, current_spec, subscribe=options.subscribe)
+    memory = None
+    if options.state_dir is not None:
+        memory = MemoryStore(options.state_dir, spec=spec_name, log=log)
     reconciler = Reconciler(
         observer=edges,
         effector=edges,
@@ -283,6 +293,7 @@ async def run_daemon(options: RunOptions) -> int:
         throttle=Throttle(clock=time.monotonic),
         on_step=reporter.step,
         on_plan=reporter.planned,
+        memory=memory,
     )
     daemon = Daemon(
         settings=DaemonSettings(spec_path=options.spec_path, dry_run=options.dry_run),

@@ -3,7 +3,7 @@
 wired validate SPEC                 check a spec file (exit 0 valid, 1 errors)
 wired plan SPEC [--json] [--detailed-exitcode]
 wired apply SPEC [--dry-run]
-wired run SPEC [--port N] [--host H] [--dry-run]
+wired run SPEC [--port N] [--host H] [--dry-run] [--state-dir DIR]
 wired status [--url URL] [--json]
 wired discover ENDPOINT... | --spec SPEC
 wired sim [TOPOLOGY]                the simulated production cell
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,6 +22,7 @@ from pathlib import Path
 from wired import __version__
 
 DEFAULT_PORT = 9464
+STATE_DIR_ENV = "WIRED_STATE_DIR"
 
 
 def parser() -> argparse.ArgumentParser:
@@ -58,6 +60,13 @@ def parser() -> argparse.ArgumentParser:
         "--no-events",
         action="store_true",
         help="do not subscribe to model-change events; see changes at resync only",
+    )
+    run.add_argument(
+        "--state-dir",
+        type=Path,
+        default=None,
+        help="keep what down servers had when last seen here, across restarts "
+        f"(default: ${STATE_DIR_ENV}, else not kept)",
     )
 
     status = commands.add_parser("status", help="ask a running daemon for its status")
@@ -124,6 +133,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             log_format=args.log_format,
             log_level=args.log_level,
             subscribe=not args.no_events,
+            state_dir=args.state_dir or _env_path(STATE_DIR_ENV),
         )
         return asyncio.run(app.run_daemon(options))
     if args.command == "status":
@@ -133,6 +143,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return asyncio.run(run_demo(keep_running=args.keep_running))
     raise AssertionError(f"unhandled command {args.command}")
+
+
+def _env_path(name: str) -> Path | None:
+    """The path in environment variable ``name``; None when unset or empty."""
+    value = os.environ.get(name, "")
+    return Path(value) if value else None
 
 
 if __name__ == "__main__":

@@ -12,7 +12,8 @@ x-wired-image: &wired-image
     context: ../..
     dockerfile: deploy/container/Containerfile
 
-# wired writes nothing but what Python puts in /tmp: a read-only root, no capabilities.
+# wired writes nothing but what Python puts in /tmp and the daemon's memory of down servers
+# (the wired-state volume): a read-only root, no capabilities.
 x-hardening: &hardening
   read_only: true
   tmpfs: [/tmp]
@@ -62,6 +63,8 @@ services:
       - "9464"
       - --log-format
       - json
+      - --state-dir
+      - /var/lib/wired
     network_mode: "service:sim"
     depends_on:
       sim:
@@ -70,6 +73,8 @@ services:
       # The directory, not the file: an editor that replaces the file (new inode) is still
       # seen by the daemon's file watch through a directory mount.
       - ../../config:/etc/wired:ro
+      # What a down server had when last seen, kept across a restart or re-creation.
+      - wired-state:/var/lib/wired
     restart: unless-stopped
     stop_signal: SIGTERM
     stop_grace_period: 15s
@@ -137,5 +142,6 @@ services:
       retries: 3
 
 volumes:
+  wired-state: {}
   prometheus-data: {}
   grafana-data: {}

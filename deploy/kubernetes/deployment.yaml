@@ -34,6 +34,9 @@ spec:
         runAsNonRoot: true
         runAsUser: 10001
         runAsGroup: 10001
+        # The state volume is made writable for this group (restricted allows fsGroup).
+        fsGroup: 10001
+        fsGroupChangePolicy: OnRootMismatch
         seccompProfile:
           type: RuntimeDefault
       containers:
@@ -51,6 +54,9 @@ spec:
             - "9464"
             - --log-format
             - json
+            # What a down server had when last seen outlives a restart of the Pod.
+            - --state-dir
+            - /var/lib/wired
           ports:
             - name: metrics
               containerPort: 9464
@@ -94,6 +100,8 @@ spec:
               readOnly: true
             - name: tmp
               mountPath: /tmp
+            - name: state
+              mountPath: /var/lib/wired
       volumes:
         - name: spec
           configMap:
@@ -104,3 +112,8 @@ spec:
         - name: tmp
           emptyDir:
             sizeLimit: 16Mi
+        # A claim, not an emptyDir: an emptyDir dies with the Pod, and a Pod replaced while a
+        # turntable is down would forget that its plotter is taken (pvc.yaml).
+        - name: state
+          persistentVolumeClaim:
+            claimName: wired-state

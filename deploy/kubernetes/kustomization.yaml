@@ -6,6 +6,7 @@ namespace: wired
 resources:
   - namespace.yaml
   - configmap.yaml
+  - pvc.yaml
   - deployment.yaml
   - service.yaml
   - servicemonitor.yaml

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
+from wired.controller.memory import MemoryStore
 from wired.controller.queue import Hold, WorkQueue
 from wired.controller.throttle import Throttle
 from wired.model.actual import Actual, actual_from_cell, remember
@@ -93,8 +94,11 @@ class Reconciler:
     """Told of each step as it happens (events carry the time of the call)."""
     on_plan: Callable[[str, Plan], None] = field(default=lambda reconcile_id, plan: None)
     """Told of each plan before its calls (drift is reported before its repair)."""
+    memory: MemoryStore | None = None
+    """Where the down servers' part of ``_last_seen`` outlives a restart (None: nowhere)."""
     _last_seen: Actual | None = None
     """The previous pass's wiring: what a server that went down had (``remember``)."""
+    _memory_loaded: bool = False
     _streaks: dict[tuple[object, ...], int] = field(default_factory=dict)
     """How many passes in a row an action answered Good and was planned again."""
 
@@ -112,6 +116,9 @@ class Reconciler:
         """Observe, plan and (unless ``dry_run``) call; return what happened."""
         reconcile_id = uuid.uuid4().hex[:12]
         started, wall = self.clock(), self.wall()
+        if self.memory is not None and not self._memory_loaded:
+            self._memory_loaded = True  # what is saved from the first pass on is newer
+            self._last_seen = self._last_seen or await self.memory.load()
         cell = await self.observer.observe(desired)
         discovered = self.clock()
         actual = remember(actual_from_cell(cell, desired), self._last_seen, desired)
@@ -132,6 +139,8 @@ class Reconciler:
                     model = apply(model, action)
         finally:
             self._last_seen = _memory(model, steps)
+        if self.memory is not None:
+            await self.memory.save(self._last_seen)
         self._streaks = _streaks(self._streaks, steps)
         return PassReport(
             reconcile_id=reconcile_id,
