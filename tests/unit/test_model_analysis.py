@@ -340,3 +340,115 @@ def test_losing_a_server_turns_its_wires_dangling_without_hiding_others(
     dangling = [f for f in after.findings if f.reason == "RemoteUnreachable"]
     assert len(dangling) == len(into) + len(back)
     assert [s.reachable for s in after.servers].count(False) == 1
+
+
+# ------------------------------------------------------------------------- NodeId forms
+
+B_NAMESPACES = ("http://opcfoundation.org/UA/", "urn:b:vendor", "urn:b:capabilities")
+
+
+def test_wire_written_with_a_namespace_uri_reaches_the_capability_found_by_index() -> None:
+    """``nsu=<uri>;s=P`` names the capability discovered as ``ns=2;s=P``: one resolved wire."""
+    cell = analyse(
+        [
+            server(
+                A,
+                capability(
+                    "ns=1;s=R",
+                    "R",
+                    T1,
+                    False,
+                    wires=(wire("w", "P", B, "nsu=urn:b:capabilities;s=P"),),
+                ),
+            ),
+            replace(
+                server(B, capability("ns=2;s=P", "P", T1, True), wiring=False),
+                namespaces=B_NAMESPACES,
+            ),
+        ]
+    )
+    [only] = cell.wires
+    assert only.provider.discovered
+    assert (only.provider.capability_id, only.provider.node_id) == ("P", "ns=2;s=P")
+    assert cell.findings == ()
+
+
+def test_both_ends_in_different_forms_merge_into_one_wire() -> None:
+    """A consumer writing ``nsu=`` and a provider writing ``ns=`` list one wire, by both."""
+    a_namespaces = ("http://opcfoundation.org/UA/", "urn:a:capabilities")
+    cell = analyse(
+        [
+            replace(
+                server(
+                    A,
+                    capability(
+                        "ns=1;s=R",
+                        "R",
+                        T1,
+                        False,
+                        wires=(wire("w", "P", B, "nsu=urn:b:capabilities;s=P"),),
+                    ),
+                ),
+                namespaces=a_namespaces,
+            ),
+            replace(
+                server(
+                    B,
+                    capability(
+                        "ns=2;s=P",
+                        "P",
+                        T1,
+                        True,
+                        wires=(wire("w", "R", A, "nsu=urn:a:capabilities;s=R"),),
+                    ),
+                ),
+                namespaces=B_NAMESPACES,
+            ),
+        ]
+    )
+    [only] = cell.wires
+    assert only.reported_by is ReportedBy.BOTH
+    assert (only.consumer.node_id, only.provider.node_id) == ("ns=1;s=R", "ns=2;s=P")
+    assert cell.findings == ()
+
+
+def test_a_namespace_uri_the_server_lacks_is_a_dangling_wire() -> None:
+    """A URI missing from the target's namespace array names no node: RemoteNodeMissing."""
+    cell = analyse(
+        [
+            server(
+                A,
+                capability(
+                    "ns=1;s=R", "R", T1, False, wires=(wire("w", "P", B, "nsu=urn:nope;s=P"),)
+                ),
+            ),
+            replace(server(B, capability("ns=2;s=P", "P", T1, True)), namespaces=B_NAMESPACES),
+        ]
+    )
+    [only] = cell.wires
+    assert not only.provider.discovered
+    assert [(f.kind, f.reason) for f in cell.findings] == [
+        (FindingKind.DANGLING_WIRE, "RemoteNodeMissing")
+    ]
+
+
+def test_a_namespace_uri_naming_a_plain_node_is_not_a_capability() -> None:
+    """``nsu=<entry 1>;s=Vendor`` is the browsed ``ns=1;s=Vendor``: NotACapability."""
+    cell = analyse(
+        [
+            server(
+                A,
+                capability(
+                    "ns=1;s=R",
+                    "R",
+                    T1,
+                    False,
+                    wires=(wire("w", "P", B, "nsu=urn:b:vendor;s=Vendor"),),
+                ),
+            ),
+            replace(server(B, capability("ns=2;s=P", "P", T1, True)), namespaces=B_NAMESPACES),
+        ]
+    )
+    assert [f.reason for f in cell.findings if f.kind is FindingKind.DANGLING_WIRE] == [
+        "NotACapability"
+    ]

@@ -7,8 +7,9 @@ from dataclasses import dataclass, replace
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wired.contract import Dialect
-from wired.model.actual import Actual, Facts, Remote, Rewire, remember
+from wired.contract import WIRING_TYPE_URI, Dialect
+from wired.model.actual import Actual, Facts, Remote, Rewire, actual_from_cell, remember
+from wired.model.cell import Actor, Capability, Cell, ListedWire, Server, Summary, WiringEndpoint
 from wired.model.desired import Desired, DesiredWire, Ref
 from wired.model.plan import REPAIRABLE, DriftKind, Op, apply, capacity, plan
 
@@ -366,3 +367,173 @@ def test_untouchable_capabilities_are_never_called(s: Scenario) -> None:
             assert action.target in governed
         assert action.target in s.actual.capabilities
         assert action.rewire == s.actual.capabilities[action.target].rewire
+
+
+# ------------------------------------------------------------------------- NodeId forms
+
+CAPABILITIES_URI = "urn:test:capabilities"
+NAMESPACES = ("http://opcfoundation.org/UA/", "urn:test:server", CAPABILITIES_URI)
+
+
+def by_uri(cap: str) -> str:
+    """The NodeId of capability ``cap`` written with its namespace URI."""
+    return f"nsu={CAPABILITIES_URI};s=capability/{cap}"
+
+
+def discovered(
+    name: str,
+    cap: str,
+    *,
+    provided: bool,
+    wires: tuple[tuple[str, str, str], ...] = (),
+    rewirable: bool = True,
+    reachable: bool = True,
+) -> Server:
+    """A discovered server with one capability listing ``wires`` (id, server, node id)."""
+    if not reachable:
+        return Server(endpoint=endpoint(name), reachable=False, error="down")
+    listed = tuple(
+        ListedWire(
+            remote_capability_id=rid,
+            remote_endpoint=endpoint(server),
+            remote_node_id=node,
+            node_id=f"ns=2;s=capability/{cap}/Wirings/{i}",
+            browse_path=f"/Objects/{name}/Capabilities/{cap}/Wirings/{i}",
+        )
+        for i, (rid, server, node) in enumerate(wires)
+    )
+    capabilities = [
+        Capability(
+            id=cap,
+            type=SYNC,
+            provided=provided,
+            max_wirings=1 if provided else None,
+            dialect=Dialect.NATIVE,
+            node_id=f"ns=2;s=capability/{cap}",
+            browse_path=f"/Objects/{name}/Capabilities/{cap}",
+            wires=listed,
+            lists_wires=rewirable,
+        )
+    ]
+    wiring = None
+    if rewirable:
+        capabilities.append(
+            Capability(
+                id="Wiring",
+                type=WIRING_TYPE_URI,
+                provided=True,
+                dialect=Dialect.NATIVE,
+                node_id=f"ns=2;s={name}/Wiring",
+                browse_path=f"/Objects/{name}/Capabilities/Wiring",
+            )
+        )
+        wiring = WiringEndpoint(capability_id="Wiring", methods=tuple(sorted(NATIVE_REWIRE)))
+    actor = Actor(
+        node_id=f"ns=1;s={name}",
+        browse_path=f"/Objects/{name}",
+        display_name=name,
+        capabilities=tuple(capabilities),
+        wiring=wiring,
+    )
+    return Server(endpoint=endpoint(name), reachable=True, actors=(actor,), namespaces=NAMESPACES)
+
+
+def discovered_cell(*servers: Server) -> Cell:
+    """A cell of ``servers`` (the planner reads only the servers)."""
+    summary = Summary(
+        servers=len(servers), reachable=0, actors=0, capabilities=0, wires=0, findings=0
+    )
+    return Cell(servers=servers, summary=summary)
+
+
+def test_a_consumer_wired_by_namespace_uri_is_in_place() -> None:
+    """A wire naming the provider as ``nsu=<uri>;...`` is the wire the spec wants: no drift."""
+    d = desired(("t1/NORTH_CLIENT", "p1/SyncServer"), servers=("t1", "p1"))
+    a = actual_from_cell(
+        discovered_cell(
+            discovered(
+                "t1",
+                "NORTH_CLIENT",
+                provided=False,
+                wires=(("SyncServer", "p1", by_uri("SyncServer")),),
+            ),
+            discovered("p1", "SyncServer", provided=True, rewirable=False),
+        ),
+        d,
+    )
+    result = plan(d, a)
+    assert result.drift == ()
+    assert result.actions == ()
+    assert a.consumers(Ref("p1", "SyncServer")) == {Ref("t1", "NORTH_CLIENT")}
+
+
+def test_a_provider_listing_its_consumer_by_namespace_uri_is_in_place() -> None:
+    """A provider's listing in ``nsu=`` form matches its consumer found as ``ns=2``: no calls."""
+    d = desired(("t1/NORTH_CLIENT", "p1/SyncServer"), servers=("t1", "p1"))
+    a = actual_from_cell(
+        discovered_cell(
+            discovered(
+                "t1",
+                "NORTH_CLIENT",
+                provided=False,
+                wires=(("SyncServer", "p1", "ns=2;s=capability/SyncServer"),),
+            ),
+            discovered(
+                "p1",
+                "SyncServer",
+                provided=True,
+                wires=(("NORTH_CLIENT", "t1", by_uri("NORTH_CLIENT")),),
+            ),
+        ),
+        d,
+    )
+    result = plan(d, a)
+    assert result.drift == ()
+    assert result.actions == ()
+
+
+def test_calls_carry_node_ids_as_the_servers_wrote_them() -> None:
+    """SET sends the provider's NodeId as discovered; CLEAR sends the listed text to remove."""
+    d = desired(("t1/NORTH_CLIENT", "p1/SyncServer"), servers=("t1", "t2", "p1"))
+    a = actual_from_cell(
+        discovered_cell(
+            discovered("t1", "NORTH_CLIENT", provided=False),
+            discovered(
+                "t2",
+                "SOUTH_CLIENT",
+                provided=False,
+                wires=(("SyncServer", "p1", by_uri("SyncServer")),),
+            ),
+            discovered(
+                "p1",
+                "SyncServer",
+                provided=True,
+                wires=(("SOUTH_CLIENT", "t2", by_uri("SOUTH_CLIENT")),),
+            ),
+        ),
+        d,
+    )
+    sent = {(x.op, str(x.target)): x.remote.node_id for x in plan(d, a).actions if x.remote}
+    assert sent[(Op.SET, "t1/NORTH_CLIENT")] == "ns=2;s=capability/SyncServer"
+    assert sent[(Op.CLEAR, "p1/SyncServer")] == by_uri("SOUTH_CLIENT")
+    assert sent[(Op.SET, "p1/SyncServer")] == "ns=2;s=capability/NORTH_CLIENT"
+
+
+def test_a_remembered_provider_keeps_its_consumer_while_its_namespaces_are_unknown() -> None:
+    """A down provider, remembered as last seen, still resolves a consumer's ``ns=2`` wire."""
+    d = desired(("t1/NORTH_CLIENT", "p1/SyncServer"), servers=("t1", "p1"))
+    t1 = discovered(
+        "t1",
+        "NORTH_CLIENT",
+        provided=False,
+        wires=(("SyncServer", "p1", "ns=2;s=capability/SyncServer"),),
+    )
+    seen = actual_from_cell(
+        discovered_cell(t1, discovered("p1", "SyncServer", provided=True, rewirable=False)), d
+    )
+    now = actual_from_cell(
+        discovered_cell(t1, discovered("p1", "SyncServer", provided=True, reachable=False)), d
+    )
+    kept = remember(now, seen, d)
+    assert kept.consumers(Ref("p1", "SyncServer")) == {Ref("t1", "NORTH_CLIENT")}
+    assert plan(d, kept).actions == ()

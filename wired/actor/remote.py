@@ -1,7 +1,8 @@
 """The internal wiring client: checks the remote end of a wire before the actor records it.
 
 Given a local capability and a proposed wire, it connects to the remote endpoint (bounded
-in time), reads the remote node and accepts it only if it is a capability (of either
+in time), reads the remote node (``ns=<index>;...``, or ``nsu=<uri>;...`` resolved through
+the remote's NamespaceArray) and accepts it only if it is a capability (of either
 dialect) with the given Id, the opposite direction and a compatible type; for a required
 local capability it also resolves every member the type's definition names, through
 ImplementedBy or by browse name beside the capability. Any failure is a ``Refused``.
@@ -142,7 +143,7 @@ class RemoteChecker:
     async def _inspect(
         self, client: Client, local: LocalCapability, wire: Wire
     ) -> RemoteCapability:
-        node = client.get_node(wire.remote_node_id)
+        node = await _remote_node(client, wire)
         where = f"{wire.remote_node_id} on {wire.remote_endpoint}"
         browse_name = await node.read_browse_name()  # BadNodeIdUnknown when missing
         children = await _children(node)
@@ -251,6 +252,27 @@ class RemoteChecker:
                 )
             resolved[member.browse_name] = found[0].to_string()
         return resolved
+
+
+async def _remote_node(client: Client, wire: Wire) -> Node:
+    """The node the wire names; a namespace URI is looked up in the remote's NamespaceArray.
+
+    asyncua parses ``nsu=<uri>;s=x`` into an ExpandedNodeId that a Read would send as
+    ``ns=0;s=x``: the URI must become the remote's own index first.
+    """
+    node_id = ua.NodeId.from_string(wire.remote_node_id)
+    uri = getattr(node_id, "NamespaceUri", None)
+    if uri is None:
+        return client.get_node(node_id)
+    namespaces = await client.get_namespace_array()
+    if uri not in namespaces:
+        raise Refused(
+            Refusal.NODE_ID_UNKNOWN,
+            f"{wire.remote_node_id} does not exist on {wire.remote_endpoint}: it has no"
+            f" namespace {uri}",
+            3,
+        )
+    return client.get_node(ua.NodeId(node_id.Identifier, namespaces.index(uri), node_id.NodeIdType))
 
 
 async def _children(node: Node) -> dict[str, ua.ReferenceDescription]:

@@ -3,6 +3,10 @@
 ``Actual`` knows, for each capability of the servers the spec lists, its facts (type,
 direction, capacity, how it can be rewired) and the wires it lists; ``consumers`` counts
 who really uses a provider, from the requiring side, which is what exclusivity is about.
+
+Addresses compare as nodes: each NodeId also carries its canonical form, read through the
+namespace array of the server it lives on (``canonical_node_id``), so that ``ns=2;s=x``
+and ``nsu=<uri>;s=x`` are one node. The text as discovered is what calls send.
 """
 
 from __future__ import annotations
@@ -12,7 +16,7 @@ from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 from wired.contract import Dialect, Native, Prototype
-from wired.model.addressing import normalise_endpoint, normalise_node_id
+from wired.model.addressing import canonical_node_id, normalise_endpoint, normalise_node_id
 from wired.model.cell import Actor, Cell
 from wired.model.desired import Desired, Ref
 
@@ -25,11 +29,13 @@ class Remote:
     node_id: str
     capability_id: str
     role: str = ""
+    canonical: str = field(default="", compare=False)
+    """``node_id`` as ``canonical_node_id`` writes it ("": unknown, the text is compared)."""
 
     @property
     def address(self) -> tuple[str, str]:
-        """Normalised endpoint and NodeId: what identifies the remote end."""
-        return (normalise_endpoint(self.endpoint), normalise_node_id(self.node_id))
+        """Normalised endpoint and canonical NodeId: what identifies the remote end."""
+        return _address(self.endpoint, self.node_id, self.canonical)
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,10 +67,15 @@ class Facts:
     actor: str = ""
     """NodeId of its actor ("": unknown); no provider of a consumer's own actor is offered."""
 
+    canonical: str = field(default="", compare=False)
+    """``node_id`` as ``canonical_node_id`` writes it ("": unknown, the text is compared)."""
+
     @property
     def remote(self) -> Remote:
         """This capability as the remote end of someone else's wire."""
-        return Remote(self.endpoint, self.node_id, self.ref.capability, self.role or "")
+        return Remote(
+            self.endpoint, self.node_id, self.ref.capability, self.role or "", self.canonical
+        )
 
 
 @dataclass(frozen=True)
@@ -91,8 +102,11 @@ class Actual:
     def _by_address(self) -> dict[tuple[str, str], Ref]:
         index: dict[tuple[str, str], Ref] = {}
         for ref, facts in self.capabilities.items():
-            address = (normalise_endpoint(facts.endpoint), normalise_node_id(facts.node_id))
-            index.setdefault(address, ref)
+            index.setdefault(facts.remote.address, ref)
+        # The text as discovered too: a wire into a server that is down (its namespace array
+        # unknown) still finds the capability remembered from when it was up.
+        for ref, facts in self.capabilities.items():
+            index.setdefault(_address(facts.endpoint, facts.node_id, ""), ref)
         return index
 
     @cached_property
@@ -125,6 +139,7 @@ def actual_from_cell(cell: Cell, desired: Desired) -> Actual:
     capabilities: dict[Ref, Facts] = {}
     wires: dict[Ref, tuple[Remote, ...]] = {}
     down: set[str] = set()
+    namespaces = {normalise_endpoint(s.endpoint): s.namespaces for s in cell.servers}
     for server in cell.servers:
         name = desired.server_of(normalise_endpoint(server.endpoint))
         if name is None:
@@ -133,7 +148,7 @@ def actual_from_cell(cell: Cell, desired: Desired) -> Actual:
             down.add(name)
             continue
         for actor in server.all_actors():
-            for ref, facts, listed in _capabilities(name, server.endpoint, actor):
+            for ref, facts, listed in _capabilities(name, server.endpoint, actor, namespaces):
                 if ref not in capabilities:  # a duplicate Id is a finding of discovery
                     capabilities[ref] = facts
                     wires[ref] = listed
@@ -176,9 +191,15 @@ def remember(actual: Actual, previous: Actual | None, desired: Desired) -> Actua
     )
 
 
+def _address(endpoint: str, node_id: str, canonical: str) -> tuple[str, str]:
+    return (normalise_endpoint(endpoint), canonical or normalise_node_id(node_id))
+
+
 def _capabilities(
-    name: str, endpoint: str, actor: Actor
+    name: str, endpoint: str, actor: Actor, namespaces: Mapping[str, tuple[str, ...]]
 ) -> Iterator[tuple[Ref, Facts, tuple[Remote, ...]]]:
+    """The capabilities of ``actor``; ``namespaces``: each server's array, by endpoint."""
+    own = namespaces.get(normalise_endpoint(endpoint), ())
     wiring = actor.wiring
     wiring_node = None
     if wiring is not None:
@@ -205,9 +226,18 @@ def _capabilities(
             role=capability.role,
             rewire=rewire,
             actor=actor.node_id,
+            canonical=canonical_node_id(capability.node_id, own),
         )
         listed = tuple(
-            Remote(w.remote_endpoint, w.remote_node_id, w.remote_capability_id, w.remote_role)
+            Remote(
+                w.remote_endpoint,
+                w.remote_node_id,
+                w.remote_capability_id,
+                w.remote_role,
+                canonical_node_id(
+                    w.remote_node_id, namespaces.get(normalise_endpoint(w.remote_endpoint), ())
+                ),
+            )
             for w in capability.wires
             if w.remote_endpoint
         )

@@ -2,21 +2,29 @@
 
 A wire names its remote end by an endpoint URL and a NodeId written as text. Two servers'
 spellings of the same address (``OPC.TCP://Host:4840/`` and ``opc.tcp://host:4840``,
-``ns=0;i=85`` and ``i=85``) must compare equal, and nothing here may resolve a host name:
-the pure core touches no socket.
+``ns=0;i=85`` and ``i=85``, ``ns=2;s=x`` and ``nsu=<uri>;s=x`` where ``<uri>`` is entry 2
+of that server's NamespaceArray) must compare equal, and nothing here may resolve a host
+name: the pure core touches no socket.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from urllib.parse import urlsplit
 
 from wired.contract import ENDPOINT_SCHEME
+
+STANDARD_NAMESPACE = "http://opcfoundation.org/UA/"
+"""Namespace 0 on every server: its nodes are written without a namespace prefix."""
 
 _NODE_ID = re.compile(
     r"""^(?:(?:ns=\d+|nsu=[^;]+);)?      # namespace index or URI
         (?:i=\d+|s=.+|g=[0-9A-Fa-f]{8}(?:-[0-9A-Fa-f]{4}){3}-[0-9A-Fa-f]{12}|b=[A-Za-z0-9+/=]*)$""",
     re.VERBOSE,
+)
+_NAMESPACE_PREFIX = re.compile(
+    r"^(?:ns=(?P<index>\d+)|nsu=(?P<uri>[^;]*));(?P<rest>.*)$", re.DOTALL
 )
 
 
@@ -66,6 +74,34 @@ def normalise_node_id(text: str) -> str:
     if stripped.startswith("ns=0;"):
         return stripped[len("ns=0;") :]
     return stripped
+
+
+def canonical_node_id(text: str, namespaces: Sequence[str]) -> str:
+    """A NodeId string as the node it names on a server whose NamespaceArray is ``namespaces``.
+
+    ``ns=2;s=x`` and ``nsu=<namespaces[2]>;s=x`` both become ``nsu=<uri>;s=x``; a node of
+    namespace 0 is written without a prefix (``i=85``). An index outside ``namespaces``
+    (also: any index when the array is unknown) is kept as written, normalised: it then
+    matches only the same spelling, as before namespace arrays were read. So does a URI the
+    array lacks. A ``;`` inside a URI is written ``%3B``, so that the form parses back.
+    """
+    stripped = normalise_node_id(text)
+    match = _NAMESPACE_PREFIX.match(stripped)
+    if match is None:
+        return stripped  # namespace 0, or no NodeId at all: compares only to itself
+    rest = match["rest"]
+    if match["index"] is not None:
+        index = int(match["index"])
+        if index == 0:
+            return rest
+        if index >= len(namespaces):
+            return stripped
+        uri = namespaces[index]
+    else:
+        uri = match["uri"].replace("%3B", ";").replace("%3b", ";")
+    if uri == STANDARD_NAMESPACE:
+        return rest
+    return f"nsu={uri.replace(';', '%3B')};{rest}"
 
 
 def is_node_id(text: str) -> bool:

@@ -1,7 +1,9 @@
 """The cross-server analysis: resolve every wire to the capability it names, and judge the cell.
 
 ``analyse`` is a pure function of the servers' raw scans. A wire's remote end is matched
-by normalised endpoint and NodeId to a discovered capability; wires listed by both ends
+by normalised endpoint and NodeId to a discovered capability, the NodeId compared as a node
+(``canonical_node_id`` through the target server's namespace array: ``ns=2;s=x`` and
+``nsu=<uri>;s=x`` are one node), while the ends show it as written; wires listed by both ends
 are merged, and wires known from one end only are kept (a provider without a Wiring
 endpoint lists nothing, yet its consumers name it). Servers outside the discovered set
 are never contacted: a wire to one is reported as foreign.
@@ -13,7 +15,7 @@ from collections.abc import Collection, Iterable
 from dataclasses import dataclass, field
 
 from wired.contract import WIRING_TYPE_URI
-from wired.model.addressing import normalise_endpoint, normalise_node_id
+from wired.model.addressing import canonical_node_id, normalise_endpoint, normalise_node_id
 from wired.model.cell import (
     SCHEMA,
     Cell,
@@ -29,26 +31,23 @@ from wired.model.interpret import Interpreted, Placed, interpret
 from wired.model.scan import ServerScan
 
 Key = tuple[str, str]
-"""A capability's address: normalised endpoint and normalised NodeId."""
+"""A capability's address: normalised endpoint and canonical NodeId."""
 
 
 @dataclass(slots=True)
 class _Draft:
     consumer: WireEnd
     provider: WireEnd
+    consumer_key: Key
+    provider_key: Key
     listed_by: set[Key] = field(default_factory=set)
     findings: set[FindingKind] = field(default_factory=set)
 
 
-def _key(placed: Placed) -> Key:
-    return (normalise_endpoint(placed.endpoint), normalise_node_id(placed.capability.node_id))
-
-
 def _end(placed: Placed) -> WireEnd:
-    endpoint, node_id = _key(placed)
     return WireEnd(
-        endpoint=endpoint,
-        node_id=node_id,
+        endpoint=normalise_endpoint(placed.endpoint),
+        node_id=normalise_node_id(placed.capability.node_id),
         capability_id=placed.capability.id,
         discovered=True,
     )
@@ -64,19 +63,29 @@ class _Analysis:
         self.servers: dict[str, Interpreted] = {}
         self.node_ids: dict[str, frozenset[str]] = {}
         self.truncated: dict[str, bool] = {}
+        self.namespaces: dict[str, tuple[str, ...]] = {}
         for scan in scans:
             endpoint = normalise_endpoint(scan.endpoint)
             if endpoint in self.servers:
                 continue  # the same server named twice is asked once
             self.servers[endpoint] = interpret(scan)
-            self.node_ids[endpoint] = frozenset(normalise_node_id(n) for n in scan.node_ids)
+            self.namespaces[endpoint] = scan.namespaces
+            self.node_ids[endpoint] = frozenset(
+                canonical_node_id(n, scan.namespaces) for n in scan.node_ids
+            )
             self.truncated[endpoint] = scan.truncated
         self.index: dict[Key, Placed] = {}
         for interpreted in self.servers.values():
             for placed in interpreted.capabilities:
-                self.index.setdefault(_key(placed), placed)
+                self.index.setdefault(self._key(placed.endpoint, placed.capability.node_id), placed)
         self.findings: list[Finding] = [f for i in self.servers.values() for f in i.findings]
         self.drafts: dict[tuple[Key, Key], _Draft] = {}
+
+    def _key(self, endpoint: str, node_id: str) -> Key:
+        """The address of ``node_id`` on ``endpoint``, its NodeId read through that server's
+        namespace array (a server not discovered has none: the text is compared)."""
+        where = normalise_endpoint(endpoint)
+        return (where, canonical_node_id(node_id, self.namespaces.get(where, ())))
 
     # ------------------------------------------------------------------ findings
 
@@ -105,18 +114,24 @@ class _Analysis:
 
     # ------------------------------------------------------------------ resolution
 
-    def _draft(self, reporter: Placed, remote: WireEnd, remote_provided: bool | None) -> _Draft:
+    def _draft(
+        self, reporter: Placed, remote: WireEnd, remote_key: Key, remote_provided: bool | None
+    ) -> _Draft:
         local = _end(reporter)
-        local_key, remote_key = (local.endpoint, local.node_id), (remote.endpoint, remote.node_id)
+        local_key = self._key(reporter.endpoint, reporter.capability.node_id)
         provided = reporter.capability.provided
         if remote_provided is not None and remote_provided == provided:
             key = (min(local_key, remote_key), max(local_key, remote_key))
-            pair = (local, remote)
+            pair, keys = (local, remote), (local_key, remote_key)
         elif provided:
-            key, pair = (remote_key, local_key), (remote, local)
+            key = keys = (remote_key, local_key)
+            pair = (remote, local)
         else:
-            key, pair = (local_key, remote_key), (local, remote)
-        draft = self.drafts.setdefault(key, _Draft(consumer=pair[0], provider=pair[1]))
+            key = keys = (local_key, remote_key)
+            pair = (local, remote)
+        draft = self.drafts.setdefault(
+            key, _Draft(pair[0], pair[1], consumer_key=keys[0], provider_key=keys[1])
+        )
         draft.listed_by.add(local_key)
         return draft
 
@@ -124,6 +139,7 @@ class _Analysis:
         capability = reporter.capability
         endpoint = normalise_endpoint(wire.remote_endpoint)
         node_id = normalise_node_id(wire.remote_node_id)
+        key = self._key(endpoint, wire.remote_node_id)
         claimed = WireEnd(
             endpoint=endpoint,
             node_id=node_id,
@@ -132,9 +148,9 @@ class _Analysis:
         )
         says = f"{capability.id} is wired to {wire.remote_capability_id} at {node_id} on {endpoint}"
         target_server = self.servers.get(endpoint)
-        target = self.index.get((endpoint, node_id))
+        target = self.index.get(key)
         if target_server is None:
-            self._draft(reporter, claimed, None).findings.add(FindingKind.FOREIGN_WIRE)
+            self._draft(reporter, claimed, key, None).findings.add(FindingKind.FOREIGN_WIRE)
             self._report(
                 FindingKind.FOREIGN_WIRE,
                 "EndpointNotDiscovered",
@@ -148,14 +164,14 @@ class _Analysis:
         if target is None:
             if not target_server.server.reachable:
                 reason, why = "RemoteUnreachable", "but that server could not be reached"
-            elif node_id in self.node_ids[endpoint]:
+            elif key[1] in self.node_ids[endpoint]:
                 reason, why = "NotACapability", "but that node is not a capability"
             else:
                 reason = "RemoteNodeMissing"
                 why = "but that server has no such node"
                 if self.truncated[endpoint]:
                     why += " in the part browsed before the node limit"
-            self._draft(reporter, claimed, None).findings.add(FindingKind.DANGLING_WIRE)
+            self._draft(reporter, claimed, key, None).findings.add(FindingKind.DANGLING_WIRE)
             self._report(
                 FindingKind.DANGLING_WIRE,
                 reason,
@@ -166,7 +182,7 @@ class _Analysis:
             )
             return
         remote = _end(target)
-        draft = self._draft(reporter, remote, target.capability.provided)
+        draft = self._draft(reporter, remote, key, target.capability.provided)
         if target.capability.id != wire.remote_capability_id:
             draft.findings.add(FindingKind.DANGLING_WIRE)
             self._report(
@@ -183,15 +199,11 @@ class _Analysis:
 
     def judge(self) -> None:
         for draft in self.drafts.values():
-            consumer = self.index.get((draft.consumer.endpoint, draft.consumer.node_id))
-            provider = self.index.get((draft.provider.endpoint, draft.provider.node_id))
+            consumer = self.index.get(draft.consumer_key)
+            provider = self.index.get(draft.provider_key)
             if consumer is None or provider is None:
                 continue
-            reporter = (
-                consumer
-                if (draft.consumer.endpoint, draft.consumer.node_id) in (draft.listed_by)
-                else provider
-            )
+            reporter = consumer if draft.consumer_key in draft.listed_by else provider
             c, p = consumer.capability, provider.capability
             if c.provided == p.provided:
                 draft.findings.add(FindingKind.WRONG_DIRECTION)
@@ -234,10 +246,8 @@ class _Analysis:
         for draft in self.drafts.values():
             if FindingKind.WRONG_DIRECTION in draft.findings:
                 continue
-            consumers_of.setdefault((draft.provider.endpoint, draft.provider.node_id), []).append(
-                draft
-            )
-            wired.add((draft.consumer.endpoint, draft.consumer.node_id))
+            consumers_of.setdefault(draft.provider_key, []).append(draft)
+            wired.add(draft.consumer_key)
         for key, placed in self.index.items():
             capability = placed.capability
             if capability.provided and capability.max_wirings is not None:
@@ -274,8 +284,7 @@ class _Analysis:
     def cell(self) -> Cell:
         wires = []
         for draft in self.drafts.values():
-            consumer_key = (draft.consumer.endpoint, draft.consumer.node_id)
-            provider_key = (draft.provider.endpoint, draft.provider.node_id)
+            consumer_key, provider_key = draft.consumer_key, draft.provider_key
             if consumer_key in draft.listed_by and provider_key in draft.listed_by:
                 reported = ReportedBy.BOTH
             elif consumer_key in draft.listed_by:

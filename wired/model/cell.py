@@ -91,6 +91,10 @@ class Server(_Model):
     requests: int = Field(
         default=0, description="Browse, BrowseNext and Read requests of the scan."
     )
+    namespaces: tuple[str, ...] = Field(
+        default=(),
+        description="The server's NamespaceArray: the URI of each ns=<index> (empty: unknown).",
+    )
 
     def all_actors(self) -> Iterator[Actor]:
         """Every actor of this server, roots first, depth first."""

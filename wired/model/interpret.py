@@ -345,6 +345,7 @@ def interpret(scan: ServerScan) -> Interpreted:
             "nodes_browsed": scan.nodes_browsed,
             "truncated": scan.truncated,
             "requests": scan.requests,
+            "namespaces": scan.namespaces,
         }
     )
     return result

@@ -89,3 +89,6 @@ class ServerScan:
     nodes_browsed: int = 0
     requests: int = 0
     """OPC UA requests the scan sent (Browse, BrowseNext, Read), not counting the session's."""
+    namespaces: tuple[str, ...] = ()
+    """The server's NamespaceArray (i=2255): the URI behind each ``ns=<index>``; empty when
+    it could not be read, and then NodeIds compare only as written."""

@@ -5,7 +5,9 @@ Level by level from the Root, every node of a level is browsed in one Browse req
 BrowseNext), following hierarchical references forward and skipping the standard
 Server, Types and Views subtrees. Each node is recorded once (cycles end there), at most
 ``max_nodes`` of them. Then every capability and wire property is read in one Read
-(split only at MaxNodesPerRead). The operation limits are read once per session.
+(split only at MaxNodesPerRead), and the server's NamespaceArray with them: what each
+``ns=<index>`` means there, so that NodeIds compare as nodes. The operation limits are
+read once per session.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import weakref
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from asyncua import ua
@@ -25,6 +27,7 @@ from wired.opcua.session import Session
 from wired.opcua.settings import DiscoveryOptions
 
 ROOT = ua.NodeId(ua.ObjectIds.RootFolder)
+_NAMESPACE_ARRAY = ua.NodeId(ua.ObjectIds.Server_NamespaceArray)
 _HIERARCHICAL = ua.NodeId(ua.ObjectIds.HierarchicalReferences)
 _STRUCTURE = ua.NodeClass.Object | ua.NodeClass.Method
 _EVERYTHING = _STRUCTURE | ua.NodeClass.Variable
@@ -91,6 +94,15 @@ def _status_name(status: ua.StatusCode) -> str:
         return str(status.name)
     except Exception:  # a code asyncua does not know, from a strange server
         return f"0x{int(status.value):08X}"
+
+
+def _namespaces(value: Value | None) -> tuple[str, ...]:
+    """The NamespaceArray as read; empty when unreadable or not an array of strings."""
+    if value is None or not value.array or not isinstance(value.value, tuple):
+        return ()
+    if not all(isinstance(uri, str) for uri in value.value):
+        return ()
+    return tuple(str(uri) for uri in value.value)
 
 
 def _value(data: ua.DataValue) -> Value:
@@ -246,8 +258,11 @@ class ServerBrowser:
                 if truncated:
                     break
             frontier, frontier_ids = next_frontier, next_ids
-        values = await self.read(variables_to_read(tree), limits)
-        return assemble(
+        namespace_array = str(_NAMESPACE_ARRAY.to_string())
+        self._ids.setdefault(namespace_array, _NAMESPACE_ARRAY)  # Server is never browsed
+        values = await self.read([*variables_to_read(tree), namespace_array], limits)
+        namespaces = _namespaces(values.get(namespace_array))
+        scan = assemble(
             endpoint,
             tree,
             values,
@@ -255,3 +270,4 @@ class ServerBrowser:
             max_nodes=self.options.max_nodes,
             requests=self.requests,
         )
+        return replace(scan, namespaces=namespaces)
