@@ -98,6 +98,11 @@ def spec_settings(path: str) -> dict[str, ConnectionSettings]:
     return settings_by_endpoint(load_spec(Path(path)).spec)
 
 
+def spec_document(path: str) -> WiringSpec:
+    """The spec itself (for ``wired discover --spec``: its names and compatibility)."""
+    return load_spec(Path(path)).spec
+
+
 # --------------------------------------------------------------------------- validate
 
 

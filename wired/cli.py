@@ -6,6 +6,7 @@ wired apply SPEC [--dry-run]
 wired run SPEC [--port N] [--host H] [--dry-run] [--state-dir DIR]
 wired status [--url URL] [--json]
 wired discover ENDPOINT... | --spec SPEC
+wired export ENDPOINT... [--spec SPEC] [-o FILE]   a spec of the wiring as it is
 wired sim [TOPOLOGY]                the simulated production cell
 wired demo                          the embedded default: cell + daemon, end to end
 """
@@ -89,13 +90,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; return its exit code."""
     args_list = list(sys.argv[1:] if argv is None else argv)
     if args_list and args_list[0] == "discover":
-        from wired.app import spec_endpoints, spec_settings
+        from wired.app import spec_document, spec_endpoints, spec_settings
         from wired.render.command import discover_main
         from wired.spec import SpecRejected
 
         try:
             return discover_main(
-                args_list[1:], spec_endpoints=spec_endpoints, spec_settings=spec_settings
+                args_list[1:],
+                spec_endpoints=spec_endpoints,
+                spec_settings=spec_settings,
+                spec_document=spec_document,
             )
         except SpecRejected as rejection:
             print(rejection)

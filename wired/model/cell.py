@@ -180,6 +180,32 @@ class Summary(_Model):
     findings: int
 
 
+class ProviderChoice(_Model):
+    """A provided capability that an unwired required one could be wired to."""
+
+    capability: str = Field(description="``server/CapabilityId``, named as in ``compatible``.")
+    endpoint: str = Field(description="Its server's endpoint, as under ``servers``.")
+    node_id: str
+    type: str
+    free: int | None = Field(description="Consumers it can still take (None: unlimited).")
+    exact: bool = Field(description="Same type URI as the consumer's (else declared compatible).")
+
+
+class CompatibleProviders(_Model):
+    """An unwired required capability and the providers it could use, best first."""
+
+    capability: str = Field(
+        description="``server/CapabilityId``: the spec's server name with ``--spec``, else"
+        " the one ``wired export`` makes."
+    )
+    endpoint: str = Field(description="Its server's endpoint, as under ``servers``.")
+    node_id: str
+    type: str
+    providers: tuple[ProviderChoice, ...] = Field(
+        default=(), description="Best first; empty when no compatible provider has room."
+    )
+
+
 class Cell(_Model):
     """The whole discovered cell: the document ``wired discover --json`` prints."""
 
@@ -187,6 +213,11 @@ class Cell(_Model):
     servers: tuple[Server, ...]
     wires: tuple[Wire, ...] = ()
     findings: tuple[Finding, ...] = ()
+    compatible: tuple[CompatibleProviders, ...] = Field(
+        default=(),
+        description="Required capabilities that list no wire, with the providers they could"
+        " use (filled by ``wired discover``; empty where nothing computed it).",
+    )
     summary: Summary
 
     def capabilities(self) -> Iterator[tuple[Server, Actor, Capability]]:

@@ -1,5 +1,10 @@
 """``wired discover``: parse the arguments, discover the cell, print it, choose the exit code.
 
+The tree and the JSON document also list each required capability that lists no wire
+with the providers it could use (``wired.render.cell_advice``); with ``--spec`` under the
+spec's server names and with its declared compatibility, else under the names ``wired
+export`` makes.
+
 Exit codes: 0 nothing is wrong; 2 the cell has findings; 3 at least one server could not
 be reached (it wins over 2); 1 the command itself failed (bad arguments, Graphviz
 missing for ``--format svg``). ``wired.cli`` calls ``discover_main`` with its arguments.
@@ -14,14 +19,16 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import NoReturn, TextIO
 
-from wired.model.cell import Cell, FindingKind
+from wired.model.cell import Cell, CompatibleProviders, FindingKind
 from wired.opcua.discovery import discover
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
+from wired.render.cell_advice import compatible_providers
 from wired.render.dot import render_dot
 from wired.render.json_document import render_json
 from wired.render.mermaid import render_mermaid
 from wired.render.svg import GraphvizError, render_svg
 from wired.render.tree import render_tree
+from wired.spec.schema import WiringSpec
 
 EXIT_OK = 0
 EXIT_ERROR = 1
@@ -34,6 +41,8 @@ SpecEndpoints = Callable[[str], Sequence[str]]
 """Hook for ``--spec SPEC``: the endpoints of the servers a desired-state spec lists."""
 SpecSettings = Callable[[str], Mapping[str, ConnectionSettings]]
 """Hook for ``--spec SPEC``: each listed endpoint's security and user settings."""
+SpecDocument = Callable[[str], WiringSpec]
+"""Hook for ``--spec SPEC``: the spec itself, for its server names and compatibility."""
 
 
 class _UsageError(Exception):
@@ -88,17 +97,23 @@ def exit_code(cell: Cell) -> int:
     return EXIT_FINDINGS if cell.findings else EXIT_OK
 
 
-def render(cell: Cell, fmt: str, *, colour: bool = False) -> str:
-    """The cell in output format ``fmt`` (one of ``FORMATS``)."""
+def render(
+    cell: Cell,
+    fmt: str,
+    *,
+    colour: bool = False,
+    compatible: Sequence[CompatibleProviders] | None = None,
+) -> str:
+    """The cell in output format ``fmt`` (one of ``FORMATS``); ``compatible`` in tree and JSON."""
     if fmt == "json":
-        return render_json(cell)
+        return render_json(cell, compatible=compatible)
     if fmt == "dot":
         return render_dot(cell)
     if fmt == "mermaid":
         return render_mermaid(cell)
     if fmt == "svg":
         return render_svg(render_dot(cell))
-    return render_tree(cell, colour=colour)
+    return render_tree(cell, colour=colour, compatible=compatible)
 
 
 def _wants_colour(stream: TextIO) -> bool:
@@ -110,6 +125,7 @@ def discover_main(
     *,
     spec_endpoints: SpecEndpoints | None = None,
     spec_settings: SpecSettings | None = None,
+    spec_document: SpecDocument | None = None,
     stdout: TextIO | None = None,
     stderr: TextIO | None = None,
 ) -> int:
@@ -124,12 +140,15 @@ def discover_main(
             raise _UsageError("--timeout, --concurrency and --max-nodes must be positive")
         endpoints = list(args.endpoints)
         settings: dict[str, ConnectionSettings] = {}
+        base: WiringSpec | None = None
         if args.spec is not None:
             if spec_endpoints is None:
                 raise _UsageError("--spec is not available yet: list the endpoints instead")
             endpoints += list(spec_endpoints(args.spec))
             if spec_settings is not None:
                 settings.update(spec_settings(args.spec))
+            if spec_document is not None:
+                base = spec_document(args.spec)
         if not endpoints:
             raise _UsageError("name at least one ENDPOINT (or --spec SPEC)")
     except _UsageError as exc:
@@ -141,9 +160,15 @@ def discover_main(
     options = DiscoveryOptions(
         timeout=args.timeout, concurrency=args.concurrency, max_nodes=args.max_nodes
     )
-    cell = asyncio.run(discover(endpoints, options=options, settings=settings))
+    compatible_types = [
+        (c.type, other) for c in (base.compatibility if base else ()) for other in c.compatible_with
+    ]
+    cell = asyncio.run(
+        discover(endpoints, options=options, settings=settings, compatible_types=compatible_types)
+    )
+    advice = compatible_providers(cell, base=base) if fmt in ("tree", "json") else None
     try:
-        text = render(cell, fmt, colour=fmt == "tree" and _wants_colour(out))
+        text = render(cell, fmt, colour=fmt == "tree" and _wants_colour(out), compatible=advice)
     except GraphvizError as exc:
         print(f"{parser.prog}: {exc}", file=err)
         return EXIT_ERROR

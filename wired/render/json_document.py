@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from typing import Any
 
-from wired.model.cell import Cell
+from wired.model.cell import Cell, CompatibleProviders
 
 
-def render_json(cell: Cell) -> str:
-    """The cell as indented JSON, with ``"schema": "wired.discovery/v1"`` first."""
+def render_json(cell: Cell, *, compatible: Sequence[CompatibleProviders] | None = None) -> str:
+    """The cell as indented JSON, with ``"schema": "wired.discovery/v1"`` first.
+
+    ``compatible``: unwired required capabilities and their providers
+    (``wired.render.cell_advice``) as its ``compatible`` field; None: the cell's own.
+    """
+    if compatible is not None:
+        cell = cell.model_copy(update={"compatible": tuple(compatible)})
     return cell.model_dump_json(by_alias=True, indent=2) + "\n"
 
 

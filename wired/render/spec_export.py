@@ -80,7 +80,7 @@ def render_spec_export(
     """
     known = {s.endpoint: n for n, s in base.servers.items()} if base else {}
     names = server_names(cell, known=known)
-    desired = _desired(cell, names, base)
+    desired = desired_of_cell(cell, names, base)
     actual = actual_from_cell(cell, desired)
     adopted, notes, unwired = _wires(desired, actual)
     lines = _header(cell, name, len(adopted), len(notes), len(unwired))
@@ -129,7 +129,10 @@ def _clean(text: str) -> str:
 # ------------------------------------------------------------------------- wires
 
 
-def _desired(cell: Cell, names: Mapping[str, str], base: WiringSpec | None) -> Desired:
+def desired_of_cell(cell: Cell, names: Mapping[str, str], base: WiringSpec | None) -> Desired:
+    """Every server of ``cell`` under its name in ``names`` (``server_names``), no wires,
+    prune off; ``base``'s capability overrides and compatibility kept. What ``advise`` and
+    the candidate index need to judge a cell that has no spec of its own."""
     endpoints = {
         names[normalise_endpoint(s.endpoint)]: normalise_endpoint(s.endpoint) for s in cell.servers
     }

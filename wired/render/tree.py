@@ -1,17 +1,28 @@
 """The cell as a readable tree: server > actor > capability, with wires and findings.
 
 Each capability line says required or provided, its type and role; under it come its
-wires (known from either end) and its findings. Colour (ANSI) is for terminals only:
-the caller decides, so that pipes and files get plain text.
+wires (known from either end) and its findings. Before the summary line, when given, each
+required capability that lists no wire with the providers it could use, best first (one
+per line, named ``server/CapabilityId`` as a spec names them). Colour (ANSI) is for
+terminals only: the caller decides, so that pipes and files get plain text.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 from wired.contract import WIRING_TYPE_URI
 from wired.model.addressing import normalise_endpoint, normalise_node_id
-from wired.model.cell import Actor, Capability, Cell, Finding, Server, Wire
+from wired.model.cell import (
+    Actor,
+    Capability,
+    Cell,
+    CompatibleProviders,
+    Finding,
+    ProviderChoice,
+    Server,
+    Wire,
+)
 
 _RESET = "\033[0m"
 _STYLES = {
@@ -38,9 +49,10 @@ def _plural(count: int, word: str, words: str = "") -> str:
 
 
 class _Tree:
-    def __init__(self, cell: Cell, colour: bool) -> None:
+    def __init__(self, cell: Cell, colour: bool, compatible: Sequence[CompatibleProviders]) -> None:
         self.cell = cell
         self.paint = _Painter(colour)
+        self.compatible = compatible
         self.lines: list[str] = []
 
     def finding(self, finding: Finding, prefix: str) -> None:
@@ -138,6 +150,7 @@ class _Tree:
             self.server(server)
         for finding in _unplaced(self.cell):
             self.finding(finding, "")
+        self.advice()
         s = self.cell.summary
         self.lines.append(
             f"{_plural(s.servers, 'server')} ({s.reachable} reachable),"
@@ -147,12 +160,36 @@ class _Tree:
         )
         return "\n".join(self.lines) + "\n"
 
+    def advice(self) -> None:
+        if not self.compatible:
+            return
+        heading = "Unwired required capabilities and providers they could use (best first):"
+        self.lines.append(self.paint(heading, "bold"))
+        for entry in self.compatible:
+            self.lines.append(f"  {entry.capability} @ {entry.endpoint}")
+            if not entry.providers:
+                self.lines.append("    " + self.paint("no compatible provider has room", "dim"))
+            for choice in entry.providers:
+                room = self.paint(_room(choice), "green")
+                self.lines.append(f"    ? {choice.capability} @ {choice.endpoint}  {room}")
+
+
+def _room(choice: ProviderChoice) -> str:
+    room = "unlimited" if choice.free is None else f"{choice.free} free"
+    return room if choice.exact else f"{room}, declared compatible: {choice.type}"
+
 
 def _unplaced(cell: Cell) -> Iterable[Finding]:
     servers = {s.endpoint for s in cell.servers}
     return (f for f in cell.findings if f.server not in servers)
 
 
-def render_tree(cell: Cell, *, colour: bool = False) -> str:
-    """The cell as an indented tree for people; ANSI colours when ``colour``."""
-    return _Tree(cell, colour).render()
+def render_tree(
+    cell: Cell, *, colour: bool = False, compatible: Sequence[CompatibleProviders] | None = None
+) -> str:
+    """The cell as an indented tree for people; ANSI colours when ``colour``.
+
+    ``compatible``: unwired required capabilities and their providers
+    (``wired.render.cell_advice``), listed before the summary line; None: the cell's own.
+    """
+    return _Tree(cell, colour, cell.compatible if compatible is None else compatible).render()
