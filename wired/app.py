@@ -25,14 +25,17 @@ from wired import __version__
 from wired.controller.daemon import Daemon, DaemonSettings
 from wired.controller.memory import MemoryStore
 from wired.controller.queue import WorkQueue
-from wired.controller.reconciler import PassReport, Reconciler, Step
+from wired.controller.reconciler import Reconciler, Step
 from wired.controller.report import Reporter
 from wired.controller.status import StatusBook
 from wired.controller.throttle import Throttle
 from wired.model.actual import actual_from_cell
+from wired.model.addressing import normalise_endpoint
+from wired.model.advice import advise
 from wired.model.cell import Cell
 from wired.model.desired import Desired
 from wired.model.plan import Action, DriftKind, plan
+from wired.model.verdict import judge
 from wired.observability.events import EventLog
 from wired.observability.http import ControlServer
 from wired.observability.logging import configure_logging, get_logger
@@ -43,9 +46,9 @@ from wired.opcua.discovery import Discoverer
 from wired.opcua.edges import OpcuaEdges
 from wired.opcua.pool import SessionPool
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
-from wired.render.plan_text import plan_json, plan_text
+from wired.render.plan_text import Silent, plan_json, plan_text
 from wired.spec import LoadedSpec, SpecRejected, load_spec, parse_duration
-from wired.spec.desired import desired_from_spec
+from wired.spec.desired import desired_from_loaded
 from wired.spec.schema import Server, WiringSpec
 
 EXIT_OK, EXIT_ERROR, EXIT_CHANGES = 0, 1, 2
@@ -140,7 +143,7 @@ def _target(path: Path, out: TextIO) -> Target | None:
     except SpecRejected as rejection:
         print(rejection, file=out)
         return None
-    return Target(loaded, desired_from_spec(loaded.spec))
+    return Target(loaded, desired_from_loaded(loaded))
 
 
 def _discoverer(spec: WiringSpec) -> Discoverer:
@@ -150,38 +153,123 @@ def _discoverer(spec: WiringSpec) -> Discoverer:
     )
 
 
+def silent_servers(cell: Cell, desired: Desired) -> list[Silent]:
+    """The spec's servers, not suspended, that did not answer, with discovery's cause."""
+    silent = []
+    seen = set()
+    for server in cell.servers:
+        name = desired.server_of(normalise_endpoint(server.endpoint))
+        if name is None or server.reachable or name in desired.suspended_servers:
+            continue
+        seen.add(name)
+        silent.append(Silent(name, server.endpoint, server.error or "did not answer"))
+    for name, endpoint in desired.endpoints.items():
+        if name in seen or name in desired.suspended_servers:
+            continue
+        if not any(normalise_endpoint(s.endpoint) == endpoint for s in cell.servers):
+            silent.append(Silent(name, endpoint, "not discovered"))
+    return sorted(silent, key=lambda s: s.name)
+
+
 async def plan_once(
     path: Path, *, as_json: bool = False, detailed_exitcode: bool = False, out: TextIO | None = None
 ) -> int:
-    """``wired plan``: discover, plan, print; exit 0/2 with ``--detailed-exitcode``."""
+    """``wired plan``: discover, plan, print the verdict.
+
+    Exit 0 when the cell matches (without ``--detailed-exitcode``: when nothing blocks),
+    2 with ``--detailed-exitcode`` when the calls would make it match, 1 when some drift no
+    call repairs, a name of the spec does not resolve, or a server does not answer.
+    """
     out = out or sys.stdout
     target = _target(path, out)
     if target is None:
         return EXIT_ERROR
     cell = await _discoverer(target.loaded.spec).discover(list(target.desired.endpoints.values()))
-    the_plan = plan(target.desired, actual_from_cell(cell, target.desired))
+    actual = actual_from_cell(cell, target.desired)
+    the_plan = plan(target.desired, actual)
+    verdict = judge(target.desired, actual, the_plan)
+    silent = silent_servers(cell, target.desired)
+    advice = advise(target.desired, actual, the_plan)
+    code = verdict.exit_code(detailed=detailed_exitcode)
     if as_json:
-        print(plan_json(the_plan, name=target.name, generation=1), file=out)
+        text = plan_json(
+            the_plan,
+            name=target.name,
+            generation=1,
+            verdict=verdict,
+            silent=silent,
+            exit_code=code,
+            advice=advice,
+        )
+        print(text, file=out)
     else:
-        down = sum(1 for s in cell.servers if not s.reachable)
-        title = f"wired plan: {target.name} ({len(cell.servers)} servers, {down} unreachable)"
-        print(plan_text(the_plan, title=title), file=out)
-    if detailed_exitcode and the_plan.changes:
-        return EXIT_CHANGES
-    return EXIT_OK
+        title = (
+            f"wired plan: {target.name} ({len(cell.servers)} servers, {len(silent)} unreachable)"
+        )
+        text = plan_text(the_plan, title=title, verdict=verdict, silent=silent, advice=advice)
+        print(text, file=out)
+    return code
+
+
+DEFAULT_DAEMON_URL = "http://127.0.0.1:9464"
+QUESTION = (
+    "Do you want to perform these actions?\n"
+    "  Only 'yes' will be accepted to approve.\n\n"
+    "  Enter a value: "
+)
+
+
+@dataclass(frozen=True, slots=True)
+class Approval:
+    """How ``apply`` gets its go-ahead: asked on a terminal, or given up front."""
+
+    yes: bool = False
+    """``--yes``/``--auto-approve``: do not ask."""
+    interactive: bool = False
+    """stdin is a terminal: ask (unless ``yes``)."""
+    answer: Callable[[str], str] = input
+    daemon_url: str = DEFAULT_DAEMON_URL
+
+
+def governing_daemon(url: str, name: str, *, timeout: float = 1.0) -> str | None:
+    """A sentence about the daemon at ``url`` if it governs the spec named ``name``."""
+    try:
+        with urllib.request.urlopen(f"{url.rstrip('/')}/status", timeout=timeout) as response:
+            document = json.loads(response.read())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(document, dict) or document.get("metadata", {}).get("name") != name:
+        return None
+    return (
+        f"A wired daemon at {url} governs this cell ({name}, generation"
+        f" {document.get('observedGeneration')}): it reconciles to its own spec file and"
+        " will undo what differs from it."
+    )
 
 
 async def apply_once(
-    path: Path, *, dry_run: bool = False, passes: int = 5, out: TextIO | None = None
+    path: Path,
+    *,
+    dry_run: bool = False,
+    passes: int = 5,
+    approval: Approval | None = None,
+    out: TextIO | None = None,
 ) -> int:
-    """``wired apply``: plan and call, pass after pass until nothing is left."""
+    """``wired apply``: show the plan, ask on a terminal, then call pass after pass.
+
+    Exit 0 when the cell matches, 1 when a call failed, some drift no call repairs or a
+    server does not answer (after doing what it safely can), or the plan was not approved.
+    """
     out = out or sys.stdout
+    approval = approval or Approval()
     target = _target(path, out)
     if target is None:
         return EXIT_ERROR
     spec = target.loaded.spec
 
     def show(step: Step) -> None:
+        if step.hold is not None and step.hold.reason == "DryRun":
+            return
         if step.outcome is not None:
             verdict = (
                 "ok"
@@ -197,30 +285,60 @@ async def apply_once(
         observer=edges, effector=edges, queue=WorkQueue(clock=time.monotonic), on_step=show
     )
     failed = False
-    report: PassReport | None = None
     try:
+        report = await reconciler.reconcile(target.desired, dry_run=True)
+        first = judge(target.desired, report.actual, report.plan)
+        silent = silent_servers(report.cell, target.desired)
+        servers = len(report.cell.servers)
+        title = f"wired apply: {target.name} ({servers} servers, {len(silent)} unreachable)"
+        print(plan_text(report.plan, title=title, verdict=first, silent=silent), file=out)
+        if not report.plan.actions:
+            return first.exit_code(detailed=False)
+        if dry_run:
+            print(f"Dry run: {len(report.plan.actions)} call(s) would be made; none was.", file=out)
+            return EXIT_ERROR if first.blocked else EXIT_CHANGES
+        if not _approved(approval, target.name, out):
+            print("Apply cancelled.", file=out)
+            return EXIT_ERROR
+        print("", file=out)
         for _ in range(passes):
-            report = await reconciler.reconcile(target.desired, dry_run=dry_run)
-            if not report.steps or dry_run:
+            report = await reconciler.reconcile(target.desired)
+            if not report.steps:
                 break
             failed = bool(report.failed)
             if failed:
                 break
     finally:
         await edges.close()
-    assert report is not None
-    waiting = [
-        d
-        for d in report.plan.drift
-        if d.kind in {DriftKind.SERVER_UNREACHABLE, DriftKind.TYPE_MISMATCH}
-    ]
-    for drift in waiting:
+    last = judge(target.desired, report.actual, report.plan)
+    silent = silent_servers(report.cell, target.desired)
+    for server in silent:
+        print(f"  ! {server.name} at {server.endpoint}: {server.cause}", file=out)
+    for drift in last.unrepairable:
         print(f"  ! {drift.ref}: {drift.kind}: {drift.message}", file=out)
-    if dry_run:
-        print(f"Dry run: {len(report.steps)} call(s) would be made; none was.", file=out)
-        return EXIT_CHANGES if report.steps else EXIT_OK
-    print("Apply failed." if failed else "Apply complete.", file=out)
-    return EXIT_ERROR if failed else EXIT_OK
+    if failed:
+        print("Apply failed: a call failed.", file=out)
+        return EXIT_ERROR
+    if last.blocked:
+        print(f"Apply incomplete. {last.summary()}", file=out)
+        return EXIT_ERROR
+    print("Apply complete. The cell matches the spec.", file=out)
+    return EXIT_OK
+
+
+def _approved(approval: Approval, name: str, out: TextIO) -> bool:
+    """Say who else governs the cell; ask on a terminal unless told yes up front."""
+    daemon = governing_daemon(approval.daemon_url, name)
+    if daemon is not None:
+        print(f"\nWarning: {daemon}", file=out)
+    if approval.yes or not approval.interactive:
+        return True
+    out.flush()
+    try:
+        answer = approval.answer("\n" + QUESTION)
+    except EOFError:
+        return False
+    return answer.strip() == "yes"
 
 
 OnChange = Callable[[str], None]

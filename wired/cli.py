@@ -2,7 +2,7 @@
 
 wired validate SPEC                 check a spec file (exit 0 valid, 1 errors)
 wired plan SPEC [--json] [--detailed-exitcode]
-wired apply SPEC [--dry-run]
+wired apply SPEC [--dry-run] [--yes] [--daemon-url URL]
 wired run SPEC [--port N] [--host H] [--dry-run] [--state-dir DIR]
 wired status [--url URL] [--json]
 wired discover ENDPOINT... | --spec SPEC
@@ -48,6 +48,18 @@ def parser() -> argparse.ArgumentParser:
     apply.add_argument("spec", type=Path)
     apply.add_argument(
         "--dry-run", action="store_true", help="call nothing; say what would be called"
+    )
+    apply.add_argument(
+        "--yes",
+        "--auto-approve",
+        dest="yes",
+        action="store_true",
+        help="do not ask before calling (without a terminal, apply never asks)",
+    )
+    apply.add_argument(
+        "--daemon-url",
+        default=f"http://127.0.0.1:{DEFAULT_PORT}",
+        help="where a daemon that may govern the same cell answers (default: %(default)s)",
     )
 
     run = commands.add_parser("run", help="the reconciliation daemon")
@@ -127,7 +139,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             app.plan_once(args.spec, as_json=args.json, detailed_exitcode=args.detailed_exitcode)
         )
     if args.command == "apply":
-        return asyncio.run(app.apply_once(args.spec, dry_run=args.dry_run))
+        approval = app.Approval(
+            yes=args.yes, interactive=sys.stdin.isatty(), daemon_url=args.daemon_url
+        )
+        return asyncio.run(app.apply_once(args.spec, dry_run=args.dry_run, approval=approval))
     if args.command == "run":
         options = app.RunOptions(
             spec_path=args.spec,
