@@ -394,6 +394,7 @@ async def run_daemon(options: RunOptions) -> int:
     daemon_box: list[Daemon] = []
 
     def changed(name: str) -> None:
+        edges.changed(name)
         if daemon_box:
             daemon_box[0].wake(f"event:{name}")
 
@@ -418,6 +419,7 @@ async def run_daemon(options: RunOptions) -> int:
         on_plan=reporter.planned,
         memory=memory,
     )
+    metrics.longest_running.set_function(reconciler.longest_running)
     daemon = Daemon(
         settings=DaemonSettings(spec_path=options.spec_path, dry_run=options.dry_run),
         edges=edges,
@@ -474,20 +476,36 @@ class _LazyEdges:
         self.subscribe = subscribe
         self.spec = spec
         self._edges: OpcuaEdges | None = None
-        self._servers: str | None = None
+        self._servers: object = None
+        self._spec: WiringSpec | None = None
 
     async def _current(self) -> OpcuaEdges:
         spec = self.spec()
         assert spec is not None, "the daemon passes no pass without a valid spec"
-        servers = json.dumps(
-            {n: s.model_dump(mode="json") for n, s in spec.servers.items()}, sort_keys=True
-        )
-        if self._edges is None or servers != self._servers:
-            if self._edges is not None:
-                await self._edges.close()
-            self._edges = _edges(spec, on_change=self.on_change, subscribe=self.subscribe)
-            self._servers = servers
+        if spec is not self._spec:  # compared once per spec, not once per call
+            self._spec = spec
+            servers = dict(spec.servers)  # frozen models: equal when their settings are
+            if self._edges is None or servers != self._servers:
+                if self._edges is not None:
+                    await self._edges.close()
+                self._edges = _edges(spec, on_change=self.on_change, subscribe=self.subscribe)
+                self._servers = servers
+        assert self._edges is not None
         return self._edges
+
+    def scanned(self) -> Mapping[str, int]:
+        """The servers the last pass browsed, with their requests."""
+        return self._edges.scanned() if self._edges is not None else {}
+
+    def changed(self, name: str) -> None:
+        """A server announced a change: scan it on the next pass."""
+        if self._edges is not None:
+            self._edges.changed(name)
+
+    def invalidate(self) -> None:
+        """Scan every server on the next pass."""
+        if self._edges is not None:
+            self._edges.invalidate()
 
     async def observe(self, desired: Desired) -> Cell:
         """Discover through the current edges."""

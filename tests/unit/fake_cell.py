@@ -53,6 +53,9 @@ class FakeWorld:
 
     # ----------------------------------------------------------------- Observer
 
+    def scanned(self) -> dict[str, int]:
+        return {name: 1 for name, s in self.servers.items() if s.up}
+
     async def observe(self, desired: Desired) -> Cell:
         self.observations += 1
         servers = []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import random
 
 from tests.unit.fake_cell import FakeCapability, FakeServer, FakeWorld, desired_of, lab
@@ -9,7 +10,8 @@ from wired.controller.queue import WorkQueue
 from wired.controller.reconciler import Reconciler
 from wired.controller.status import StatusBook
 from wired.model.desired import Ref
-from wired.model.plan import DriftKind
+from wired.model.plan import Action, DriftKind
+from wired.opcua.actuator import Outcome
 
 
 class Clock:
@@ -356,3 +358,61 @@ async def test_a_set_wiring_without_answer_counts_as_maybe_made_while_its_server
     world.calls.clear()
     await r.reconcile(desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer")), generation=2)
     assert world.calls == []
+
+
+async def test_concurrent_workers_never_give_an_exclusive_provider_two_consumers() -> None:
+    """Eight workers rewiring many turntables at once, calls answering in random order:
+    after every call each exclusive provider has at most one consumer, and all is wired."""
+    rng = random.Random(3)
+    servers: dict[str, FakeServer] = {}
+    pairs: list[tuple[str, str]] = []
+    for t in range(12):
+        servers[f"t{t}"] = FakeServer(
+            f"t{t}",
+            {s: FakeCapability(s, provided=False) for s in ("NORTH_CLIENT", "SOUTH_CLIENT")},
+        )
+        for side in ("a", "b"):
+            name = f"p{t}{side}"
+            servers[name] = FakeServer(
+                name,
+                {"SyncServer": FakeCapability("SyncServer", provided=True, max_wirings=1)},
+                rewirable=False,
+            )
+    world = FakeWorld(servers)
+    for t in range(12):  # wired one way round; the spec swaps every pair
+        world.wire(f"t{t}/NORTH_CLIENT", f"p{t}a/SyncServer")
+        world.wire(f"t{t}/SOUTH_CLIENT", f"p{t}b/SyncServer")
+        pairs += [
+            (f"t{t}/NORTH_CLIENT", f"p{t}b/SyncServer"),
+            (f"t{t}/SOUTH_CLIENT", f"p{t}a/SyncServer"),
+        ]
+    worst: list[int] = []
+
+    class Jittery:
+        async def execute(self, action: Action) -> Outcome:
+            await asyncio.sleep(rng.random() * 0.002)
+            outcome = await world.execute(action)
+            users: dict[str, int] = {}
+            for server in world.servers.values():
+                for capability in server.capabilities.values():
+                    if not capability.provided:
+                        for _, rep, _ in capability.wires:
+                            users[rep] = users.get(rep, 0) + 1
+            worst.append(max(users.values()))
+            return outcome
+
+    clock = Clock()
+    r = Reconciler(
+        observer=world,
+        effector=Jittery(),
+        queue=WorkQueue(clock=clock, rng=random.Random(7)),
+        clock=clock,
+        wall=clock,
+        workers=8,
+    )
+    report = await r.reconcile(desired_of(world, *pairs))
+    assert len(report.batches) == 12
+    assert len(report.applied) == 36  # a clear and two sets per turntable
+    assert max(worst) == 1
+    for consumer, provider in pairs:
+        assert world.wired_to(consumer) == [provider]

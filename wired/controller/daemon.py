@@ -32,6 +32,10 @@ class Edges(Observer, Effector, Protocol):
         """When a server without a session is due for a reconnect (monotonic time)."""
         ...
 
+    def invalidate(self) -> None:
+        """Browse every server again on the next pass (the resync)."""
+        ...
+
     async def close(self) -> None:
         """Close every session."""
         ...
@@ -63,6 +67,10 @@ class DaemonSettings:
     """Pause after a wake before the pass, so that a burst of triggers is one pass."""
     resync_jitter: float = 0.1
     """Each resync interval varies by this fraction, so many daemons do not beat together."""
+    lag_interval: float = 0.1
+    """How often the event loop's lag is sampled (a sleep of this length, timed)."""
+    lag_window: float = 10.0
+    """The lag gauge shows the worst sample of this many seconds."""
 
 
 class Daemon:
@@ -139,6 +147,7 @@ class Daemon:
             async with asyncio.TaskGroup() as group:
                 group.create_task(self._watch_spec())
                 group.create_task(self._watchdog())
+                group.create_task(self._probe_lag())
                 group.create_task(self._loop())
         finally:
             self.notifier.notify("STOPPING=1")
@@ -161,6 +170,8 @@ class Daemon:
                 self.woken_by = "resync" if self.clock() >= next_resync else "retry"
             if self._stop.is_set():
                 return
+            if self.woken_by == "resync":
+                self.edges.invalidate()
             await asyncio.sleep(self.settings.coalesce)
             self._wake.clear()
             why = self.woken_by
@@ -249,6 +260,27 @@ class Daemon:
         self.generation += 1
         self.reporter.spec_loaded(loaded, self.desired, generation=self.generation)
         self.wake("spec")
+
+    async def _probe_lag(self) -> None:
+        """Measure how late the event loop wakes a short sleep; report the worst of a window.
+
+        A CPU-bound step on the loop (a big plan, a large spec) shows here before it starves
+        /healthz or the watchdog.
+        """
+        interval, window = self.settings.lag_interval, self.settings.lag_window
+        worst, since = 0.0, self.clock()
+        while not self.stopping:
+            before = self.clock()
+            try:
+                async with asyncio.timeout(interval):
+                    await self._stop.wait()
+            except TimeoutError:
+                pass
+            now = self.clock()
+            worst = max(worst, now - before - interval)
+            if now - since >= window:
+                self.reporter.loop_lag(worst)
+                worst, since = 0.0, now
 
     async def _watchdog(self) -> None:
         interval = self.notifier.watchdog_interval()

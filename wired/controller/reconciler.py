@@ -1,17 +1,19 @@
 """One reconcile pass: observe the cell, plan, call what the plan says, report what happened.
 
 The pass sees the network only through two small protocols (``Observer``, ``Effector``)
-so that its tests run on fakes. It executes the plan in order, one call at a time, and
-keeps a running model of the wiring updated only by calls that succeeded: before each
-SetWiring it checks again that the provider has room, so a failed break is never
-followed by a make that would put two consumers on an exclusive provider.
+so that its tests run on fakes. It splits the plan into independent batches (actions that
+share no capability, ``wired.model.batches``) and runs up to ``workers`` of them at once,
+each in plan order with its own running model of the wiring, updated only by calls that
+succeeded: before each SetWiring it checks again that the provider has room, so a failed
+break is never followed by a make that would put two consumers on an exclusive provider.
 """
 
 from __future__ import annotations
 
+import asyncio
 import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
@@ -19,6 +21,7 @@ from wired.controller.memory import MemoryStore
 from wired.controller.queue import Hold, WorkQueue
 from wired.controller.throttle import Throttle
 from wired.model.actual import Actual, actual_from_cell, remember
+from wired.model.batches import batches
 from wired.model.cell import Cell
 from wired.model.desired import Desired
 from wired.model.plan import Action, Op, Plan, apply, capacity, plan
@@ -30,6 +33,11 @@ class Observer(Protocol):
 
     async def observe(self, desired: Desired) -> Cell:
         """The cell as it is now (only the listed servers are contacted)."""
+        ...
+
+    def scanned(self) -> Mapping[str, int]:
+        """The servers the last ``observe`` browsed (not taken from its cache), with the
+        requests each cost."""
         ...
 
 
@@ -55,6 +63,16 @@ class Step:
 
 
 @dataclass(frozen=True, slots=True)
+class BatchTiming:
+    """One batch of calls of a pass: its size, how long it waited, how long it worked."""
+
+    actions: int
+    queued: float
+    """Seconds from the end of discovery to the start of its first call."""
+    took: float
+
+
+@dataclass(frozen=True, slots=True)
 class PassReport:
     """Everything one pass saw and did."""
 
@@ -68,6 +86,9 @@ class PassReport:
     steps: tuple[Step, ...] = ()
     after: Actual | None = None
     """The wiring once the successful calls are counted in."""
+    batches: tuple[BatchTiming, ...] = ()
+    scanned: Mapping[str, int] = field(default_factory=dict)
+    """Servers browsed in this pass (the others came from the cache), with their requests."""
 
     @property
     def failed(self) -> tuple[Step, ...]:
@@ -101,6 +122,11 @@ class Reconciler:
     _memory_loaded: bool = False
     _streaks: dict[tuple[object, ...], int] = field(default_factory=dict)
     """How many passes in a row an action answered Good and was planned again."""
+    workers: int = 8
+    """Batches of calls made at once (``wired.model.batches``: they share no capability).
+    Calls are short I/O waits; eight keep a commissioning of hundreds of servers brisk
+    while the per-server throttle still bounds what one machine receives."""
+    _running: dict[int, float] = field(default_factory=dict)
 
     def next_wakeup(self) -> float | None:
         """When a held action may be tried again: a backoff ends or a call token is due."""
@@ -124,20 +150,43 @@ class Reconciler:
         actual = remember(actual_from_cell(cell, desired), self._last_seen, desired)
         the_plan = plan(desired, actual)
         self.on_plan(reconcile_id, the_plan)
-        model = actual
         self._no_effect(the_plan.actions, generation, actual)
-        steps: list[Step] = []
+        groups = batches(actual, the_plan)
+        done: dict[int, Step] = {}
+        timings: list[BatchTiming] = []
+        bound = asyncio.Semaphore(max(1, self.workers))
+
+        async def work(batch: tuple[Action, ...]) -> None:
+            async with bound:
+                began = self.clock()
+                self._running[id(batch)] = began
+                model = actual
+                try:
+                    for action in batch:
+                        step = await self._step(
+                            desired, model, action, generation=generation, dry_run=dry_run
+                        )
+                        step = replace(step, reconcile_id=reconcile_id)
+                        done[id(action)] = step
+                        self.on_step(step)
+                        if step.outcome is not None and step.outcome.ok:
+                            model = apply(model, action)
+                finally:
+                    del self._running[id(batch)]
+                    timings.append(
+                        BatchTiming(len(batch), began - discovered, self.clock() - began)
+                    )
+
         try:
-            for action in the_plan.actions:
-                step = await self._step(
-                    desired, model, action, generation=generation, dry_run=dry_run
-                )
-                step = replace(step, reconcile_id=reconcile_id)
-                steps.append(step)
-                self.on_step(step)
-                if step.outcome is not None and step.outcome.ok:
-                    model = apply(model, action)
+            async with asyncio.TaskGroup() as group:
+                for batch in groups:
+                    group.create_task(work(batch))
         finally:
+            steps = [done[id(a)] for a in the_plan.actions if id(a) in done]
+            model = actual
+            for step in steps:
+                if step.outcome is not None and step.outcome.ok:
+                    model = apply(model, step.action)
             self._last_seen = _memory(model, steps)
         if self.memory is not None:
             await self.memory.save(self._last_seen)
@@ -152,7 +201,15 @@ class Reconciler:
             plan=the_plan,
             steps=tuple(steps),
             after=model,
+            batches=tuple(timings),
+            scanned=dict(self.observer.scanned()),
         )
+
+    def longest_running(self) -> float:
+        """Seconds the longest-running batch of calls has been at work (0 when none is)."""
+        if not self._running:
+            return 0.0
+        return self.clock() - min(self._running.values())
 
     def _no_effect(self, actions: tuple[Action, ...], generation: int, model: Actual) -> None:
         """A call answered Good in two passes in a row and is planned a third time: the

@@ -91,6 +91,13 @@ class Reporter:
         self.metrics.reconciles.labels(result=result).inc()
         self.metrics.reconcile_duration.observe(report.duration)
         self.metrics.discovery_duration.observe(report.discovery_duration)
+        for server, requests in report.scanned.items():
+            self.metrics.discovery_scans.labels(server).inc()
+            self.metrics.discovery_requests.labels(server).inc(requests)
+        for batch in report.batches:
+            self.metrics.queue_adds.inc()
+            self.metrics.queue_duration.observe(batch.queued)
+            self.metrics.work_duration.observe(batch.took)
         if not failed:
             self.metrics.last_success.set(self.wall())
         self._server_events(report, desired)
@@ -239,6 +246,10 @@ class Reporter:
             provider_consumers={str(p): len(observed.consumers(p)) for p in providers},
             provider_capacity={str(p): capacity(desired, observed, p) for p in providers},
         )
+
+    def loop_lag(self, seconds: float) -> None:
+        """The worst event-loop delay of the last window."""
+        self.metrics.loop_lag.set(max(0.0, seconds))
 
     def pass_failed(self, exc: BaseException) -> None:
         """A pass raised: a bug or an unforeseen answer. Reported; the loop goes on."""

@@ -177,7 +177,48 @@ class Metrics:
             registry=registry,
         )
         self.queue_depth = Gauge(
-            "wired_workqueue_depth", "Items waiting in the work queue.", registry=registry
+            "wired_workqueue_depth",
+            "Actions of the last pass waiting in the work queue (backing off, held, no room).",
+            registry=registry,
+        )
+        self.queue_adds = Counter(
+            "wired_workqueue_adds_total",
+            "Batches of calls handed to the workers (independent keys of work).",
+            registry=registry,
+        )
+        self.queue_duration = Histogram(
+            "wired_workqueue_queue_duration_seconds",
+            "Time a batch waited for a worker after its plan was made.",
+            buckets=DURATION_BUCKETS,
+            registry=registry,
+        )
+        self.work_duration = Histogram(
+            "wired_workqueue_work_duration_seconds",
+            "Time a worker spent on one batch of calls.",
+            buckets=DURATION_BUCKETS,
+            registry=registry,
+        )
+        self.longest_running = Gauge(
+            "wired_workqueue_longest_running_processor_seconds",
+            "Seconds the longest-running batch of calls has been at work (0 when idle).",
+            registry=registry,
+        )
+        self.discovery_scans = Counter(
+            "wired_discovery_scans_total",
+            "Servers browsed, by server (a repair browses the changed server only).",
+            ["server"],
+            registry=registry,
+        )
+        self.discovery_requests = Counter(
+            "wired_discovery_requests_total",
+            "OPC UA Browse, BrowseNext and Read requests of discovery, by server.",
+            ["server"],
+            registry=registry,
+        )
+        self.loop_lag = Gauge(
+            "wired_event_loop_lag_seconds",
+            "The largest delay of the event loop over the last 10 s (a blocking step shows here).",
+            registry=registry,
         )
         self.queue_retries = Counter(
             "wired_workqueue_retries_total",
@@ -257,5 +298,8 @@ class Metrics:
     def set_servers(self, names: Iterable[str]) -> None:
         """Replace the known servers (on a spec reload); servers no longer named disappear."""
         servers = tuple(names)
+        for name in servers:  # known series start at 0
+            self.discovery_scans.labels(name)
+            self.discovery_requests.labels(name)
         self._state.servers = servers
         self._state.snapshot = self._state.snapshot.only_servers(servers)

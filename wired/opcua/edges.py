@@ -1,17 +1,20 @@
 """The daemon's OPC UA edges in one object: sessions, discovery and the actuator together.
 
 It is the real ``Observer`` and ``Effector`` of the reconciler: discovery runs over the
-pool's kept sessions (and never contacts a server the spec does not list), actions run
-on the session of their target's server, and a server whose scan or call failed for a
-transport reason loses its session, to be reconnected with backoff.
+pool's kept sessions (and never contacts a server the spec does not list), only for the
+servers that changed; actions run on the session of their target's server, and a server
+whose scan or call failed for a transport reason loses its session, to be reconnected
+with backoff.
 """
 
 from __future__ import annotations
 
-from wired.model import ServerScan, analyse
+from collections.abc import Mapping
+
 from wired.model.addressing import normalise_endpoint
-from wired.model.cell import Cell
+from wired.model.cell import Cell, Server, Summary
 from wired.model.desired import Desired
+from wired.model.interpret import interpret
 from wired.model.plan import Action
 from wired.opcua.actuator import Actuator, Outcome
 from wired.opcua.discovery import Discoverer
@@ -20,45 +23,86 @@ from wired.opcua.session import Session
 
 
 class OpcuaEdges:
-    """Observer and Effector over one session pool."""
+    """Observer and Effector over one session pool, with a cache of each server's last scan.
+
+    The cache is the informer of the controller: a server is browsed again only when it
+    is dirty, i.e. it announced a model change (its event, through the pool), its session
+    was (re)made, a call of ours changed it, or the periodic resync (``invalidate``) asks.
+    A repair after one server's event costs one server's scan, not the cell's.
+    """
 
     def __init__(self, *, pool: SessionPool, discoverer: Discoverer, actuator: Actuator) -> None:
         self.pool = pool
         self.discoverer = discoverer
         self.actuator = actuator
         self._names: dict[str, str] = {}
+        self._servers: dict[str, Server] = {}
+        """The last interpretation of each server's scan, by spec name."""
+        self._dirty: set[str] = set()
+        self._connects: dict[str, int] = {}
+        self._last: dict[str, int] = {}
+
+    def changed(self, name: str) -> None:
+        """``name`` announced a change (or lost its session): scan it on the next pass."""
+        self._dirty.add(name)
+
+    def invalidate(self) -> None:
+        """Scan every server on the next pass (the periodic resync: the safety net)."""
+        self._dirty.update(self._names.values())
 
     async def observe(self, desired: Desired) -> Cell:
-        """Connect what can be connected, then discover every listed server."""
+        """Connect what can be connected, then scan the dirty servers; the rest is cached."""
         self.pool.set_servers(dict(desired.endpoints))
-        self._names = {endpoint: name for name, endpoint in desired.endpoints.items()}
+        names = {endpoint: name for name, endpoint in desired.endpoints.items()}
+        if names != self._names:
+            gone = set(self._servers) - set(desired.endpoints)
+            for name in gone:
+                self._servers.pop(name, None)
+            moved = {n for n, e in desired.endpoints.items() if self._names.get(e) != n}
+            self._dirty.update(moved)
+            self._names = names
         await self.pool.connect_all()
         sessions: dict[str, Session] = {}
-        down: list[ServerScan] = []
+        wanted: dict[str, str] = {}
         for name, endpoint in desired.endpoints.items():
             client = self.pool.client(name)
-            if client is not None:
-                sessions[endpoint] = client.uaclient
-            else:
+            if client is None:
                 # Not contacted in this pass: the pool paces reconnects (backoff, jitter).
                 reason = self.pool.error(name) or "not connected yet"
-                down.append(ServerScan(endpoint=endpoint, error=reason))
+                self._servers[name] = Server(endpoint=endpoint, reachable=False, error=reason)
+                continue
+            fresh = self._connects.get(name) != id(client)
+            cached = self._servers.get(name)
+            if fresh or name in self._dirty or cached is None or not cached.reachable:
+                sessions[endpoint] = client.uaclient
+                wanted[endpoint] = name
+                self._connects[name] = id(client)
+        self._dirty -= set(wanted.values())
         scans = await self.discoverer.scan_all(list(sessions), sessions=sessions)
-        cell = analyse([*scans, *down])
-        for server in cell.servers:
-            owner = self._names.get(normalise_endpoint(server.endpoint))
-            if owner is not None and not server.reachable and self.pool.client(owner) is not None:
-                self.pool.lost(owner, server.error or "discovery failed")
-        return cell
+        self._last = {}
+        for scan in scans:
+            name = wanted[normalise_endpoint(scan.endpoint)]
+            self._last[name] = scan.requests
+            server = interpret(scan).server
+            self._servers[name] = server
+            if not server.reachable and self.pool.client(name) is not None:
+                self.pool.lost(name, server.error or "discovery failed")
+        servers = tuple(self._servers[name] for name in desired.endpoints)
+        return _cell_of(servers)
+
+    def scanned(self) -> Mapping[str, int]:
+        """The servers the last ``observe`` browsed, with the requests each cost."""
+        return self._last
 
     async def execute(self, action: Action) -> Outcome:
-        """Run ``action`` on its server's session."""
+        """Run ``action`` on its server's session; the server is scanned again afterwards."""
         client = self.pool.client(action.target.server)
         method = self.actuator.method_name(action)
         if client is None:
             reason = self.pool.error(action.target.server) or "no session"
             return Outcome(False, method, "ServerUnreachable", reason)
         outcome = await self.actuator.execute(client, action)
+        self._dirty.add(action.target.server)
         if outcome.status in {"Timeout", "ConnectionLost"}:
             self.actuator.forget(client)
             self.pool.lost(action.target.server, outcome.message)
@@ -71,3 +115,22 @@ class OpcuaEdges:
     async def close(self) -> None:
         """Close every session."""
         await self.pool.close()
+
+
+def _cell_of(servers: tuple[Server, ...]) -> Cell:
+    """A cell of servers as scanned, without the cross-server analysis of ``wired discover``
+    (the planner reads each server's own capabilities and wires; resolving is its job)."""
+    reachable = [s for s in servers if s.reachable]
+    actors = sum(1 for s in reachable for _ in s.all_actors())
+    capabilities = sum(len(a.capabilities) for s in reachable for a in s.all_actors())
+    return Cell(
+        servers=servers,
+        summary=Summary(
+            servers=len(servers),
+            reachable=len(reachable),
+            actors=actors,
+            capabilities=capabilities,
+            wires=0,
+            findings=0,
+        ),
+    )
