@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
+import watchfiles
+
 from wired.controller.reconciler import Effector, Observer, PassReport, Reconciler
 from wired.controller.report import Reporter
 from wired.model.desired import Desired
@@ -60,9 +62,10 @@ class DaemonSettings:
     spec_path: Path
     dry_run: bool = False
     spec_poll_interval: float = 0.5
-    """How often the spec file is looked at; a ConfigMap update arrives as a file change."""
+    """How often the spec file's stat is looked at, besides inotify (the fallback)."""
     debounce: float = 0.2
-    """Wait after a change of the file before reading it: editors write in several steps."""
+    """Wait after a polled change of the file before reading it: editors write in steps
+    (an inotify change is debounced by watchfiles, 50 ms)."""
     coalesce: float = 0.01
     """Pause after a wake before the pass, so that a burst of triggers is one pass."""
     resync_jitter: float = 0.1
@@ -103,6 +106,7 @@ class Daemon:
         self._wake = asyncio.Event()
         self._stop = asyncio.Event()
         self._reload = asyncio.Event()
+        self._changed = asyncio.Event()
         self._spec_stamp: Any = None
         self._ready_sent = False
         self.woken_by: str = "start"
@@ -217,22 +221,55 @@ class Daemon:
         return (info.st_mtime_ns, info.st_size, info.st_ino)
 
     async def _watch_spec(self) -> None:
+        """Read the spec again when it changes: told by inotify, or seen by polling its stat.
+
+        The folder is watched, not the file: editors replace files and a Kubernetes
+        ConfigMap swaps a symlink, both of which a watch on the file itself would lose.
+        Polling goes on as the fallback (a file system without inotify, a watch that died).
+        """
         self._spec_stamp = self._stamp()
+        async with asyncio.TaskGroup() as group:
+            group.create_task(self._notify_on_change())
+            await self._poll_spec()
+            self._stop.set()
+
+    async def _notify_on_change(self) -> None:
+        folder = self.settings.spec_path.absolute().parent  # not resolved: a symlink swaps
+        stop = asyncio.Event()
+
+        async def stopped() -> None:
+            await self._stop.wait()
+            stop.set()
+
+        async with asyncio.TaskGroup() as group:
+            group.create_task(stopped())
+            try:
+                async for _ in watchfiles.awatch(
+                    folder, stop_event=stop, debounce=50, step=20, recursive=False
+                ):
+                    self._changed.set()
+            except Exception as exc:  # no inotify, or the watch died: polling carries on
+                self.reporter.watch_unavailable(str(folder), f"{type(exc).__name__}: {exc}")
+            stop.set()
+
+    async def _poll_spec(self) -> None:
         while not self.stopping:
             try:
                 async with asyncio.timeout(self.settings.spec_poll_interval):
-                    await self._reload.wait()
+                    await self._next_reason()
             except TimeoutError:
                 pass
             if self._stop.is_set():
                 return
             hup = self._reload.is_set()
+            notified = self._changed.is_set()
             self._reload.clear()
+            self._changed.clear()
             stamp = self._stamp()
             if not hup and stamp == self._spec_stamp:
                 continue
-            if not hup:
-                await asyncio.sleep(self.settings.debounce)
+            if not hup and not notified:
+                await asyncio.sleep(self.settings.debounce)  # watchfiles debounced already
                 stamp = self._stamp()
             self._spec_stamp = stamp
             if hup:
@@ -240,6 +277,15 @@ class Daemon:
             await self._read_spec()
             if hup:
                 self.notifier.notify("READY=1")
+
+    async def _next_reason(self) -> None:
+        """Until SIGHUP, a stop, or a change in the spec's folder."""
+        waits = [asyncio.ensure_future(e.wait()) for e in (self._reload, self._changed)]
+        try:
+            await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            for wait in waits:
+                wait.cancel()
 
     async def _read_spec(self) -> None:
         """Load the spec file; keep the last good one if it does not validate.

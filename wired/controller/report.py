@@ -247,6 +247,10 @@ class Reporter:
             provider_capacity={str(p): capacity(desired, observed, p) for p in providers},
         )
 
+    def watch_unavailable(self, folder: str, reason: str) -> None:
+        """The spec's folder cannot be watched: changes are seen by polling only."""
+        self.events.emit("spec.watch_unavailable", key="spec-watch", folder=folder, reason=reason)
+
     def loop_lag(self, seconds: float) -> None:
         """The worst event-loop delay of the last window."""
         self.metrics.loop_lag.set(max(0.0, seconds))
