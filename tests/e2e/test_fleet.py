@@ -1,0 +1,101 @@
+"""Over three lab cells (24 servers), a repair re-scans the one server that changed.
+
+The daemon runs as deployed (a child process) over copies of the lab cell served by two
+worker processes; a wire is removed behind its back with a plain asyncua ClearWiring, and
+the daemon's own metrics must show that only that turntable's server was browsed again.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import re
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from asyncua import Client, ua
+
+from tests.e2e.harness import Daemon, running_daemon
+from wired.sim.plan import correct_wiring
+from wired.sim.scale import Fleet, FleetReport, replicate
+from wired.sim.topology import default_topology_path, load_topology
+
+pytestmark = pytest.mark.timeout(240)
+
+COPIES = 3
+VICTIM = "c001-turntable1"
+
+
+@pytest.fixture(scope="module")
+def fleet() -> Iterator[tuple[FleetReport, list[tuple[str, str]]]]:
+    topology = load_topology(default_topology_path())
+    wires = [
+        (f"{w.turntable}/{w.local_capability_id}", f"{w.remote_machine}/{w.remote_capability_id}")
+        for copy in replicate(topology, COPIES)
+        for w in correct_wiring(copy)
+    ]
+    with Fleet(topology, copies=COPIES, processes=2) as running:
+        yield running.start(within=180), wires
+
+
+def scans(metrics: str) -> dict[str, float]:
+    """wired_discovery_scans_total by server, from an exposition."""
+    found = re.findall(r'^wired_discovery_scans_total\{server="([^"]+)"\} (\S+)$', metrics, re.M)
+    return {server: float(value) for server, value in found}
+
+
+async def ready(daemon: Daemon, *, within: float) -> None:
+    deadline = asyncio.get_running_loop().time() + within
+    while True:
+        conditions = (await daemon.status())["conditions"]
+        if any(c["type"] == "Ready" and c["status"] == "True" for c in conditions):
+            return
+        assert asyncio.get_running_loop().time() < deadline, conditions
+        await asyncio.sleep(0.2)
+
+
+async def listed(client: Client, capability: str) -> int:
+    folder = client.get_node(f"ns=2;s=capability/{capability}")
+    for child in await folder.get_children():
+        if (await child.read_browse_name()).Name == "Wirings":
+            return len(await child.get_children())
+    raise AssertionError(f"{capability} has no Wirings")
+
+
+async def test_a_repair_rescans_only_the_changed_server(
+    fleet: tuple[FleetReport, list[tuple[str, str]]], tmp_path: Path
+) -> None:
+    """After ClearWiring on one turntable side, the side is wired again and, between the
+    two scrapes, only that turntable's server was browsed again."""
+    report, wires = fleet
+    spec = tmp_path / "fleet.yaml"
+    text = spec_text_for(report.endpoints, wires)
+    spec.write_text(text)
+    async with running_daemon(spec, ready_within=120) as daemon:
+        await ready(daemon, within=120)
+        await asyncio.sleep(0.5)  # the confirming scans of the last calls are counted
+        before = scans((await daemon.get("/metrics"))[1])
+        assert set(before) == set(report.endpoints)
+        async with Client(report.endpoints[VICTIM]) as client:
+            wiring = client.get_node("ns=2;s=capability/Wiring")
+            method = client.get_node("ns=2;s=capability/Wiring/ClearWiring")
+            args = [ua.Variant(x, ua.VariantType.String) for x in ("NORTH_CLIENT", "", "")]
+            await wiring.call_method(method, *args)
+            assert await listed(client, "NORTH_CLIENT") == 0
+            deadline = asyncio.get_running_loop().time() + 30
+            while await listed(client, "NORTH_CLIENT") != 1:
+                assert asyncio.get_running_loop().time() < deadline, "not repaired"
+                await asyncio.sleep(0.02)
+        await asyncio.sleep(0.5)
+        after = scans((await daemon.get("/metrics"))[1])
+    rescanned = {server for server in after if after[server] > before[server]}
+    assert rescanned == {VICTIM}
+
+
+def spec_text_for(endpoints: dict[str, str], wires: list[tuple[str, str]]) -> str:
+    """A spec of the fleet (resync far away: only events trigger a scan here)."""
+    lines = ["apiVersion: wired/v1", "kind: WiringSpec", "metadata: {name: fleet}", "servers:"]
+    lines += [f'  {n}: {{endpoint: "{e}"}}' for n, e in sorted(endpoints.items())]
+    lines += ["wires:"] + [f"  - {{required: {r}, provided: {p}}}" for r, p in wires]
+    lines.append("policy: {prune: true, resync: 10m}")
+    return "\n".join(lines) + "\n"
