@@ -30,6 +30,7 @@ ALERTS = {
     "WiredAbsent",
     "WiredNotReady",
     "WiredLastReconcileTooOld",
+    "WiredEventLoopBlocked",
 }
 
 

@@ -317,7 +317,7 @@ tests:
               runbook_url: "file:///usr/share/doc/wired/operations.md#wiredserverdown"
 
   # ------------------------------------------------------------ WiredDriftPersists
-  - name: drift that stays 10 minutes alerts; repaired, suspended and unreachable drift does not
+  - name: drift that stays 10 minutes alerts; repaired, suspended, ungoverned and unreachable drift does not
     interval: 1m
     input_series:
       - series: 'wired_drift{job="wired",instance="edge1",cell="c1",kind="WrongWire"}'
@@ -328,6 +328,8 @@ tests:
         values: "2x22"
       - series: 'wired_drift{job="wired",instance="edge1",cell="c1",kind="ServerUnreachable"}'
         values: "1x22"
+      - series: 'wired_drift{job="wired",instance="edge1",cell="c1",kind="UngovernedWire"}'
+        values: "3x22"
     alert_rule_test:
       - eval_time: 8m
         alertname: WiredDriftPersists
@@ -345,3 +347,28 @@ tests:
               summary: "1 finding(s) of kind WrongWire for 10 minutes"
               description: "The wiring of cell c1 (edge1) has differed from the spec for 10 minutes: 1 finding(s) of kind WrongWire that the daemon has not repaired. `wired status` lists the wires concerned."
               runbook_url: "file:///usr/share/doc/wired/operations.md#wireddriftpersists"
+
+  # ------------------------------------------------------------ WiredEventLoopBlocked
+  - name: a loop lagging for 5 minutes warns; a short stall does not
+    interval: 1m
+    input_series:
+      - series: 'wired_event_loop_lag_seconds{job="wired",instance="edge1",cell="c1"}'
+        values: "0.01 2 2 2 2 2 2 2"
+      - series: 'wired_event_loop_lag_seconds{job="wired",instance="edge2",cell="c2"}'
+        values: "0.01 3 3 0.01 0.01 0.01 0.01 0.01"
+    alert_rule_test:
+      - eval_time: 3m
+        alertname: WiredEventLoopBlocked
+        exp_alerts: []
+      - eval_time: 7m
+        alertname: WiredEventLoopBlocked
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: wired
+              instance: edge1
+              cell: c1
+            exp_annotations:
+              summary: "wired's event loop lags 2s on edge1"
+              description: "The event loop of the wired daemon edge1 (cell c1) was delayed by more than 1 s in every 10 s window for 5 minutes. Repairs are slow and the systemd watchdog may restart the daemon. Check its CPU and the cell's size."
+              runbook_url: "file:///usr/share/doc/wired/operations.md#wiredeventloopblocked"

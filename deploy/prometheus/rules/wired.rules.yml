@@ -133,8 +133,9 @@ groups:
 
       - alert: WiredDriftPersists
         # Repairable drift is gone within seconds; what stays needs people. Suspended wires
-        # are left alone on purpose, and an unreachable server has its own alert.
-        expr: wired_drift{kind!~"Suspended|ServerUnreachable"} > 0
+        # and wires the spec does not name (prune off) are left alone on purpose, and an
+        # unreachable server has its own alert.
+        expr: wired_drift{kind!~"Suspended|UngovernedWire|ServerUnreachable"} > 0
         for: 10m
         labels:
           severity: warning
@@ -145,3 +146,18 @@ groups:
             the spec for 10 minutes: {{ $value }} finding(s) of kind {{ $labels.kind }} that
             the daemon has not repaired. `wired status` lists the wires concerned.
           runbook_url: "file:///usr/share/doc/wired/operations.md#wireddriftpersists"
+
+      - alert: WiredEventLoopBlocked
+        # The daemon's event loop is delayed by more than a second for 5 minutes: a
+        # CPU-bound step (a huge spec or cell) starves its sessions, /healthz and the watchdog.
+        expr: wired_event_loop_lag_seconds > 1
+        for: 5m
+        labels:
+          severity: warning
+        annotations:
+          summary: "wired's event loop lags {{ $value | humanizeDuration }} on {{ $labels.instance }}"
+          description: >-
+            The event loop of the wired daemon {{ $labels.instance }} (cell {{ $labels.cell }})
+            was delayed by more than 1 s in every 10 s window for 5 minutes. Repairs are slow
+            and the systemd watchdog may restart the daemon. Check its CPU and the cell's size.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wiredeventloopblocked"
