@@ -47,6 +47,7 @@ from wired.opcua.edges import OpcuaEdges
 from wired.opcua.pool import SessionPool
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
 from wired.render.plan_text import Silent, plan_json, plan_text
+from wired.render.status_text import no_daemon, status_text
 from wired.spec import LoadedSpec, SpecRejected, load_spec, parse_duration
 from wired.spec.desired import desired_from_loaded
 from wired.spec.schema import Server, WiringSpec
@@ -541,7 +542,10 @@ def status_command(url: str, *, as_json: bool = False, out: TextIO | None = None
         with urllib.request.urlopen(f"{url.rstrip('/')}/status", timeout=5) as response:
             document: dict[str, Any] = json.loads(response.read())
     except (OSError, ValueError) as exc:
-        print(f"no daemon answers at {url}: {exc}", file=out)
+        reason = getattr(exc, "reason", None) or exc
+        if isinstance(reason, OSError) and reason.strerror:
+            reason = reason.strerror.lower()
+        print(no_daemon(url, str(reason)), file=out)
         return EXIT_ERROR
     print(
         json.dumps(document, indent=2, sort_keys=True) if as_json else status_text(document),
@@ -552,19 +556,3 @@ def status_command(url: str, *, as_json: bool = False, out: TextIO | None = None
         for c in document.get("conditions", [])
     )
     return EXIT_OK if ready else EXIT_CHANGES
-
-
-def status_text(document: Mapping[str, Any]) -> str:
-    """A status document as a few readable lines."""
-    name = document.get("metadata", {}).get("name")
-    lines = [f"{name}: generation {document.get('observedGeneration')}"]
-    for condition in document.get("conditions", []):
-        head = f"  {condition['type']}: {condition['status']} ({condition['reason']})"
-        lines.append(f"{head} {condition['message']}")
-    for wire in document.get("wires", []):
-        wired = next(c for c in wire["conditions"] if c["type"] == "Wired")
-        mark = "ok" if wired["status"] == "True" else wired["reason"]
-        lines.append(f"  {wire['required']:<32} {mark:<18} {wired['message']}")
-    if document.get("specError"):
-        lines.append(f"  spec rejected: {document['specError']}")
-    return "\n".join(lines)

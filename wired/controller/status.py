@@ -14,8 +14,9 @@ from datetime import UTC, datetime
 from typing import Any
 
 from wired.controller.reconciler import PassReport, Step
+from wired.model.actual import Actual
 from wired.model.desired import Desired, Ref
-from wired.model.plan import REPAIRABLE, DriftKind
+from wired.model.plan import REPAIRABLE, DriftKind, name_of
 from wired.model.verdict import Reason, Verdict, judge
 
 
@@ -67,6 +68,8 @@ class StatusBook:
     generation: int = 0
     conditions: dict[str, Condition] = field(default_factory=dict)
     wires: dict[Ref, dict[str, Condition]] = field(default_factory=dict)
+    providers: dict[Ref, dict[str, object]] = field(default_factory=dict)
+    """Per required capability: the provider the spec names and the ones it uses now."""
     servers: dict[str, dict[str, object]] = field(default_factory=dict)
     last_error: str | None = None
     last_error_time: float | None = None
@@ -98,13 +101,31 @@ class StatusBook:
         steps = {s.action.target: s for s in report.steps}
         applied = {s.action.target for s in report.applied}
         present = set()
+        actual = report.after or report.actual
         for wire in desired.wires:
             present.add(wire.consumer)
             conditions = self.wires.setdefault(wire.consumer, {})
             status, reason, message = _wired(wire.consumer, by_ref, steps, applied)
             self.set(conditions, "Wired", status, reason, message, now)
+            self.providers[wire.consumer] = {
+                "desired": str(wire.provider),
+                "actual": _uses(actual, wire.consumer),
+            }
         for gone in set(self.wires) - present:
-            del self.wires[gone]
+            # Taken out of the spec: shown as it is now while its capability exists.
+            if gone not in report.actual.capabilities:
+                del self.wires[gone]
+                self.providers.pop(gone, None)
+                continue
+            uses = _uses(actual, gone)
+            message = (
+                f"not in the spec; still wired to {', '.join(uses)}"
+                + ("" if desired.prune else " (prune is off: left alone)")
+                if uses
+                else "not in the spec; unwired"
+            )
+            self.set(self.wires[gone], "Wired", "False", "NotInSpec", message, now)
+            self.providers[gone] = {"desired": None, "actual": uses}
         up = {s.endpoint: s for s in report.cell.servers}
         self.servers = {
             name: {
@@ -124,10 +145,11 @@ class StatusBook:
                 f"{last.action.target}: {outcome.method} {outcome.status} {outcome.message}".strip()
             )
             self.last_error_time = now
-        ready = verdict.matches and all(c["Wired"].status == "True" for c in self.wires.values())
+        governed = [self.wires[ref]["Wired"] for ref in present]
+        ready = verdict.matches and all(c.status == "True" for c in governed)
         if not failed:
             self.last_success_time = now
-        pending = sum(1 for c in self.wires.values() if c["Wired"].status != "True")
+        pending = sum(1 for c in governed if c.status != "True")
         if not ready and verdict.reason not in {Reason.CONVERGED, Reason.CHANGES}:
             self.set(
                 self.conditions,
@@ -184,7 +206,12 @@ class StatusBook:
             "observedGeneration": self.generation,
             "conditions": [c.as_json() for c in self.conditions.values()],
             "wires": [
-                {"required": str(ref), "conditions": [c.as_json() for c in conditions.values()]}
+                {
+                    "required": str(ref),
+                    "provider": self.providers.get(ref, {}).get("desired"),
+                    "uses": self.providers.get(ref, {}).get("actual", []),
+                    "conditions": [c.as_json() for c in conditions.values()],
+                }
                 for ref, conditions in sorted(self.wires.items())
             ],
             "servers": self.servers,
@@ -220,6 +247,11 @@ def _wired(
         found, key=lambda item: _RANK.index(item[0]) if item[0] in _RANK else len(_RANK)
     )
     return "False", str(kind), message
+
+
+def _uses(actual: Actual, consumer: Ref) -> list[str]:
+    """The providers ``consumer`` lists now, as people name them."""
+    return [name_of(actual, remote) for remote in actual.listed(consumer)]
 
 
 def _iso(moment: float) -> str:
