@@ -2,7 +2,8 @@
 
 ``connect_all`` brings every server of the spec up concurrently, each bounded by its own
 timeout, so a dead server never holds up the others; a server that failed is not tried
-again before its backoff (jittered, doubling to 30 s) has passed. Each session also
+again before its backoff (jittered, doubling to 30 s; to 2 s in the two minutes after a
+session was lost, so a restarted machine is seen again at once) has passed. Each session also
 carries a subscription to the server's GeneralModelChangeEvents, whose notifications
 call ``on_change(name)``: a wire removed behind the daemon's back wakes it at once.
 """
@@ -26,6 +27,11 @@ PUBLISHING_INTERVAL_MS = 50
 """How often a server may report model changes: the floor of the repair latency."""
 RECONNECT_BASE = 0.5
 RECONNECT_CAP = 30.0
+RECENT = 120.0
+"""Seconds after a session is lost during which reconnects stay quick: a machine restarted
+for maintenance is usually back within a minute or two, and is seen at once."""
+RECENT_CAP = 2.0
+"""The longest wait between reconnects of a server lost less than ``RECENT`` seconds ago."""
 RECONNECT_SHARE = 8
 """At most one server in this many is reconnected at once (at least two)."""
 RECONNECT_SPREAD = 1.0
@@ -39,6 +45,8 @@ class _Link:
     failures: int = 0
     not_before: float = 0.0
     error: str | None = None
+    lost_at: float | None = None
+    """When the session was lost (None: never had one, or connected since)."""
     subscription: Any = None
     lost: asyncio.Event = field(default_factory=asyncio.Event)
 
@@ -127,12 +135,15 @@ class SessionPool:
         except Exception as exc:  # each server's failure is its own; the others go on
             link.failures += 1
             link.error = describe(exc, timeout=self.timeout(name))
-            delay = min(RECONNECT_BASE * 2 ** (link.failures - 1), RECONNECT_CAP)
-            link.not_before = self.clock() + delay * (0.5 + 0.5 * self.rng.random())
+            now = self.clock()
+            recent = link.lost_at is not None and now - link.lost_at < RECENT
+            cap = RECENT_CAP if recent else RECONNECT_CAP
+            delay = min(RECONNECT_BASE * 2 ** (link.failures - 1), cap)
+            link.not_before = now + delay * (0.5 + 0.5 * self.rng.random())
             client.disconnect_socket()
             return
         self.connects += 1
-        link.client, link.failures, link.error = client, 0, None
+        link.client, link.failures, link.error, link.lost_at = client, 0, None, None
 
     async def _subscribe(self, name: str, client: Client) -> Any:
         pool = self
@@ -157,6 +168,7 @@ class SessionPool:
             return
         client, link.client, link.subscription = link.client, None, None
         link.error = reason
+        link.lost_at = self.clock()
         link.failures += 1
         link.not_before = self.clock() + RECONNECT_BASE * (0.5 + 0.5 * self.rng.random())
         self._retire(client)
