@@ -11,7 +11,7 @@ from wired.contract import WIRING_TYPE_URI, Dialect
 from wired.model.actual import Actual, Facts, Remote, Rewire, actual_from_cell, remember
 from wired.model.cell import Actor, Capability, Cell, ListedWire, Server, Summary, WiringEndpoint
 from wired.model.desired import Desired, DesiredWire, Ref
-from wired.model.plan import REPAIRABLE, DriftKind, Op, apply, capacity, plan
+from wired.model.plan import REPAIRABLE, Action, DriftKind, Op, apply, capacity, plan
 
 SYNC = "urn:test:sync"
 OTHER = "urn:test:other"
@@ -259,9 +259,18 @@ class Scenario:
 
 
 @st.composite
-def scenarios(draw: st.DrawFn) -> Scenario:
+def scenarios(draw: st.DrawFn, servers: int | None = None, *, typos: bool = False) -> Scenario:
+    """A random cell and spec on ``SERVERS``, or on 1 to ``servers`` servers ``s0``, ``s1``, ...
+
+    With ``servers``, wires stay mostly between neighbouring servers (a cell of many small
+    components, as a plant is); with ``typos``, some names of the spec do not resolve and
+    some wires point at a listed server's node that is not there.
+    """
+    names = (
+        SERVERS if servers is None else tuple(f"s{i}" for i in range(draw(st.integers(1, servers))))
+    )
     items: list[Facts] = []
-    for server in SERVERS:
+    for server in names:
         rewirable = draw(st.booleans())
         for i in range(draw(st.integers(0, 3))):
             items.append(
@@ -286,37 +295,84 @@ def scenarios(draw: st.DrawFn) -> Scenario:
             )
     required = [f for f in items if not f.provided]
     provided = [f for f in items if f.provided]
+    position = {name: i for i, name in enumerate(names)}
+
+    def near(f: Facts, pool: list[Facts]) -> list[Facts]:
+        """``pool``, or with ``servers`` mostly those on ``f``'s server and its neighbours."""
+        if servers is None or draw(st.integers(0, 9)) == 0:
+            return pool
+        here = position[f.ref.server]
+        return [g for g in pool if abs(position[g.ref.server] - here) <= 1] or pool
+
     ghost = Remote("opc.tcp://ghost:1", "ns=1;i=9", "Ghost")
     wires: dict[Ref, tuple[Remote, ...]] = {}
     for f in required:
-        choice = draw(st.sampled_from(["none", "wired", "wired", "ghost"]))
+        choices = ["none", "wired", "wired", "ghost", *(["gone"] if typos else [])]
+        choice = draw(st.sampled_from(choices))
         if choice == "wired" and provided:
-            wires[f.ref] = (draw(st.sampled_from(provided)).remote,)
+            wires[f.ref] = (draw(st.sampled_from(near(f, provided))).remote,)
         elif choice == "ghost":
             wires[f.ref] = (ghost,)
+        elif choice == "gone":  # a listed server, a node it does not have
+            server = draw(st.sampled_from(names))
+            wires[f.ref] = (Remote(endpoint(server), "ns=2;s=capability/Gone", "Gone"),)
     for f in provided:
         if f.rewire is not None and required:
+            pool = near(f, required)
             wires[f.ref] = tuple(
-                {draw(st.sampled_from(required)).remote for _ in range(draw(st.integers(0, 2)))}
+                {draw(st.sampled_from(pool)).remote for _ in range(draw(st.integers(0, 2)))}
             )
     pairs = []
     for f in required:
         if provided and draw(st.booleans()):
+            consumer, provider = f.ref, draw(st.sampled_from(near(f, provided))).ref
+            if typos and draw(st.integers(0, 9)) == 0:
+                if draw(st.booleans()):
+                    consumer = Ref(consumer.server, consumer.capability + "X")
+                else:
+                    provider = Ref(provider.server, provider.capability + "X")
             pairs.append(
                 DesiredWire(
-                    f.ref,
-                    draw(st.sampled_from(provided)).ref,
+                    consumer,
+                    provider,
                     suspended=draw(st.sampled_from([False] * 9 + [True])),
                 )
             )
+    few = 1 if servers is None else 3
     d = Desired(
-        endpoints={s: endpoint(s) for s in SERVERS},
+        endpoints={s: endpoint(s) for s in names},
         wires=tuple(pairs),
         prune=draw(st.booleans()),
-        suspended_servers=frozenset(draw(st.sets(st.sampled_from(SERVERS), max_size=1))),
+        suspended_servers=frozenset(draw(st.sets(st.sampled_from(names), max_size=few))),
     )
-    down = frozenset(draw(st.sets(st.sampled_from(SERVERS), max_size=1)))
+    down = frozenset(draw(st.sets(st.sampled_from(names), max_size=few)))
     return Scenario(d, Actual({f.ref: f for f in items}, wires, down))
+
+
+@st.composite
+def moves(draw: st.DrawFn) -> Scenario:
+    """Consumers wired one to one to exclusive providers, and a spec that permutes them:
+    cycles of moves that only a break before make can untie."""
+    n = draw(st.integers(1, 8))
+    consumers = [facts(f"t{i % 3}", f"R{i}", provided=False) for i in range(n)]
+    providers = [
+        facts(f"p{i}", "SyncServer", provided=True, max_wirings=draw(st.sampled_from([1, 1, 2])))
+        for i in range(n)
+    ]
+    now = draw(st.permutations(range(n)))
+    wanted = draw(st.permutations(range(n)))
+    wires = {
+        c.ref: (providers[now[i]].remote,) for i, c in enumerate(consumers) if draw(st.booleans())
+    }
+    d = Desired(
+        endpoints={s: endpoint(s) for s in {f.ref.server for f in consumers + providers}},
+        wires=tuple(
+            DesiredWire(c.ref, providers[wanted[i]].ref)
+            for i, c in enumerate(consumers)
+            if draw(st.integers(0, 5))
+        ),
+    )
+    return Scenario(d, Actual({f.ref: f for f in consumers + providers}, wires))
 
 
 @settings(max_examples=300, deadline=None)
@@ -341,7 +397,7 @@ def test_applying_the_plan_converges(s: Scenario) -> None:
 
 
 @settings(max_examples=300, deadline=None)
-@given(scenarios())
+@given(st.one_of(scenarios(), moves()))
 def test_no_step_overfills_a_provider(s: Scenario) -> None:
     """No action ever raises a provider's consumers above its capacity (break before make)."""
     a = s.actual
@@ -537,3 +593,96 @@ def test_a_remembered_provider_keeps_its_consumer_while_its_namespaces_are_unkno
     kept = remember(now, seen, d)
     assert kept.consumers(Ref("p1", "SyncServer")) == {Ref("t1", "NORTH_CLIENT")}
     assert plan(d, kept).actions == ()
+
+
+# ------------------------------------------------------------------------- cost per change
+
+
+def fresh(a: Actual) -> Actual:
+    """The same wiring as a new ``Actual`` built from plain dicts (no index, no overlay)."""
+    return Actual(dict(a.capabilities), dict(a.wires.items()), a.down, a.remembered)
+
+
+@settings(max_examples=200, deadline=None)
+@given(scenarios(), st.data())
+def test_a_changed_copy_answers_as_a_fresh_one(s: Scenario, data: st.DataObject) -> None:
+    """After any sequence of ``with_wires`` (indexes built or not), the copy lists, resolves,
+    counts consumers and compares equal exactly as an ``Actual`` built afresh; the original
+    is unchanged."""
+    refs = sorted(s.actual.capabilities) or [Ref("s0", "R0")]
+    remotes = [f.remote for f in s.actual.capabilities.values()]
+    before = fresh(s.actual)
+    a = s.actual
+    if data.draw(st.booleans()):
+        a.consumers(refs[0])  # build the indexes first: they are then updated, not rebuilt
+    for _ in range(data.draw(st.integers(0, 40))):
+        ref = data.draw(st.sampled_from(refs))
+        listed = tuple(data.draw(st.lists(st.sampled_from(remotes), max_size=2))) if remotes else ()
+        a = a.with_wires(ref, listed)
+    again = fresh(a)
+    assert a == again
+    assert list(a.wires) == list(again.wires)
+    assert len(a.wires) == len(again.wires)
+    for ref in refs:
+        assert a.listed(ref) == again.listed(ref)
+        assert a.consumers(ref) == again.consumers(ref)
+    assert s.actual == before
+    for ref in refs:
+        assert s.actual.consumers(ref) == before.consumers(ref)
+
+
+def test_many_changes_are_folded_and_still_answer() -> None:
+    """Hundreds of changes to one cell (past the overlay's fold) list and count as expected."""
+    consumers = [facts("t1", f"R{i}", provided=False) for i in range(300)]
+    providers = [facts("p1", f"P{i}", provided=True, max_wirings=1) for i in range(300)]
+    a = cell(*consumers, *providers)
+    a.consumers(providers[0].ref)
+    for c, p in zip(consumers, providers, strict=True):
+        a = a.with_wires(c.ref, (p.remote,))
+    assert all(a.consumers(p.ref) == {c.ref} for c, p in zip(consumers, providers, strict=True))
+    assert a == fresh(a)
+    assert len(a.wires) == 300
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.one_of(scenarios(), moves()))
+def test_each_make_is_the_first_pending_one_that_fits(s: Scenario) -> None:
+    """The plan's SETs of required capabilities come in ``(target, endpoint, node)`` order
+    except where an earlier one has no room yet, and a cycle is cut (a CLEAR "break before
+    make") only when no pending SET fits: the rule the planner's indexed loop keeps."""
+    actions = plan(s.desired, s.actual).actions
+    required = {r for r, f in s.actual.capabilities.items() if not f.provided}
+
+    def makes(action: Action) -> bool:
+        return (action.op is Op.SET and action.target in required) or (
+            action.reason == "break before make"
+        )
+
+    def key(action: Action) -> tuple[str, str, str]:
+        assert action.remote is not None
+        return (str(action.target), *action.remote.address)
+
+    start = next((i for i, x in enumerate(actions) if makes(x)), len(actions))
+    phase = [x for x in actions[start:] if makes(x)]
+    a = s.actual
+    for x in actions[:start]:
+        a = apply(a, x)
+    pending = {x.target: x for x in phase if x.op is Op.SET}
+
+    def fits(x: Action) -> bool:
+        assert x.remote is not None
+        provider = a.resolve(x.remote)
+        if provider is None:
+            return True
+        limit, users = capacity(s.desired, a, provider), a.consumers(provider)
+        return limit is None or x.target in users or len(users) < limit
+
+    for x in phase:
+        fitting = sorted((p for p in pending.values() if fits(p)), key=key)
+        if x.op is Op.CLEAR:
+            assert fitting == [], f"cut {x.target} while {fitting[0].describe()} fits"
+        else:
+            assert fitting, f"{x.describe()} made without room"
+            assert fitting[0].target == x.target, f"{x.describe()} out of order"
+            del pending[x.target]
+        a = apply(a, x)

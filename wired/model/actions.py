@@ -1,12 +1,14 @@
 """The planner's vocabulary: drift, wiring calls, plans, and what a call does to the wiring. Pure.
 
 ``wired.model.plan`` makes plans of these; the reconciler, the verdict, the renderers and
-the status read them. ``apply`` is the pure model of a call that succeeded.
+the status read them. ``apply`` is the pure model of a call that succeeded; it costs the
+change, not the cell (``Actual.with_wires``).
 """
 
 from __future__ import annotations
 
 import enum
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 from wired.model.actual import Actual, Remote, Rewire
@@ -131,3 +133,10 @@ def apply(actual: Actual, action: Action) -> Actual:
         return actual.with_wires(action.target, ())
     address = action.remote.address
     return actual.with_wires(action.target, tuple(r for r in listed if r.address != address))
+
+
+def apply_all(actual: Actual, actions: Iterable[Action]) -> Actual:
+    """The wiring after every one of ``actions`` succeeds, in order (each costs its change)."""
+    for action in actions:
+        actual = apply(actual, action)
+    return actual

@@ -11,14 +11,18 @@ and ``nsu=<uri>;s=x`` are one node. The text as discovered is what calls send.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
+from typing import TypeVar
 
 from wired.contract import Dialect, Native, Prototype
 from wired.model.addressing import canonical_node_id, normalise_endpoint, normalise_node_id
 from wired.model.cell import Actor, Cell
 from wired.model.desired import Desired, Ref
+
+K = TypeVar("K")
+V = TypeVar("V")
 
 
 @dataclass(frozen=True, slots=True, order=True)
@@ -31,11 +35,16 @@ class Remote:
     role: str = ""
     canonical: str = field(default="", compare=False)
     """``node_id`` as ``canonical_node_id`` writes it ("": unknown, the text is compared)."""
+    _address: tuple[str, str] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # Normalising a URL is the dearest thing the planner does per wire: once per Remote.
+        object.__setattr__(self, "_address", _address(self.endpoint, self.node_id, self.canonical))
 
     @property
     def address(self) -> tuple[str, str]:
         """Normalised endpoint and canonical NodeId: what identifies the remote end."""
-        return _address(self.endpoint, self.node_id, self.canonical)
+        return self._address
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,13 +78,18 @@ class Facts:
 
     canonical: str = field(default="", compare=False)
     """``node_id`` as ``canonical_node_id`` writes it ("": unknown, the text is compared)."""
+    _remote: Remote = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        remote = Remote(
+            self.endpoint, self.node_id, self.ref.capability, self.role or "", self.canonical
+        )
+        object.__setattr__(self, "_remote", remote)
 
     @property
     def remote(self) -> Remote:
         """This capability as the remote end of someone else's wire."""
-        return Remote(
-            self.endpoint, self.node_id, self.ref.capability, self.role or "", self.canonical
-        )
+        return self._remote
 
 
 @dataclass(frozen=True)
@@ -84,7 +98,11 @@ class Actual:
 
     Lookups by address and the consumers of each provider are indexed on first use
     (``cached_property``): a plant's cell has thousands of capabilities, and the planner
-    asks these questions for each of them.
+    asks these questions for each of them. A changed copy (``with_wires``) costs what
+    changed, not the cell: it shares the address index, updates the consumers of the few
+    providers concerned, and its ``wires`` is an overlay of the changes on the unchanged
+    map (``Overlay``), folded into a new map now and then. The mappings given to an
+    ``Actual`` are not copied: they must not change afterwards.
     """
 
     capabilities: Mapping[Ref, Facts] = field(default_factory=dict)
@@ -106,11 +124,11 @@ class Actual:
         # The text as discovered too: a wire into a server that is down (its namespace array
         # unknown) still finds the capability remembered from when it was up.
         for ref, facts in self.capabilities.items():
-            index.setdefault(_address(facts.endpoint, facts.node_id, ""), ref)
+            index.setdefault((facts.remote.address[0], normalise_node_id(facts.node_id)), ref)
         return index
 
     @cached_property
-    def _consumers(self) -> dict[Ref, frozenset[Ref]]:
+    def _consumers(self) -> Mapping[Ref, frozenset[Ref]]:
         users: dict[Ref, set[Ref]] = {}
         for ref, facts in self.capabilities.items():
             if facts.provided:
@@ -130,8 +148,102 @@ class Actual:
         return self._consumers.get(provider, frozenset())
 
     def with_wires(self, ref: Ref, wires: tuple[Remote, ...]) -> Actual:
-        """A copy in which ``ref`` lists ``wires``."""
-        return replace(self, wires={**self.wires, ref: wires})
+        """A copy in which ``ref`` lists ``wires``; it costs the change, not the cell."""
+        changed = Actual(
+            self.capabilities, _updated(self.wires, ref, wires), self.down, self.remembered
+        )
+        known = self.__dict__
+        if "_by_address" in known:
+            changed.__dict__["_by_address"] = known["_by_address"]
+        if "_consumers" in known:
+            changed.__dict__["_consumers"] = self._moved(ref, wires, known["_consumers"])
+        return changed
+
+    def _moved(
+        self, ref: Ref, wires: tuple[Remote, ...], users: Mapping[Ref, frozenset[Ref]]
+    ) -> Mapping[Ref, frozenset[Ref]]:
+        """``users`` (the consumers index) once ``ref`` lists ``wires`` instead."""
+        facts = self.capabilities.get(ref)
+        if facts is None or facts.provided:
+            return users  # only required capabilities are consumers
+        before = {p for p in map(self.resolve, self.listed(ref)) if p is not None}
+        after = {p for p in map(self.resolve, wires) if p is not None}
+        for provider in before - after:
+            users = _updated(users, provider, users.get(provider, frozenset()) - {ref})
+        for provider in after - before:
+            users = _updated(users, provider, users.get(provider, frozenset()) | {ref})
+        return users
+
+    def within(self, refs: Iterable[Ref]) -> Actual:
+        """The capabilities and wires of ``refs`` alone (``down`` and ``remembered`` kept).
+
+        Addresses resolve as in the whole cell (the index is shared): give ``refs`` closed
+        under listed wires (a union of components, ``wired.model.keys``), and the view
+        answers every question about them as the whole cell does. It costs ``refs``.
+        """
+        capabilities = {r: self.capabilities[r] for r in refs if r in self.capabilities}
+        wires = {r: self.wires[r] for r in capabilities if r in self.wires}
+        view = Actual(capabilities, wires, self.down, self.remembered)
+        view.__dict__["_by_address"] = self._by_address
+        return view
+
+
+class Overlay(Mapping[K, V]):
+    """An unchanging map with a few changes laid over it: a persistent map for ``Actual``.
+
+    ``updated`` copies only the changes; when they grow past the square root of the map
+    they are folded into a new base, so an update costs O(sqrt(n)) at worst, amortised.
+    Iteration is in the order ``{**base, **changes}`` would give.
+    """
+
+    __slots__ = ("_added", "_base", "_changes")
+
+    def __init__(self, base: Mapping[K, V], changes: Mapping[K, V], added: int = 0) -> None:
+        self._base = base
+        self._changes = changes
+        self._added = added
+        """How many keys of ``changes`` are not in ``base``."""
+
+    def __getitem__(self, key: K) -> V:
+        if key in self._changes:
+            return self._changes[key]
+        return self._base[key]
+
+    def get(self, key: K, default: V | None = None) -> V | None:  # type: ignore[override]
+        if key in self._changes:
+            return self._changes[key]
+        return self._base.get(key, default)
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._changes or key in self._base
+
+    def __iter__(self) -> Iterator[K]:
+        yield from self._base
+        yield from (key for key in self._changes if key not in self._base)
+
+    def __len__(self) -> int:
+        return len(self._base) + self._added
+
+    def __repr__(self) -> str:
+        return repr(dict(self.items()))
+
+    def updated(self, key: K, value: V) -> Overlay[K, V]:
+        """A copy with ``key`` mapped to ``value``."""
+        changes = {**self._changes, key: value}
+        if len(changes) > _FOLD_AT and len(changes) ** 2 > len(self._base):
+            return Overlay({**self._base, **changes}, {})
+        added = self._added + (key not in self._changes and key not in self._base)
+        return Overlay(self._base, changes, added)
+
+
+_FOLD_AT = 16
+"""Changes an ``Overlay`` keeps unfolded whatever the size of its base."""
+
+
+def _updated(mapping: Mapping[K, V], key: K, value: V) -> Mapping[K, V]:
+    if isinstance(mapping, Overlay):
+        return mapping.updated(key, value)
+    return Overlay(mapping, {key: value}, int(key not in mapping))
 
 
 def actual_from_cell(cell: Cell, desired: Desired) -> Actual:
@@ -139,11 +251,13 @@ def actual_from_cell(cell: Cell, desired: Desired) -> Actual:
     capabilities: dict[Ref, Facts] = {}
     wires: dict[Ref, tuple[Remote, ...]] = {}
     down: set[str] = set()
+    seen: set[str] = set()
     namespaces = {normalise_endpoint(s.endpoint): s.namespaces for s in cell.servers}
     for server in cell.servers:
         name = desired.server_of(normalise_endpoint(server.endpoint))
         if name is None:
             continue
+        seen.add(name)
         if not server.reachable:
             down.add(name)
             continue
@@ -152,9 +266,7 @@ def actual_from_cell(cell: Cell, desired: Desired) -> Actual:
                 if ref not in capabilities:  # a duplicate Id is a finding of discovery
                     capabilities[ref] = facts
                     wires[ref] = listed
-    for name in desired.endpoints:
-        if not any(desired.server_of(normalise_endpoint(s.endpoint)) == name for s in cell.servers):
-            down.add(name)
+    down.update(name for name in desired.endpoints if name not in seen)
     return Actual(capabilities=capabilities, wires=wires, down=frozenset(down))
 
 

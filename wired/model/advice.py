@@ -15,7 +15,7 @@ from wired.contract import WIRING_TYPE_URI
 from wired.model.actual import Actual
 from wired.model.compatible import Candidate, candidate_index
 from wired.model.desired import Desired, Ref
-from wired.model.plan import DriftKind, Op, Plan, apply
+from wired.model.plan import DriftKind, Op, Plan, apply_all
 
 MAX_CHOICES = 3
 """How many providers are suggested per capability."""
@@ -51,9 +51,8 @@ def advise(desired: Desired, actual: Actual, plan: Plan | None = None) -> tuple[
     """Advice for every unwired required capability (of servers that answer) and every
     spec wire whose provider does not fit, best providers first, with room counted as it
     will be after ``plan``'s calls."""
-    after = actual  # room is counted as it will be once the plan's calls are made
-    for action in plan.actions if plan is not None else ():
-        after = apply(after, action)
+    # Room is counted as it will be once the plan's calls are made (each costs its change).
+    after = apply_all(actual, plan.actions if plan is not None else ())
     index = candidate_index(desired, after)
     wired_by_plan = (
         {a.target for a in plan.actions if a.op is Op.SET} if plan is not None else set()

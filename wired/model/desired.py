@@ -2,12 +2,14 @@
 
 The spec package turns the file people edit into a ``Desired``; the planner compares it
 with the ``Actual`` wiring. Servers are named as in the spec; endpoints are normalised.
+``Desired`` indexes its endpoints and the wires naming each capability once, when it is
+made: the planner asks these questions for every capability of the cell.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, fields
 
 
 @dataclass(frozen=True, slots=True, order=True)
@@ -16,6 +18,18 @@ class Ref:
 
     server: str
     capability: str
+    _hash: int = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # Refs key every index of the planner: hash once, not on each lookup.
+        object.__setattr__(self, "_hash", hash((self.server, self.capability)))
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __reduce__(self) -> tuple[type[Ref], tuple[str, str]]:
+        # Hashes of text differ between processes: a pickled Ref is hashed anew.
+        return (Ref, (self.server, self.capability))
 
     def __str__(self) -> str:
         return f"{self.server}/{self.capability}"
@@ -61,12 +75,17 @@ class Desired:
         )
 
     _names: Mapping[str, str] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _naming: Mapping[Ref, tuple[int, ...]] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
+    """Each capability a wire names, to the positions in ``wires`` of the wires naming it."""
 
     def __post_init__(self) -> None:
         names: dict[str, str] = {}
         for name, endpoint in self.endpoints.items():
             names.setdefault(endpoint, name)
         object.__setattr__(self, "_names", names)
+        object.__setattr__(self, "_naming", _naming(self.wires))
 
     def server_of(self, endpoint: str) -> str | None:
         """The spec's name of the server at a normalised endpoint, if the spec lists it."""
@@ -74,4 +93,42 @@ class Desired:
 
     def origin_of(self, consumer: Ref) -> str:
         """``file:line`` of the wire whose required end is ``consumer`` (empty if unknown)."""
-        return next((w.origin for w in self.wires if w.consumer == consumer), "")
+        return next((w.origin for w in self.wires_naming(consumer) if w.consumer == consumer), "")
+
+    def governs(self, ref: Ref) -> bool:
+        """Whether a wire of the spec names ``ref`` (at either end)."""
+        return ref in self._naming
+
+    @property
+    def governed(self) -> frozenset[Ref]:
+        """Every capability a wire of the spec names."""
+        return frozenset(self._naming)
+
+    def wires_naming(self, ref: Ref) -> tuple[DesiredWire, ...]:
+        """The spec's wires with ``ref`` at either end, in the spec's order."""
+        return tuple(self.wires[i] for i in self._naming.get(ref, ()))
+
+    def keeping(self, refs: Iterable[Ref]) -> Desired:
+        """The same spec with only the wires that name one of ``refs``, in the spec's order.
+
+        Everything else (endpoints, prune, suspended servers, capacities, compatibility) is
+        kept, and the index of endpoints is shared rather than rebuilt: this costs the wires
+        of ``refs``, not the servers of the cell.
+        """
+        positions = sorted({i for ref in refs for i in self._naming.get(ref, ())})
+        wires = tuple(self.wires[i] for i in positions)
+        kept = object.__new__(Desired)
+        for f in fields(self):
+            object.__setattr__(kept, f.name, getattr(self, f.name))
+        object.__setattr__(kept, "wires", wires)
+        object.__setattr__(kept, "_naming", _naming(wires))
+        return kept
+
+
+def _naming(wires: tuple[DesiredWire, ...]) -> dict[Ref, tuple[int, ...]]:
+    naming: dict[Ref, list[int]] = {}
+    for i, wire in enumerate(wires):
+        naming.setdefault(wire.consumer, []).append(i)
+        if wire.provider != wire.consumer:
+            naming.setdefault(wire.provider, []).append(i)
+    return {ref: tuple(at) for ref, at in naming.items()}

@@ -23,8 +23,9 @@ Rules it keeps:
 
 from __future__ import annotations
 
+import heapq
 from collections.abc import Iterable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 from wired.model.actions import (
     REPAIRABLE,
@@ -34,6 +35,7 @@ from wired.model.actions import (
     Op,
     Plan,
     apply,
+    apply_all,
     capacity,
     name_of,
 )
@@ -48,27 +50,60 @@ __all__ = [
     "DriftKind",
     "Op",
     "Plan",
+    "PlanContext",
     "apply",
+    "apply_all",
     "capacity",
     "name_of",
     "plan",
+    "plan_context",
 ]
 
 
-def plan(desired: Desired, actual: Actual) -> Plan:
-    """The drift between ``desired`` and ``actual`` and the ordered actions that repair it."""
-    planner = _Planner(desired, actual)
+@dataclass(frozen=True, slots=True)
+class PlanContext:
+    """What the planner must know of the whole cell when it plans a part of it.
+
+    Planning a component (``wired.model.keys``) sees only that component's capabilities;
+    these facts of the cell must come from the whole (``plan_context``), not from the part.
+    """
+
+    unresolved: tuple[Unresolved, ...] = ()
+    """Names of the spec the cell does not resolve; their suggestions weigh every Id of
+    the server, and every name makes the wiring uncertain."""
+    uncertain: str = ""
+    """Why a wire to an endpoint the spec does not list may be ours after all (some server
+    of the spec does not answer, some name does not resolve); empty: it is not."""
+
+    def only(self, refs: frozenset[Ref]) -> PlanContext:
+        """The same context with only the unresolved names among ``refs``."""
+        return PlanContext(tuple(u for u in self.unresolved if u.ref in refs), self.uncertain)
+
+
+def plan_context(desired: Desired, actual: Actual) -> PlanContext:
+    """The context of the whole cell: its unresolved names and why it is uncertain."""
+    names = unresolved(desired, actual)
+    return PlanContext(names, _uncertainty(desired, actual, names))
+
+
+def plan(desired: Desired, actual: Actual, *, context: PlanContext | None = None) -> Plan:
+    """The drift between ``desired`` and ``actual`` and the ordered actions that repair it.
+
+    ``context``: what is known of the whole cell when ``desired`` and ``actual`` are a part
+    of it (``wired.model.keys.restrict``); without it, ``actual`` is the whole cell.
+    """
+    planner = _Planner(desired, actual, context or plan_context(desired, actual))
     planner.requiring_side()
     planner.providing_side()
     planner.prune()
     planner.overloads()
     planner.hold_frozen()
     actions = planner.order()  # may report drift of its own: order before collecting it
-    return Plan(tuple(sorted(set(planner.drift))), actions, planner.unresolved)
+    return Plan(tuple(sorted(set(planner.drift), key=_drift_key)), actions, planner.unresolved)
 
 
 class _Planner:
-    def __init__(self, desired: Desired, actual: Actual) -> None:
+    def __init__(self, desired: Desired, actual: Actual, context: PlanContext) -> None:
         self.desired = desired
         self.actual = actual
         self.drift: list[Drift] = []
@@ -78,10 +113,10 @@ class _Planner:
         self.sets: list[Action] = []
         self.provider_sets: list[Action] = []
         self.clears: list[Action] = []
-        self.unresolved = unresolved(desired, actual)
+        self.unresolved = context.unresolved
         self.by_name = {u.ref: u for u in self.unresolved}
         self.frozen = frozen(desired, actual, self.unresolved)
-        self.uncertain = self._uncertainty()
+        self.uncertain = context.uncertain
         """Why a wire to an unlisted endpoint may be ours after all (empty: it is not)."""
 
     def report(self, ref: Ref, kind: DriftKind, message: str) -> None:
@@ -110,7 +145,7 @@ class _Planner:
                 self.held.add(consumer)
                 continue  # reported by ``_within``
             self.want[consumer] = provider
-        for consumer, provider in sorted(self.want.items()):
+        for consumer, provider in sorted(self.want.items(), key=lambda item: _by(item[0])):
             self._require(consumer, provider)
 
     def _within(self, provider: Ref, wires: list[DesiredWire]) -> list[DesiredWire]:
@@ -226,18 +261,19 @@ class _Planner:
 
     def providing_side(self) -> None:
         """Providers with a Wiring endpoint list exactly their desired consumers."""
-        providers = sorted(
-            {p for p in self.want.values()} | {w.provider for w in self.desired.wires}
-        )
+        wanted_by: dict[Ref, set[Ref]] = {}
+        for consumer, provider in self.want.items():
+            wanted_by.setdefault(provider, set()).add(consumer)
+        providers = sorted(set(wanted_by) | {w.provider for w in self.desired.wires}, key=_by)
         for provider in providers:
             facts = self.actual.capabilities.get(provider)
             if facts is None or facts.rewire is None or provider.server in self.actual.down:
                 continue
             if provider.server in self.desired.suspended_servers:
                 continue
-            wanted = {c for c, p in self.want.items() if p == provider}
-            keep = wanted | {c for c in self.held if self._listed_consumer(provider, c)}
+            wanted = wanted_by.get(provider, set())
             listed = self.actual.listed(provider)
+            keep = wanted | {c for c in map(self.actual.resolve, listed) if c in self.held}
             for remote in listed:
                 ref = self.actual.resolve(remote)
                 if ref in keep or self._waits(remote, ref):
@@ -289,15 +325,6 @@ class _Planner:
             server in self.actual.down or server in self.desired.suspended_servers
         )
 
-    def _uncertainty(self) -> str:
-        reasons = []
-        down = sorted(self.actual.down - self.desired.suspended_servers)
-        if down:
-            reasons.append(f"server(s) {', '.join(down)} of the spec do not answer")
-        if self.unresolved:
-            reasons.append("names of the spec do not resolve")
-        return " and ".join(reasons)
-
     def _foreign(self, remote: Remote) -> bool:
         """Whether ``remote`` is on an endpoint the spec does not list."""
         return self.desired.server_of(remote.address[0]) is None
@@ -336,14 +363,11 @@ class _Planner:
                 return True
         return False
 
-    def _listed_consumer(self, provider: Ref, consumer: Ref) -> bool:
-        return any(self.actual.resolve(r) == consumer for r in self.actual.listed(provider))
-
     # -------------------------------------------------------------- prune
 
     def prune(self) -> None:
         """Wires of capabilities the spec does not name, on servers it lists."""
-        for ref, facts in sorted(self.actual.capabilities.items()):
+        for ref, facts in sorted(self.actual.capabilities.items(), key=lambda item: _by(item[0])):
             if ref in self.governed or ref.server in self.actual.down:
                 continue
             if ref.server in self.desired.suspended_servers:
@@ -411,7 +435,7 @@ class _Planner:
 
     def overloads(self) -> None:
         """Providers that have more consumers right now than they can serve: the crash case."""
-        for ref in sorted(self.actual.capabilities):
+        for ref in sorted(self.actual.capabilities, key=_by):
             facts = self.actual.capabilities[ref]
             if not facts.provided or ref.server in self.actual.down:
                 continue  # a down server's provider is not seen now: its consumers wait
@@ -458,33 +482,29 @@ class _Planner:
     # -------------------------------------------------------------- ordering
 
     def order(self) -> tuple[Action, ...]:
-        """Breaks first, then makes in an order that never overfills a provider."""
+        """Breaks first, then makes in an order that never overfills a provider.
+
+        The next make is always the first pending one (in ``_key`` order) that fits. Which
+        ones fit changes only where a call changed a provider's consumers, so only the
+        makes waiting for those providers are looked at again: a plan of n calls costs
+        about n log n, not n squared (``_Makes``).
+        """
         ordered = sorted(self.clears, key=_key)
-        model = self.actual
-        for action in ordered:
-            model = apply(model, action)
-        pending = sorted(self.sets, key=_key)
+        makes = _Makes(self, apply_all(self.actual, ordered), sorted(self.sets, key=_key))
         dropped: set[Ref] = set()
-        while pending:
-            ready = next((a for a in pending if self._fits(model, a)), None)
+        while makes.left:
+            ready = makes.next_ready()
             if ready is not None:
-                pending.remove(ready)
-                ordered.append(ready)
-                model = apply(model, ready)
+                ordered.append(makes.make(ready))
                 continue
-            cut = self._cycle_cut(model, pending)
+            cut = makes.cycle_cut()
             if cut is not None:
                 # A cycle of moves: free a provider by clearing one of its movable consumers.
-                index, mover = cut
-                clear = Action(
-                    Op.CLEAR, mover.target, None, mover.rewire, "-", mover.kind, "break before make"
-                )
-                ordered.append(clear)
-                model = apply(model, clear)
-                pending[index] = replace(mover, symbol="+")
+                ordered.append(makes.cut(cut))
                 continue
-            first = pending.pop(0)  # its provider is full with consumers the plan does not move
+            first = makes.drop_first()  # its provider is full with consumers the plan does not move
             dropped.add(first.target)
+            model = makes.model
             provider = model.resolve(first.remote) if first.remote else None
             users = sorted(model.consumers(provider) if provider else ())
             why = "; ".join(f"{user} {self._why_there(user)}" for user in users)
@@ -518,20 +538,8 @@ class _Planner:
     def _consumer_of(self, action: Action) -> Ref | None:
         return self.actual.resolve(action.remote) if action.remote else None
 
-    def _cycle_cut(self, model: Actual, pending: list[Action]) -> tuple[int, Action] | None:
-        """A pending move whose target blocks another pending move's provider, if any."""
-        movers = {a.target: i for i, a in enumerate(pending) if model.listed(a.target)}
-        for action in pending:
-            provider = model.resolve(action.remote) if action.remote else None
-            if provider is None:
-                continue
-            blockers = sorted((model.consumers(provider) & movers.keys()) - {action.target})
-            if blockers:
-                index = movers[blockers[0]]
-                return index, pending[index]
-        return None
-
-    def _fits(self, model: Actual, action: Action) -> bool:
+    def fits(self, model: Actual, action: Action) -> bool:
+        """Whether ``action`` (a SET) leaves its provider within capacity in ``model``."""
         assert action.remote is not None
         provider = model.resolve(action.remote)
         if provider is None:
@@ -539,6 +547,121 @@ class _Planner:
         limit = capacity(self.desired, model, provider)
         users = model.consumers(provider)
         return limit is None or action.target in users or len(users) < limit
+
+
+class _Makes:
+    """The pending SETs of a plan, in ``_key`` order, and the wiring as the plan goes.
+
+    Invariant: every pending SET that fits the current wiring is in the heap ``ready``
+    (with stale entries, checked when they come up). A call changes the consumers of the
+    providers its target lists before and after it, so only the SETs waiting for those
+    providers can start to fit: those are looked at again, nothing else.
+    """
+
+    def __init__(self, planner: _Planner, model: Actual, pending: list[Action]) -> None:
+        self.planner = planner
+        self.model = model
+        self.pending = pending
+        self.alive = [True] * len(pending)
+        self.left = len(pending)
+        self.head = 0
+        """No pending SET comes before this position."""
+        self.waiting: dict[Ref, list[int]] = {}
+        """Provider to the pending SETs to it that may have to wait for room."""
+        for i, action in enumerate(pending):
+            provider = model.resolve(action.remote) if action.remote else None
+            if provider is not None and capacity(planner.desired, model, provider) is not None:
+                self.waiting.setdefault(provider, []).append(i)
+        self.ready = [i for i, a in enumerate(pending) if planner.fits(model, a)]
+        heapq.heapify(self.ready)
+
+    def next_ready(self) -> int | None:
+        """The first pending SET that fits, or None."""
+        while self.ready:
+            i = self.ready[0]
+            if self.alive[i] and self.planner.fits(self.model, self.pending[i]):
+                return i
+            heapq.heappop(self.ready)  # made, or no room yet: it comes back when there is
+        return None
+
+    def make(self, i: int) -> Action:
+        """Take pending SET ``i`` into the plan."""
+        action = self._take(i)
+        self._apply(action)
+        return action
+
+    def cycle_cut(self) -> int | None:
+        """A pending move whose target blocks another pending move's provider, if any."""
+        model = self.model
+        live = [i for i in range(self.head, len(self.pending)) if self.alive[i]]
+        movers = {self.pending[i].target: i for i in live if model.listed(self.pending[i].target)}
+        for i in live:
+            action = self.pending[i]
+            provider = model.resolve(action.remote) if action.remote else None
+            if provider is None:
+                continue
+            blockers = sorted((model.consumers(provider) & movers.keys()) - {action.target})
+            if blockers:
+                return movers[blockers[0]]
+        return None
+
+    def cut(self, i: int) -> Action:
+        """Clear the consumer of pending move ``i`` first; the move becomes an addition."""
+        mover = self.pending[i]
+        clear = Action(
+            Op.CLEAR, mover.target, None, mover.rewire, "-", mover.kind, "break before make"
+        )
+        self.pending[i] = replace(mover, symbol="+")
+        self._apply(clear)
+        if self.planner.fits(self.model, self.pending[i]):
+            heapq.heappush(self.ready, i)
+        return clear
+
+    def drop_first(self) -> Action:
+        """Give up the first pending SET (its provider has no room that the plan makes)."""
+        while not self.alive[self.head]:
+            self.head += 1
+        return self._take(self.head)
+
+    def _take(self, i: int) -> Action:
+        self.alive[i] = False
+        self.left -= 1
+        return self.pending[i]
+
+    def _apply(self, action: Action) -> None:
+        before = self.model
+        self.model = after = apply(before, action)
+        changed = {
+            p
+            for p in map(
+                after.resolve, (*before.listed(action.target), *after.listed(action.target))
+            )
+            if p is not None
+        }
+        for provider in changed:
+            for j in self.waiting.get(provider, ()):
+                if self.alive[j] and self.planner.fits(after, self.pending[j]):
+                    heapq.heappush(self.ready, j)
+
+
+def _uncertainty(desired: Desired, actual: Actual, names: tuple[Unresolved, ...]) -> str:
+    reasons = []
+    down = sorted(actual.down - desired.suspended_servers)
+    if down:
+        reasons.append(f"server(s) {', '.join(down)} of the spec do not answer")
+    if names:
+        reasons.append("names of the spec do not resolve")
+    return " and ".join(reasons)
+
+
+def _by(ref: Ref) -> tuple[str, str]:
+    """A sort key in ``Ref``'s own order, compared without calling Python code per pair."""
+    return (ref.server, ref.capability)
+
+
+def _drift_key(drift: Drift) -> tuple[str, str, str, str]:
+    """A sort key in ``Drift``'s own order (see ``_by``)."""
+    return (drift.ref.server, drift.ref.capability, drift.kind, drift.message)
 
 
 def _key(action: Action) -> tuple[str, str, str]:

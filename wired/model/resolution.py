@@ -58,7 +58,6 @@ def unresolved(desired: Desired, actual: Actual) -> tuple[Unresolved, ...]:
     ids: dict[str, list[str]] = {}
     for ref in actual.capabilities:
         ids.setdefault(ref.server, []).append(ref.capability)
-    governed = {w.consumer for w in desired.wires} | {w.provider for w in desired.wires}
     found: dict[Ref, Unresolved] = {}
     for wire in desired.wires:
         if wire.suspended:
@@ -72,7 +71,7 @@ def unresolved(desired: Desired, actual: Actual) -> tuple[Unresolved, ...]:
             there = sorted(ids.get(server, ()))
             close = difflib.get_close_matches(ref.capability, there, n=3, cutoff=0.6)
             # The Id meant is most likely one the spec does not name elsewhere.
-            free = [c for c in close if Ref(server, c) not in governed]
+            free = [c for c in close if not desired.governs(Ref(server, c))]
             close = free or close
             found[ref] = Unresolved(
                 ref=ref,
@@ -86,32 +85,37 @@ def unresolved(desired: Desired, actual: Actual) -> tuple[Unresolved, ...]:
 
 def frozen(desired: Desired, actual: Actual, names: Iterable[Unresolved]) -> dict[Ref, Unresolved]:
     """The capabilities that nothing may touch while ``names`` are unresolved, each with
-    the unresolved name that froze it."""
+    the unresolved name that froze it.
+
+    A capability reached from several names is the nearest one's (the first in order at
+    equal distance), so the answer does not depend on the order of any map: the same for
+    the whole cell as for a component of it (``wired.model.keys``).
+    """
     seeds: dict[Ref, Unresolved] = {}
-    names = tuple(names)
+    names = tuple(sorted(names))
     if not names:
         return {}
-    governed = {w.consumer for w in desired.wires} | {w.provider for w in desired.wires}
     by_server: dict[str, list[Ref]] = {}
     for ref in actual.capabilities:
         by_server.setdefault(ref.server, []).append(ref)
     for name in names:
-        for wire in desired.wires:
-            if name.ref in (wire.consumer, wire.provider):
-                other = wire.provider if name.ref == wire.consumer else wire.consumer
-                seeds.setdefault(other, name)
-        for ref in by_server.get(name.ref.server, ()):
-            if ref not in governed:
+        for wire in desired.wires_naming(name.ref):
+            other = wire.provider if name.ref == wire.consumer else wire.consumer
+            seeds.setdefault(other, name)
+        for ref in sorted(by_server.get(name.ref.server, ())):
+            if not desired.governs(ref):
                 seeds.setdefault(ref, name)
     neighbours = _neighbours(desired, actual)
-    result: dict[Ref, Unresolved] = {}
-    stack = list(seeds.items())
-    while stack:
-        ref, name = stack.pop()
-        if ref in result:
-            continue
-        result[ref] = name
-        stack.extend((n, name) for n in neighbours.get(ref, ()) if n not in result)
+    result = dict(seeds)
+    frontier = sorted(seeds.items(), key=lambda item: (item[1], item[0]))
+    while frontier:  # breadth first: each ref is frozen by its nearest name
+        reached: dict[Ref, Unresolved] = {}
+        for ref, name in frontier:
+            for other in sorted(neighbours.get(ref, ())):
+                if other not in result and other not in reached:
+                    reached[other] = name
+        result.update(reached)
+        frontier = sorted(reached.items(), key=lambda item: (item[1], item[0]))
     return {ref: name for ref, name in result.items() if ref in actual.capabilities}
 
 

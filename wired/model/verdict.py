@@ -1,12 +1,13 @@
 """Whether a plan makes the cell match the spec: drift its calls repair, and drift they cannot.
 
 The test is exact, not a table of kinds: the plan's calls are applied in the pure model
-and the cell is planned again. What is gone was repaired by the calls; what is left no
-call of wired can repair (the spec asks more of a provider than it serves, a name does not
-resolve, a type or direction is wrong, an actor has no Wiring endpoint, a server does not
-answer). What the spec itself chose to leave (a suspended wire or server, a wire it does
-not name while prune is off) is held, not wrong. ``plan`` and ``apply`` choose their exit
-code from this verdict and the daemon its ``Ready`` condition, so all three say the same.
+(each costs its change) and the cell is planned again (about the cost of one plan). What
+is gone was repaired by the calls; what is left no call of wired can repair (the spec
+asks more of a provider than it serves, a name does not resolve, a type or direction is
+wrong, an actor has no Wiring endpoint, a server does not answer). What the spec itself
+chose to leave (a suspended wire or server, a wire it does not name while prune is off) is
+held, not wrong. ``plan`` and ``apply`` choose their exit code from this verdict and the
+daemon its ``Ready`` condition, so all three say the same.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 
 from wired.model.actual import Actual
 from wired.model.desired import Desired
-from wired.model.plan import Drift, DriftKind, Plan, apply, plan
+from wired.model.plan import Drift, DriftKind, Plan, PlanContext, apply_all, plan
 
 HELD_BY_THE_SPEC = frozenset({DriftKind.SUSPENDED, DriftKind.UNGOVERNED_WIRE})
 """Drift the spec asks for: left as it is on purpose."""
@@ -83,18 +84,22 @@ class Verdict:
         )
 
 
-def judge(desired: Desired, actual: Actual, the_plan: Plan) -> Verdict:
-    """The verdict on ``the_plan`` (made from ``desired`` and ``actual``)."""
+def judge(
+    desired: Desired, actual: Actual, the_plan: Plan, *, context: PlanContext | None = None
+) -> Verdict:
+    """The verdict on ``the_plan`` (made from ``desired`` and ``actual``).
+
+    ``context``: the one ``the_plan`` was made with, when ``desired`` and ``actual`` are a
+    part of the cell (``wired.model.keys``); the calls change no wire outside that part.
+    """
     held = tuple(d for d in the_plan.drift if d.kind in HELD_BY_THE_SPEC)
     rest = [d for d in the_plan.drift if d.kind not in HELD_BY_THE_SPEC]
     down = tuple(sorted(actual.down - desired.suspended_servers))
     if not rest:
         reason = Reason.SERVER_UNREACHABLE if down else Reason.CONVERGED
         return Verdict((), (), held, reason, down)
-    after = actual
-    for action in the_plan.actions:
-        after = apply(after, action)
-    left = {(d.ref, d.kind) for d in plan(desired, after).drift}
+    after = apply_all(actual, the_plan.actions)
+    left = {(d.ref, d.kind) for d in plan(desired, after, context=context).drift}
     unrepairable = tuple(d for d in rest if (d.ref, d.kind) in left)
     repaired = tuple(d for d in rest if (d.ref, d.kind) not in left)
     return Verdict(repaired, unrepairable, held, _reason(the_plan, unrepairable, down), down)
