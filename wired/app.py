@@ -433,7 +433,7 @@ async def run_daemon(options: RunOptions) -> int:
         registry=registry,
         health=daemon.healthy,
         ready=daemon.ready,
-        status=status.document,
+        status=lambda: {**status.document(), "events": events.summary()},
         host=options.host,
         port=options.port,
     )

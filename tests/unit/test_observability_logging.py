@@ -1,19 +1,30 @@
-"""structlog set-up: JSON or console lines, UTC timestamps, context, and secrets redacted."""
+"""structlog set-up: JSON or console lines, UTC timestamps, context, and secrets redacted;
+the console for people (golden files, colour only on a terminal) and asyncua's noise demoted.
+
+Regenerate the golden files after an intended change with WIRED_UPDATE_GOLDEN=1."""
 
 from __future__ import annotations
 
 import io
 import json
 import logging
+import os
+import pty
+import re
 from collections.abc import Iterator
 from datetime import datetime, timedelta
+from pathlib import Path
 
 import pytest
 import structlog
+from structlog.testing import capture_logs
 
+from wired.observability.console import WIDTH
+from wired.observability.events import EventLog
 from wired.observability.logging import (
     CHATTY_LIBRARIES,
     HANDLER_NAME,
+    ReconnectNoise,
     configure_logging,
     get_logger,
     redact_secrets,
@@ -217,3 +228,252 @@ def test_configuring_twice_installs_one_stdlib_handler() -> None:
     configure_logging(json=True)
     ours = [h for h in logging.getLogger().handlers if h.get_name() == HANDLER_NAME]
     assert len(ours) == 1
+
+
+# ---------------------------------------------------------------------- the console, for people
+
+GOLDEN = Path(__file__).resolve().parents[1] / "golden" / "console"
+STAMP = re.compile(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ")
+ESCAPE = "\x1b"
+
+
+def _a_day_of_events() -> None:
+    """A fixed set of events, ours and a library's, as the daemon logs them."""
+    events = EventLog(log=get_logger("wired"))
+    spec = "/etc/wired/cell.yaml"
+    events.emit("daemon.started", key="daemon", version="0.1.0", port=9464, spec=spec)
+    events.emit(
+        "spec.loaded", key="spec", generation=1, source=spec, digest="90ef94cf4333", servers=8,
+        wires=8,
+    )  # fmt: skip
+    structlog.contextvars.bind_contextvars(reconcile_id="1eb71fd97801")
+    events.emit(
+        "drift.detected",
+        key="drift:turntable1/NORTH_CLIENT:MissingWire",
+        server="turntable1",
+        capability="NORTH_CLIENT",
+        kind="MissingWire",
+        message="turntable1/NORTH_CLIENT is not wired; the spec wires it to plotter1/SyncServer",
+    )
+    call = {"server": "turntable1", "reconcile_id": "1eb71fd97801", "op": "SetWiring"}
+    events.emit(
+        "wire.applied",
+        key="call:turntable1/NORTH_CLIENT:SetWiring:plotter1/SyncServer",
+        capability="NORTH_CLIENT",
+        remote="plotter1/SyncServer",
+        action="+ turntable1/NORTH_CLIENT -> SyncServer (missing wire to plotter1/SyncServer)",
+        status="Good",
+        reason="Good",
+        message="",
+        permanent=False,
+        **call,
+    )
+    events.emit(
+        "wire.failed",
+        key="call:turntable1/SOUTH_CLIENT:SetWiring:plotter2/SyncServer",
+        capability="SOUTH_CLIENT",
+        remote="plotter2/SyncServer",
+        action="+ turntable1/SOUTH_CLIENT -> SyncServer (missing wire to plotter2/SyncServer)",
+        status="Timeout",
+        reason="Timeout",
+        message="no answer within 5 s",
+        permanent=False,
+        **call,
+    )
+    events.emit(
+        "wire.applied",
+        key="call:turntable2/NORTH_CLIENT:ClearWiring:*",
+        server="turntable2",
+        capability="NORTH_CLIENT",
+        op="ClearWiring",
+        status="Good",
+        reason="Good",
+        permanent=False,
+    )
+    structlog.contextvars.unbind_contextvars("reconcile_id")
+    down = {"server": "plotter2", "endpoint": "opc.tcp://plotter2.cell:4843"}
+    events.state("server.down", "server:plotter2", "down", reason="connection refused", **down)
+    events.state("server.up", "server:plotter2", "up", **down)
+    events.emit(
+        "spec.rejected",
+        key="spec-rejected",
+        source=spec,
+        errors=[
+            "cell.yaml:3:5: unknown field 'wirse' (did you mean 'wires'?)",
+            "cell.yaml:9:7: plotter9 is not a server of the spec: add it under servers",
+        ],
+        kept_generation=1,
+    )
+    logging.getLogger("asyncua.client.ua_client").warning("Received data for subscription %s", 3)
+    events.emit("daemon.stopping", key="daemon")
+
+
+@pytest.mark.parametrize(("name", "colors"), [("events.txt", False), ("events-colour.txt", True)])
+def test_console_lines_match_golden_file(
+    name: str, colors: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A fixed set of events renders exactly as the reviewed golden file (the time aside)."""
+    monkeypatch.delenv("NO_COLOR", raising=False)
+    stream: io.StringIO = _Terminal() if colors else io.StringIO()
+    configure_logging(json=False, stream=stream)
+    _a_day_of_events()
+    text = STAMP.sub("2026-01-01T00:00:00Z", stream.getvalue())
+    path = GOLDEN / name
+    if os.environ.get("WIRED_UPDATE_GOLDEN"):
+        path.parent.mkdir(exist_ok=True)
+        path.write_text(text, encoding="utf-8")
+    assert text == path.read_text(encoding="utf-8")
+
+
+def test_console_lines_are_short_and_say_nothing_twice() -> None:
+    """No line passes 160 characters (a long error is cut), none shows None or an internal
+    key, and a call names its subject once."""
+    stream = io.StringIO()
+    configure_logging(json=False, stream=stream)
+    _a_day_of_events()
+    EventLog(log=get_logger("wired")).emit(
+        "reconcile.failed", key="reconcile-failed", error="RuntimeError: " + "x" * 400
+    )
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 12
+    assert max(len(line) for line in lines) <= WIDTH
+    for line in lines:
+        assert "None" not in line
+        assert "key=" not in line
+        assert "reconcile_id" not in line
+    wired = next(line for line in lines if " wired turntable1/NORTH_CLIENT" in line)
+    assert wired.count("NORTH_CLIENT") == 1
+    assert lines[-1].endswith('…"')
+
+
+@pytest.mark.parametrize(
+    ("terminal", "no_color", "coloured"),
+    [
+        (False, None, False),  # a file or a pipe
+        (False, "1", False),
+        (True, "1", False),  # NO_COLOR wins on a terminal
+        (True, "", True),  # NO_COLOR set but empty does not count (no-color.org)
+        (True, None, True),
+    ],
+)
+def test_colour_only_on_a_terminal_without_no_color(
+    terminal: bool, no_color: str | None, coloured: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Escape codes appear only when the stream is a TTY and NO_COLOR is unset or empty."""
+    if no_color is None:
+        monkeypatch.delenv("NO_COLOR", raising=False)
+    else:
+        monkeypatch.setenv("NO_COLOR", no_color)
+    stream: io.StringIO = _Terminal() if terminal else io.StringIO()
+    configure_logging(json=False, stream=stream)
+    _a_day_of_events()
+    try:
+        raise ConnectionError("gone")
+    except ConnectionError:
+        get_logger("wired.test").exception("server.down", server="p1")
+    assert (ESCAPE in stream.getvalue()) is coloured
+
+
+def test_default_format_on_a_real_pty_is_coloured_console(monkeypatch: pytest.MonkeyPatch) -> None:
+    """On a pseudo-terminal the default is the coloured console; with NO_COLOR, plain."""
+    monkeypatch.delenv("NO_COLOR", raising=False)
+    leader, follower = pty.openpty()
+    with os.fdopen(follower, "w", encoding="utf-8") as tty:
+        configure_logging(stream=tty)
+        get_logger("wired").info("spec.loaded", servers=1, wires=2, generation=3)
+        monkeypatch.setenv("NO_COLOR", "1")
+        configure_logging(stream=tty)
+        get_logger("wired").info("spec.loaded", servers=1, wires=2, generation=3)
+        tty.flush()
+        out = os.read(leader, 4096).decode()
+    os.close(leader)
+    first, second = out.splitlines()
+    sentence = "spec loaded: 1 servers, 2 wires (generation 3)"
+    assert ESCAPE in first
+    assert sentence in first
+    assert ESCAPE not in second
+    assert second.endswith(sentence)
+
+
+def test_json_lines_keep_every_field_but_none(capsys: pytest.CaptureFixture[str]) -> None:
+    """JSON keeps event, level, timestamp, key and every field with a value; None ones go."""
+    configure_logging(json=True)
+    structlog.contextvars.bind_contextvars(reconcile_id="r-1")
+    EventLog(log=get_logger("wired")).emit(
+        "wire.applied",
+        key="call:t1/N:SetWiring:p1/S",
+        server="t1",
+        capability="N",
+        op="SetWiring",
+        remote="p1/S",
+        action="+ t1/N -> S (missing wire to p1/S)",
+        status="Good",
+        message="",
+        permanent=False,
+    )
+    (line,) = json_lines(capsys.readouterr().err)
+    assert set(line) == {
+        "event", "level", "timestamp", "logger", "key", "server", "capability", "op", "remote",
+        "action", "status", "message", "permanent", "reconcile_id",
+    }  # fmt: skip
+    assert line["reconcile_id"] == "r-1"
+
+
+# ---------------------------------------------------------------------- asyncua's reconnect noise
+
+
+def _lose_sessions(times: int) -> None:
+    """What asyncua logs when its sessions to stopped servers break."""
+    session = logging.getLogger("asyncua.client.ua_session.UaSession")
+    for _ in range(times):
+        try:
+            raise ConnectionError("Connection is closed")
+        except ConnectionError:
+            session.exception("Publish iteration crashed; retrying in 1s")
+        session.warning("close_session was called but connection is closed")
+        logging.getLogger("asyncua.client.ua_client.UaClient").warning(
+            "close_secure_channel was called but connection is closed"
+        )
+
+
+def test_asyncua_reconnect_noise_is_one_line_of_ours(capsys: pytest.CaptureFixture[str]) -> None:
+    """Eight lost sessions give one info line of ours and no error, warning or traceback."""
+    configure_logging(json=True)
+    _lose_sessions(8)
+    logging.getLogger("asyncua.client.ua_client").warning("something else")
+    lines = json_lines(capsys.readouterr().err)
+    assert [(line["event"], line["level"]) for line in lines] == [
+        ("opcua.session_lost", "info"),
+        ("something else", "warning"),
+    ]
+    assert lines[0]["error"] == "ConnectionError: Connection is closed"
+    assert "exception" not in lines[0]
+
+
+def test_asyncua_reconnect_noise_is_kept_at_debug_level(capsys: pytest.CaptureFixture[str]) -> None:
+    """With --log-level debug the library's own records appear, at debug, traceback and all."""
+    configure_logging(json=True, level="debug")
+    _lose_sessions(2)
+    lines = json_lines(capsys.readouterr().err)
+    assert lines[0]["event"] == "opcua.session_lost"
+    assert {line["level"] for line in lines[1:]} == {"debug"}
+    assert len(lines) == 7
+    assert "ConnectionError" in str(lines[1]["exception"])
+
+
+def test_a_new_burst_of_noise_after_a_quiet_minute_is_summarised_again() -> None:
+    """The summary line comes once per burst: again only after NOISE_QUIET quiet seconds."""
+    now = [0.0]
+    with capture_logs() as logs:
+        noise = ReconnectNoise(
+            threshold=logging.INFO, log=get_logger("wired"), clock=lambda: now[0]
+        )
+        record = logging.LogRecord(
+            "asyncua.client.ua_session.UaSession", logging.ERROR, __file__, 1,
+            "Publish iteration crashed; retrying in 1s", (), None,
+        )  # fmt: skip
+        for moment in (0.0, 1.0, 30.0, 89.0, 150.0):
+            now[0] = moment
+            assert noise.filter(logging.makeLogRecord(record.__dict__)) is False
+    assert len(logs) == 2
+    assert noise.demoted == 5

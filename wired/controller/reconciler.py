@@ -17,6 +17,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
+import structlog
+
 from wired.controller.memory import MemoryStore
 from wired.controller.queue import Hold, WorkQueue
 from wired.controller.throttle import Throttle
@@ -141,6 +143,7 @@ class Reconciler:
     ) -> PassReport:
         """Observe, plan and (unless ``dry_run``) call; return what happened."""
         reconcile_id = uuid.uuid4().hex[:12]
+        structlog.contextvars.bind_contextvars(reconcile_id=reconcile_id)  # on every line
         started, wall = self.clock(), self.wall()
         if self.memory is not None and not self._memory_loaded:
             self._memory_loaded = True  # what is saved from the first pass on is newer
@@ -191,6 +194,7 @@ class Reconciler:
         if self.memory is not None:
             await self.memory.save(self._last_seen)
         self._streaks = _streaks(self._streaks, steps)
+        structlog.contextvars.unbind_contextvars("reconcile_id")
         return PassReport(
             reconcile_id=reconcile_id,
             started=wall,

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from urllib.parse import urlsplit
 
 from wired.controller.reconciler import PassReport, Step
 from wired.controller.status import StatusBook
+from wired.model.actual import Remote
 from wired.model.desired import Desired, Ref
 from wired.model.plan import DriftKind, Plan, capacity
 from wired.model.verdict import judge
@@ -37,6 +39,8 @@ class Reporter:
         self.wall = wall
         self._drift_keys: set[str] = set()
         self._unresolved_keys: set[str] = set()
+        self._desired: Desired | None = None
+        """The spec in force: its server names name the far end of a call in events."""
 
     # ------------------------------------------------------------------ spec
 
@@ -50,6 +54,7 @@ class Reporter:
         self.metrics.set_suspended(sorted(desired.endpoints), desired.suspended_servers)
         self.status.generation = generation
         self.status.spec_error = None
+        self._desired = desired
         self.events.emit(
             "spec.loaded",
             key="spec",
@@ -148,13 +153,15 @@ class Reporter:
         self.metrics.wiring_call_duration.labels(method=outcome.method).observe(step.duration)
         if not outcome.ok and not outcome.permanent:
             self.metrics.queue_retries.inc()  # the work queue will try it again after backoff
-        target = step.action.target
+        target, remote = step.action.target, self._name_of(step.action.remote)
         self.events.emit(
             "wire.applied" if outcome.ok else "wire.failed",
-            key=f"call:{target}:{step.action.op}:{step.action.remote}",
+            key=f"call:{target}:{step.action.op}:{remote or '*'}",
             server=target.server,
             capability=target.capability,
             reconcile_id=step.reconcile_id,
+            op=str(step.action.op),
+            remote=remote,
             action=step.action.describe(),
             status=outcome.status,
             reason=outcome.reason,
@@ -180,7 +187,14 @@ class Reporter:
             )
         for gone in sorted(self._unresolved_keys - keys):
             self.events.forget(gone)
-            self.events.emit("spec.resolved", key=gone, reconcile_id=report.reconcile_id)
+            ref = Ref.parse(gone.removeprefix("unresolved:"))
+            self.events.emit(
+                "spec.resolved",
+                key=gone,
+                server=ref.server,
+                capability=ref.capability,
+                reconcile_id=report.reconcile_id,
+            )
             self.events.forget(gone)
         self._unresolved_keys = keys
 
@@ -198,6 +212,15 @@ class Reporter:
                 reason=(server.error if server and not up else None),
                 reconcile_id=report.reconcile_id,
             )
+
+    def _name_of(self, remote: Remote | None) -> str | None:
+        """``server/CapabilityId`` of a call's far end: the spec's name of its server, else
+        its host:port."""
+        if remote is None:
+            return None
+        server = self._desired.server_of(remote.address[0]) if self._desired else None
+        where = server or urlsplit(remote.endpoint).netloc or remote.endpoint
+        return f"{where}/{remote.capability_id}"
 
     def _queue_depth(self, report: PassReport) -> int:
         return sum(1 for step in report.steps if step.hold is not None)
