@@ -226,12 +226,13 @@ async def test_every_finding_kind_appears_in_tree_and_json(faulty: Faulty) -> No
     assert kinds == set(FindingKind)
     for one in (cell, limited):
         tree = render_tree(one)
+        unfolded = " ".join(line.lstrip("│ ") for line in tree.splitlines())  # lines of ≤100
         document = json.loads(render_json(one))
         assert document["schema"] == "wired.discovery/v1"
         assert {f["kind"] for f in document["findings"]} == {f.kind.value for f in one.findings}
         for finding in one.findings:
             assert f"! {finding.kind.value}" in tree
-            assert finding.message in tree
+            assert finding.message in unfolded
 
 
 @on_module_loop

@@ -60,7 +60,7 @@ def test_clean_cell_exits_zero_with_a_plain_tree(monkeypatch: pytest.MonkeyPatch
     """Nothing wrong: exit 0 and an uncoloured tree (the output is not a terminal)."""
     code, out, _, asked = run(monkeypatch, ["opc.tcp://a:1"])
     assert code == command.EXIT_OK
-    assert out.startswith("opc.tcp://a:1  (1 actor, 1 capability)")
+    assert out.startswith("a  opc.tcp://a:1  (1 actor, 1 capability)")  # named, then where
     assert "\033[" not in out
     assert asked == [["opc.tcp://a:1"]]
 

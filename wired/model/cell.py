@@ -83,6 +83,12 @@ class Server(_Model):
     """One server asked: reachable with its actor trees, or the reason it was not."""
 
     endpoint: str
+    name: str | None = Field(
+        default=None,
+        description="The server's name for people (added within v1): the spec's with"
+        " ``--spec``, else the one ``wired export`` makes from its actors, else host:port;"
+        " None where nothing named it.",
+    )
     reachable: bool
     error: str | None = None
     actors: tuple[Actor, ...] = Field(default=(), description="The root actors of the server.")

@@ -1,9 +1,11 @@
 """``wired discover``: parse the arguments, discover the cell, print it, choose the exit code.
 
-The tree and the JSON document also list each required capability that lists no wire
-with the providers it could use (``wired.render.cell_advice``); with ``--spec`` under the
-spec's server names and with its declared compatibility, else under the names ``wired
-export`` makes.
+Every output names the servers (``Server.name``, ``wired.render.names``): with ``--spec``
+by the spec's names, else by the names ``wired export`` makes, else (a server that did
+not answer) by host:port. The tree and the JSON document also list each required
+capability that lists no wire with the providers it could use
+(``wired.render.cell_advice``), under the same names and, with ``--spec``, with its
+declared compatibility.
 
 Exit codes: 0 nothing is wrong; 2 the cell has findings; 3 at least one server could not
 be reached (it wins over 2); 1 the command itself failed (bad arguments, Graphviz
@@ -26,6 +28,7 @@ from wired.render.cell_advice import compatible_providers
 from wired.render.dot import render_dot
 from wired.render.json_document import render_json
 from wired.render.mermaid import render_mermaid
+from wired.render.names import name_servers
 from wired.render.svg import GraphvizError, render_svg
 from wired.render.tree import render_tree
 from wired.spec.schema import WiringSpec
@@ -166,6 +169,8 @@ def discover_main(
     cell = asyncio.run(
         discover(endpoints, options=options, settings=settings, compatible_types=compatible_types)
     )
+    known = {server.endpoint: name for name, server in base.servers.items()} if base else {}
+    cell = name_servers(cell, known=known)
     advice = compatible_providers(cell, base=base) if fmt in ("tree", "json") else None
     try:
         text = render(cell, fmt, colour=fmt == "tree" and _wants_colour(out), compatible=advice)

@@ -1,14 +1,15 @@
 """The cell as a Graphviz DOT digraph: required capabilities red, provided green (Figure 5).
 
-Servers and actors are clusters; a wire is an edge from consumer to provider labelled
-with the side(s) that report it. Anything with findings is drawn thick, with the kinds
-in its label; a wire with findings is red and dashed.
+Servers (by name, then endpoint) and actors are clusters; a capability shows its Id and
+short type name; a wire is an edge from consumer to provider saying which end lists it.
+Anything with findings is drawn thick, with the kinds in its label; a wire with findings
+is red and dashed. A legend cluster shows a sample of each and every type's full URI.
 """
 
 from __future__ import annotations
 
 from wired.model.cell import Cell
-from wired.render.graph import Graph, GraphGroup, GraphNode, build
+from wired.render.graph import Graph, GraphEdge, GraphGroup, GraphNode, build
 
 REQUIRED = ('"#f4cccc"', '"#cc0000"')
 PROVIDED = ('"#d9ead3"', '"#38761d"')
@@ -20,6 +21,9 @@ def _quote(text: str) -> str:
 
 
 def _node(node: GraphNode, indent: str) -> str:
+    if node.note:
+        label = _quote("\n".join(node.lines))
+        return f"{indent}{_quote(node.id)} [label={label}, shape=plaintext];"
     fill, stroke = UNKNOWN if node.provided is None else PROVIDED if node.provided else REQUIRED
     lines = list(node.lines)
     attributes = [f"fillcolor={fill}", f"color={stroke}"]
@@ -51,6 +55,16 @@ def _group(group: GraphGroup, indent: str) -> list[str]:
     return out
 
 
+def _edge(edge: GraphEdge) -> str:
+    label = edge.label
+    attributes = []
+    if edge.findings:
+        label += "\n! " + ", ".join(edge.findings)
+        attributes += ['color="#cc0000"', "style=dashed", "penwidth=2"]
+    attributes.insert(0, f"label={_quote(label)}")
+    return f"  {_quote(edge.source)} -> {_quote(edge.target)} [{', '.join(attributes)}];"
+
+
 def render_dot(cell: Cell) -> str:
     """The DOT source of the cell's architecture graph."""
     graph: Graph = build(cell)
@@ -63,13 +77,7 @@ def render_dot(cell: Cell) -> str:
     for group in graph.groups:
         out.extend(_group(group, "  "))
     out.extend(_node(node, "  ") for node in graph.loose)
-    for edge in graph.edges:
-        label = edge.label
-        attributes = []
-        if edge.findings:
-            label += "\n! " + ", ".join(edge.findings)
-            attributes += ['color="#cc0000"', "style=dashed", "penwidth=2"]
-        attributes.insert(0, f"label={_quote(label)}")
-        out.append(f"  {_quote(edge.source)} -> {_quote(edge.target)} [{', '.join(attributes)}];")
+    out.extend(_group(graph.legend, "  "))
+    out.extend(_edge(edge) for edge in [*graph.edges, *graph.legend_edges])
     out.append("}")
     return "\n".join(out) + "\n"

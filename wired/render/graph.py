@@ -4,6 +4,11 @@ Servers and actors are nested groups, capabilities are nodes (the Wiring capabil
 shown on its actor's label instead), wires are edges from the consumer to the provider.
 A wire end that was not discovered (dangling or foreign) becomes a loose node. Node
 identifiers follow the cell's order, so the same cell always gives the same text.
+
+Servers are labelled by name, then endpoint; capabilities by Id and short type name; an
+edge says which end lists the wire (``wired.render.names``). Each full type URI is
+written once, in the legend (``Graph.types`` and the ``LEGEND_*`` words), which both
+renderers draw.
 """
 
 from __future__ import annotations
@@ -13,6 +18,12 @@ from dataclasses import dataclass, field
 from wired.contract import WIRING_TYPE_URI
 from wired.model.addressing import normalise_endpoint, normalise_node_id
 from wired.model.cell import Actor, Cell, Finding, WireEnd
+from wired.render.names import LISTED_BY, server_labels, short_types
+
+LEGEND_WIRE = (
+    "a wire, from the required end to the provided one,",
+    "saying which end lists it: consumer only, provider only or both ends",
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -23,6 +34,8 @@ class GraphNode:
     lines: tuple[str, ...]
     provided: bool | None
     findings: tuple[str, ...] = ()
+    note: bool = False
+    """Plain text (the legend's list of types), not a capability."""
 
 
 @dataclass(slots=True)
@@ -53,16 +66,42 @@ class Graph:
     groups: list[GraphGroup] = field(default_factory=list)
     loose: list[GraphNode] = field(default_factory=list)
     edges: list[GraphEdge] = field(default_factory=list)
+    types: list[tuple[str, str]] = field(default_factory=list)
+    """(short name, type URI) of each type shown, in order of first appearance."""
+    legend: GraphGroup = field(default_factory=lambda: GraphGroup("legend", "Legend"))
+    legend_edges: list[GraphEdge] = field(default_factory=list)
+    """Drawn after ``edges``: an edge's number in ``[*edges, *legend_edges]`` is stable."""
 
 
 def _kinds(findings: tuple[Finding, ...]) -> tuple[str, ...]:
     return tuple(sorted({f.kind.value for f in findings}))
 
 
+def _legend(graph: Graph) -> None:
+    """Samples of each kind of node and edge, and the full URI of each short type name."""
+    graph.legend.nodes += [
+        GraphNode("legend_required", ("required capability",), False),
+        GraphNode("legend_provided", ("provided capability",), True),
+        GraphNode("legend_finding", ("with findings",), False, ("finding kinds",)),
+        GraphNode("legend_unknown", ("not found: only a wire names it",), None),
+    ]
+    if graph.types:
+        lines = ("types:", *(f"{short} = {uri}" for short, uri in graph.types))
+        graph.legend.nodes.append(GraphNode("legend_types", lines, None, note=True))
+    graph.legend_edges += [
+        GraphEdge("legend_required", "legend_provided", "\n".join(LEGEND_WIRE)),
+        GraphEdge("legend_finding", "legend_unknown", "a wire with findings", ("finding kinds",)),
+    ]
+
+
 def build(cell: Cell) -> Graph:
     """The graph of ``cell``."""
     graph = Graph()
     ids: dict[tuple[str, str], str] = {}
+    names = server_labels(cell)
+    shown = [c.type for _, _, c in cell.capabilities() if c.type != WIRING_TYPE_URI]
+    short = short_types(shown)
+    graph.types = [(short[uri], uri) for uri in dict.fromkeys(shown)]
 
     def actor_group(server_index: int, path: list[int], endpoint: str, actor: Actor) -> GraphGroup:
         key = f"s{server_index}a" + "_".join(str(p) for p in path)
@@ -79,7 +118,7 @@ def build(cell: Cell) -> Graph:
             node_id = f"{key}c{index}"
             index += 1
             ids[(normalise_endpoint(endpoint), normalise_node_id(capability.node_id))] = node_id
-            lines = [capability.id, capability.type]
+            lines = [capability.id, short[capability.type]]
             if capability.role:
                 lines.append(f"role {capability.role}")
             found = _kinds(cell.findings_at(endpoint, capability.browse_path))
@@ -89,7 +128,10 @@ def build(cell: Cell) -> Graph:
         return group
 
     for server_index, server in enumerate(cell.servers):
-        label = server.endpoint if server.reachable else f"{server.endpoint} (unreachable)"
+        name = server.name or server.endpoint
+        label = name if server.reachable else f"{name} (unreachable)"
+        if server.name:
+            label += f"\n{server.endpoint}"
         server_findings = tuple(
             f for f in cell.findings if f.server == server.endpoint and f.browse_path is None
         )
@@ -104,7 +146,7 @@ def build(cell: Cell) -> Graph:
         key = (end.endpoint, end.node_id)
         if key not in ids:
             ids[key] = f"r{len(graph.loose)}"
-            lines = (f"{end.capability_id}?", end.endpoint, end.node_id)
+            lines = (f"{end.capability_id}?", names.get(end.endpoint, end.endpoint), end.node_id)
             graph.loose.append(GraphNode(ids[key], lines, None))
         return ids[key]
 
@@ -113,8 +155,9 @@ def build(cell: Cell) -> Graph:
             GraphEdge(
                 source=node_of(wire.consumer),
                 target=node_of(wire.provider),
-                label=wire.reported_by.value,
+                label=LISTED_BY[wire.reported_by],
                 findings=tuple(kind.value for kind in wire.findings),
             )
         )
+    _legend(graph)
     return graph

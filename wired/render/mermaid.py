@@ -1,8 +1,10 @@
 """The cell as a Mermaid flowchart: required capabilities red, provided green (Figure 5).
 
-The same graph as the DOT output, for Markdown pages that render Mermaid: servers and
-actors are subgraphs, wires are arrows from consumer to provider, findings are marked
-with a thick dashed border (nodes) or a red dashed line (wires).
+The same graph as the DOT output, for Markdown pages that render Mermaid: servers (by
+name, then endpoint) and actors are subgraphs, capabilities show their Id and short type
+name, wires are arrows from consumer to provider saying which end lists them, findings
+are marked with a thick dashed border (nodes) or a red dashed line (wires). A legend
+subgraph shows a sample of each and every type's full URI.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ CLASSES = (
     "  classDef provided fill:#d9ead3,stroke:#38761d,color:#000",
     "  classDef unknown fill:#eeeeee,stroke:#666666,stroke-dasharray:4 4,color:#000",
     "  classDef finding stroke-width:4px,stroke-dasharray:6 3",
+    "  classDef note fill:#ffffff,stroke:#ffffff,color:#000",
 )
 
 
@@ -31,6 +34,8 @@ def _label(lines: list[str]) -> str:
 
 def _node(node: GraphNode, indent: str) -> str:
     kind = "unknown" if node.provided is None else "provided" if node.provided else "required"
+    if node.note:
+        kind = "note"
     lines = list(node.lines)
     if node.findings:
         lines.append("! " + ", ".join(node.findings))
@@ -38,7 +43,7 @@ def _node(node: GraphNode, indent: str) -> str:
 
 
 def _group(group: GraphGroup, indent: str, marked: list[str]) -> list[str]:
-    lines = [group.label]
+    lines = group.label.split("\n")
     if group.findings:
         lines.append("! " + ", ".join(group.findings))
         marked.append(group.id)
@@ -62,13 +67,14 @@ def render_mermaid(cell: Cell) -> str:
         out.extend(_group(group, "  ", marked))
     for node in graph.loose:
         out.append(_node(node, "  "))
+    out.extend(_group(graph.legend, "  ", marked))
     red: list[int] = []
-    for number, edge in enumerate(graph.edges):
-        label = edge.label
+    for number, edge in enumerate([*graph.edges, *graph.legend_edges]):
+        lines = edge.label.split("\n")
         if edge.findings:
-            label += " ! " + ", ".join(edge.findings)
+            lines[-1] += " ! " + ", ".join(edge.findings)
             red.append(number)
-        out.append(f"  {edge.source} -->|{_label([label])}| {edge.target}")
+        out.append(f"  {edge.source} -->|{_label(lines)}| {edge.target}")
     out.extend(CLASSES)
     if marked:
         out.append(f"  class {','.join(marked)} finding")
