@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint typecheck layers unit clean bench-sdk bench-discovery bench-daemon
+.PHONY: install demo test lint typecheck layers unit clean bench-sdk bench-discovery bench-daemon bench-fleet
 
 install: $(STAMP)
 
@@ -41,6 +41,9 @@ bench-discovery: install
 
 bench-daemon: install
 	PYTHONPATH=. $(BIN)/python bench/daemon.py
+
+bench-fleet: install
+	PYTHONPATH=. $(BIN)/python bench/fleet.py
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache
