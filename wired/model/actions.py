@@ -2,14 +2,16 @@
 
 ``wired.model.plan`` makes plans of these; the reconciler, the verdict, the renderers and
 the status read them. ``apply`` is the pure model of a call that succeeded; it costs the
-change, not the cell (``Actual.with_wires``).
+change, not the cell (``Actual.with_wires``). ``room_for`` is the one test of capacity,
+for the planner's order (``Makes``) and for a call about to be made.
 """
 
 from __future__ import annotations
 
 import enum
+import heapq
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from wired.model.actual import Actual, Remote, Rewire
 from wired.model.desired import Desired, Ref
@@ -114,6 +116,22 @@ def capacity(desired: Desired, actual: Actual, provider: Ref) -> int | None:
     return facts.max_wirings if facts else None
 
 
+def room_for(desired: Desired, actual: Actual, action: Action) -> bool:
+    """Whether ``action`` keeps its provider within capacity: a SET of a required capability
+    to a provider that has room for it, or uses it already; any other call."""
+    if action.op is not Op.SET or action.remote is None:
+        return True
+    facts = actual.capabilities.get(action.target)
+    if facts is None or facts.provided:
+        return True  # a provider lists its consumers: that takes no room
+    provider = actual.resolve(action.remote)
+    if provider is None:
+        return True
+    limit = capacity(desired, actual, provider)
+    users = actual.consumers(provider)
+    return limit is None or action.target in users or len(users) < limit
+
+
 def name_of(actual: Actual, remote: Remote) -> str:
     """A remote end as people name it: ``server/Id`` when discovered, else its address."""
     ref = actual.resolve(remote)
@@ -140,3 +158,99 @@ def apply_all(actual: Actual, actions: Iterable[Action]) -> Actual:
     for action in actions:
         actual = apply(actual, action)
     return actual
+
+
+class Makes:
+    """The planner's pending SETs of required capabilities (in the order it sorted them),
+    and the wiring as it takes them into the plan; the planner decides what to take.
+
+    Invariant: every pending SET that fits the current wiring is in the heap ``ready``
+    (with stale entries, checked when they come up). A call changes the consumers of the
+    providers its target lists before and after it, so only the SETs waiting for those
+    providers can start to fit: those are looked at again, nothing else.
+    """
+
+    def __init__(self, desired: Desired, model: Actual, pending: list[Action]) -> None:
+        self.desired = desired
+        self.model = model
+        self.pending = pending
+        self.alive = [True] * len(pending)
+        self.left = len(pending)
+        self.head = 0
+        """No pending SET comes before this position."""
+        self.waiting: dict[Ref, list[int]] = {}
+        """Provider to the pending SETs to it that may have to wait for room."""
+        for i, action in enumerate(pending):
+            provider = model.resolve(action.remote) if action.remote else None
+            if provider is not None and capacity(desired, model, provider) is not None:
+                self.waiting.setdefault(provider, []).append(i)
+        self.ready = [i for i, a in enumerate(pending) if room_for(desired, model, a)]
+        heapq.heapify(self.ready)
+
+    def next_ready(self) -> int | None:
+        """The first pending SET that fits, or None."""
+        while self.ready:
+            i = self.ready[0]
+            if self.alive[i] and room_for(self.desired, self.model, self.pending[i]):
+                return i
+            heapq.heappop(self.ready)  # made, or no room yet: it comes back when there is
+        return None
+
+    def make(self, i: int) -> Action:
+        """Take pending SET ``i`` into the plan."""
+        action = self._take(i)
+        self._apply(action)
+        return action
+
+    def cycle_cut(self) -> int | None:
+        """A pending move whose target blocks another pending move's provider, if any."""
+        model = self.model
+        live = [i for i in range(self.head, len(self.pending)) if self.alive[i]]
+        movers = {self.pending[i].target: i for i in live if model.listed(self.pending[i].target)}
+        for i in live:
+            action = self.pending[i]
+            provider = model.resolve(action.remote) if action.remote else None
+            if provider is None:
+                continue
+            blockers = sorted((model.consumers(provider) & movers.keys()) - {action.target})
+            if blockers:
+                return movers[blockers[0]]
+        return None
+
+    def cut(self, i: int) -> Action:
+        """Clear the consumer of pending move ``i`` first; the move becomes an addition."""
+        mover = self.pending[i]
+        clear = Action(
+            Op.CLEAR, mover.target, None, mover.rewire, "-", mover.kind, "break before make"
+        )
+        self.pending[i] = replace(mover, symbol="+")
+        self._apply(clear)
+        if room_for(self.desired, self.model, self.pending[i]):
+            heapq.heappush(self.ready, i)
+        return clear
+
+    def drop_first(self) -> Action:
+        """Give up the first pending SET (its provider has no room that the plan makes)."""
+        while not self.alive[self.head]:
+            self.head += 1
+        return self._take(self.head)
+
+    def _take(self, i: int) -> Action:
+        self.alive[i] = False
+        self.left -= 1
+        return self.pending[i]
+
+    def _apply(self, action: Action) -> None:
+        before = self.model
+        self.model = after = apply(before, action)
+        changed = {
+            p
+            for p in map(
+                after.resolve, (*before.listed(action.target), *after.listed(action.target))
+            )
+            if p is not None
+        }
+        for provider in changed:
+            for j in self.waiting.get(provider, ()):
+                if self.alive[j] and room_for(self.desired, after, self.pending[j]):
+                    heapq.heappush(self.ready, j)

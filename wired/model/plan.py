@@ -18,26 +18,30 @@ Rules it keeps:
   spec answered and every name resolved: it may be a server of the spec at a mistyped
   address; without ``prune`` it is left alone as ungoverned;
 * a spec that gives a provider more consumers than it serves is reported once, on the
-  provider; consumers already using it keep it, the others wait.
+  provider; consumers already using it keep it, the others wait;
+* it costs about n log n in the cell, and a part of the cell (``wired.model.keys``) costs
+  that part: what is global to the cell (unresolved names, uncertainty) comes in a
+  ``PlanContext`` rather than from the part.
 """
 
 from __future__ import annotations
 
-import heapq
 from collections.abc import Iterable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from wired.model.actions import (
     REPAIRABLE,
     Action,
     Drift,
     DriftKind,
+    Makes,
     Op,
     Plan,
     apply,
     apply_all,
     capacity,
     name_of,
+    room_for,
 )
 from wired.model.actual import Actual, Facts, Remote
 from wired.model.desired import Desired, DesiredWire, Ref
@@ -57,6 +61,7 @@ __all__ = [
     "name_of",
     "plan",
     "plan_context",
+    "room_for",
 ]
 
 
@@ -487,10 +492,10 @@ class _Planner:
         The next make is always the first pending one (in ``_key`` order) that fits. Which
         ones fit changes only where a call changed a provider's consumers, so only the
         makes waiting for those providers are looked at again: a plan of n calls costs
-        about n log n, not n squared (``_Makes``).
+        about n log n, not n squared (``wired.model.actions.Makes``).
         """
         ordered = sorted(self.clears, key=_key)
-        makes = _Makes(self, apply_all(self.actual, ordered), sorted(self.sets, key=_key))
+        makes = Makes(self.desired, apply_all(self.actual, ordered), sorted(self.sets, key=_key))
         dropped: set[Ref] = set()
         while makes.left:
             ready = makes.next_ready()
@@ -537,111 +542,6 @@ class _Planner:
 
     def _consumer_of(self, action: Action) -> Ref | None:
         return self.actual.resolve(action.remote) if action.remote else None
-
-    def fits(self, model: Actual, action: Action) -> bool:
-        """Whether ``action`` (a SET) leaves its provider within capacity in ``model``."""
-        assert action.remote is not None
-        provider = model.resolve(action.remote)
-        if provider is None:
-            return True
-        limit = capacity(self.desired, model, provider)
-        users = model.consumers(provider)
-        return limit is None or action.target in users or len(users) < limit
-
-
-class _Makes:
-    """The pending SETs of a plan, in ``_key`` order, and the wiring as the plan goes.
-
-    Invariant: every pending SET that fits the current wiring is in the heap ``ready``
-    (with stale entries, checked when they come up). A call changes the consumers of the
-    providers its target lists before and after it, so only the SETs waiting for those
-    providers can start to fit: those are looked at again, nothing else.
-    """
-
-    def __init__(self, planner: _Planner, model: Actual, pending: list[Action]) -> None:
-        self.planner = planner
-        self.model = model
-        self.pending = pending
-        self.alive = [True] * len(pending)
-        self.left = len(pending)
-        self.head = 0
-        """No pending SET comes before this position."""
-        self.waiting: dict[Ref, list[int]] = {}
-        """Provider to the pending SETs to it that may have to wait for room."""
-        for i, action in enumerate(pending):
-            provider = model.resolve(action.remote) if action.remote else None
-            if provider is not None and capacity(planner.desired, model, provider) is not None:
-                self.waiting.setdefault(provider, []).append(i)
-        self.ready = [i for i, a in enumerate(pending) if planner.fits(model, a)]
-        heapq.heapify(self.ready)
-
-    def next_ready(self) -> int | None:
-        """The first pending SET that fits, or None."""
-        while self.ready:
-            i = self.ready[0]
-            if self.alive[i] and self.planner.fits(self.model, self.pending[i]):
-                return i
-            heapq.heappop(self.ready)  # made, or no room yet: it comes back when there is
-        return None
-
-    def make(self, i: int) -> Action:
-        """Take pending SET ``i`` into the plan."""
-        action = self._take(i)
-        self._apply(action)
-        return action
-
-    def cycle_cut(self) -> int | None:
-        """A pending move whose target blocks another pending move's provider, if any."""
-        model = self.model
-        live = [i for i in range(self.head, len(self.pending)) if self.alive[i]]
-        movers = {self.pending[i].target: i for i in live if model.listed(self.pending[i].target)}
-        for i in live:
-            action = self.pending[i]
-            provider = model.resolve(action.remote) if action.remote else None
-            if provider is None:
-                continue
-            blockers = sorted((model.consumers(provider) & movers.keys()) - {action.target})
-            if blockers:
-                return movers[blockers[0]]
-        return None
-
-    def cut(self, i: int) -> Action:
-        """Clear the consumer of pending move ``i`` first; the move becomes an addition."""
-        mover = self.pending[i]
-        clear = Action(
-            Op.CLEAR, mover.target, None, mover.rewire, "-", mover.kind, "break before make"
-        )
-        self.pending[i] = replace(mover, symbol="+")
-        self._apply(clear)
-        if self.planner.fits(self.model, self.pending[i]):
-            heapq.heappush(self.ready, i)
-        return clear
-
-    def drop_first(self) -> Action:
-        """Give up the first pending SET (its provider has no room that the plan makes)."""
-        while not self.alive[self.head]:
-            self.head += 1
-        return self._take(self.head)
-
-    def _take(self, i: int) -> Action:
-        self.alive[i] = False
-        self.left -= 1
-        return self.pending[i]
-
-    def _apply(self, action: Action) -> None:
-        before = self.model
-        self.model = after = apply(before, action)
-        changed = {
-            p
-            for p in map(
-                after.resolve, (*before.listed(action.target), *after.listed(action.target))
-            )
-            if p is not None
-        }
-        for provider in changed:
-            for j in self.waiting.get(provider, ()):
-                if self.alive[j] and self.planner.fits(after, self.pending[j]):
-                    heapq.heappush(self.ready, j)
 
 
 def _uncertainty(desired: Desired, actual: Actual, names: tuple[Unresolved, ...]) -> str:
