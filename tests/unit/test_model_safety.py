@@ -20,6 +20,7 @@ from tests.unit.test_model_plan import (
 )
 from wired.model.actual import Actual, Remote
 from wired.model.desired import Desired, DesiredWire, Ref
+from wired.model.keys import component_index, plan_component, restrict
 from wired.model.plan import DriftKind, Op, plan
 from wired.model.resolution import frozen, unresolved
 from wired.model.verdict import Reason, judge
@@ -273,3 +274,44 @@ def test_a_matching_verdict_means_nothing_to_do(s: Scenario) -> None:
         assert result.actions == ()
         assert not verdict.repaired
         assert not verdict.unrepairable
+
+
+def test_a_typo_planned_in_its_component_removes_nothing_and_is_judged_the_same() -> None:
+    """Planned alone, the typo's component still removes nothing (prune on) and its verdict,
+    with the cell's context, is UnknownCapability as for the whole cell; the other
+    component converges on its own."""
+    d = desired(
+        ("t1/NORTH_CLIENT", "p1/SyncServer"), ("t2/NORTH_CLIENTT", "p3/SyncServer"), servers=SERVERS
+    )
+    _, a = lab()
+    index = component_index(d, a)
+    typo = index.of(T2N.ref)
+    assert Ref("t2", "NORTH_CLIENTT") in typo
+    context = index.context.only(typo)
+    part = plan_component(d, a, typo, context=index.context)
+    assert part.actions == ()
+    assert judge(*restrict(d, a, typo), part, context=context).reason is Reason.UNKNOWN_CAPABILITY
+    other = index.of(T1N.ref)
+    rest = plan_component(d, a, other, context=index.context)
+    verdict = judge(*restrict(d, a, other), rest, context=index.context.only(other))
+    assert verdict.matches
+
+
+@settings(max_examples=200, deadline=None)
+@given(scenarios(50, typos=True))
+def test_the_verdicts_of_the_components_sort_drift_as_the_whole_verdict(s: Scenario) -> None:
+    """Each component judged alone (with the cell's context) calls the same drift repaired,
+    unrepairable or held as the verdict on the whole cell."""
+    whole = judge(s.desired, s.actual, plan(s.desired, s.actual))
+    index = component_index(s.desired, s.actual)
+    repaired, unrepairable, held = [], [], []
+    for refs in index.all():
+        context = index.context.only(refs)
+        part = plan_component(s.desired, s.actual, refs, context=index.context)
+        verdict = judge(*restrict(s.desired, s.actual, refs), part, context=context)
+        repaired += verdict.repaired
+        unrepairable += verdict.unrepairable
+        held += verdict.held
+    assert sorted(repaired) == sorted(whole.repaired)
+    assert sorted(unrepairable) == sorted(whole.unrepairable)
+    assert sorted(held) == sorted(whole.held)
