@@ -7,6 +7,7 @@ wired run SPEC [--port N] [--host H] [--dry-run] [--state-dir DIR]
 wired status [--url URL] [--json]
 wired discover ENDPOINT... | --spec SPEC
 wired export ENDPOINT... [--spec SPEC] [-o FILE]   a spec of the wiring as it is
+wired conformance ENDPOINT... [--remote E] [--write] [--restart-cmd CMD] [--json] [--junit F]
 wired sim [TOPOLOGY]                the simulated production cell
 wired demo                          the embedded default: cell + daemon, end to end
 """
@@ -88,6 +89,9 @@ def parser() -> argparse.ArgumentParser:
 
     commands.add_parser("discover", help="recover a cell's architecture", add_help=False)
     commands.add_parser("export", help="write a spec of the wiring as it is", add_help=False)
+    commands.add_parser(
+        "conformance", help="check a server against the wiring model", add_help=False
+    )
     commands.add_parser("sim", help="run the simulated production cell", add_help=False)
     commands.add_parser(
         "certs", help="make a test PKI (CA, certificates, trust list)", add_help=False
@@ -121,6 +125,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from wired.render.export_command import export_main
 
         return export_main(args_list[1:], spec_settings=spec_settings)
+    if args_list and args_list[0] == "conformance":
+        from wired.render.conformance_command import conformance_main
+
+        return conformance_main(args_list[1:])
     if args_list and args_list[0] == "certs":
         from wired.certs import certs_main
 

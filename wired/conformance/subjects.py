@@ -1,0 +1,234 @@
+"""What the write cases act on: the server's capabilities under test and their counterparts.
+
+From the discovered server the kit picks its targets: a required capability (the primary
+one: the refusal cases use it), a provided one that can take two consumers, one that
+declares MaxWirings, each on an actor that can be rewired, unwired ones first (fewer wires
+to restore), native before prototype. For their types it plans the reference capabilities
+its own server (``wired.conformance.reference``) exposes: two good counterparts with the
+members the type is known to have, one without them, one of another type, one of the same
+direction. Pure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+from wired.contract import WIRING_TYPE_URI, Dialect, Native, Prototype
+from wired.model.cell import Actor, Capability, Server
+
+OTHER_TYPE = "urn:wired:conformance:unrelated:1"
+"""A type no server under test uses: the wrong-type counterpart has it."""
+MAX_FILL = 8
+"""The largest MaxWirings the kit fills up to test it (more: not applicable)."""
+NO_SUCH_ID = "ConformanceNoSuchCapability"
+
+
+@dataclass(frozen=True, slots=True)
+class Member:
+    """A member a capability type is seen to have: its browse name and node class."""
+
+    browse_name: str
+    node_class: str
+
+
+@dataclass(frozen=True, slots=True)
+class Remote:
+    """The remote arguments of a SetWiring: a counterpart's Id, endpoint, node and role."""
+
+    capability_id: str
+    endpoint: str
+    node_id: str
+    role: str = ""
+
+    @property
+    def values(self) -> tuple[str, str, str, str]:
+        """The four wire values in the contract's order."""
+        return (self.capability_id, self.endpoint, self.node_id, self.role)
+
+
+@dataclass(frozen=True, slots=True)
+class Target:
+    """A capability under test, with the node whose wiring method acts on it."""
+
+    capability: Capability
+    actor: Actor
+    method_object: str
+    """The Wiring capability's node (native) or the functional unit's (prototype)."""
+
+    @property
+    def native(self) -> bool:
+        """Whether it is rewired with SetWiring/ClearWiring (else SET_WIRING)."""
+        return self.capability.dialect is Dialect.NATIVE
+
+    @property
+    def set_method(self) -> str:
+        """The browse name of the method that sets a wire."""
+        return Native.SET_WIRING if self.native else Prototype.SET_WIRING
+
+    @property
+    def name(self) -> str:
+        """How a result names it."""
+        return self.capability.id
+
+
+@dataclass(frozen=True, slots=True)
+class Targets:
+    """The capabilities the write cases use (None: the server has none such)."""
+
+    required: Target | None
+    provided: Target | None
+    """A provided capability that takes two consumers (MaxWirings absent or at least 2)."""
+    limited: Target | None
+    """A provided capability with MaxWirings (at most ``MAX_FILL``)."""
+    limited_too_big: Capability | None = None
+    other_actor: Capability | None = None
+    """A capability of another actor than the primary target's, for the scope refusal."""
+
+    @property
+    def primary(self) -> Target | None:
+        """The target of the refusal cases: the required one, else the provided one."""
+        return self.required or self.provided or self.limited
+
+    def all(self) -> list[Target]:
+        """Every distinct target."""
+        seen: dict[str, Target] = {}
+        for target in (self.required, self.provided, self.limited):
+            if target is not None:
+                seen.setdefault(target.capability.node_id, target)
+        return list(seen.values())
+
+
+def _method_object(actor: Actor) -> str | None:
+    wiring = actor.wiring
+    if wiring is None:
+        return None
+    if wiring.capability_id is not None and {Native.SET_WIRING, Native.CLEAR_WIRING} <= set(
+        wiring.methods
+    ):
+        for capability in actor.capabilities:
+            if capability.id == wiring.capability_id:
+                return capability.node_id
+    return None
+
+
+def _candidates(server: Server) -> list[Target]:
+    found = []
+    for actor in server.all_actors():
+        native = _method_object(actor)
+        prototype = (
+            actor.node_id
+            if actor.wiring is not None and Prototype.SET_WIRING in actor.wiring.methods
+            else None
+        )
+        for capability in actor.capabilities:
+            if capability.type == WIRING_TYPE_URI:
+                continue
+            place = native if capability.dialect is Dialect.NATIVE else prototype
+            if place is not None:
+                found.append(Target(capability, actor, place))
+    # Native first, then the least wired: fewer wires to put back afterwards.
+    return sorted(found, key=lambda t: (not t.native, len(t.capability.wires)))
+
+
+def choose_targets(server: Server) -> Targets:
+    """The targets of the write cases on ``server``."""
+    candidates = _candidates(server)
+    required = next((t for t in candidates if not t.capability.provided), None)
+    provided = next(
+        (
+            t
+            for t in candidates
+            if t.capability.provided
+            and t.native
+            and (t.capability.max_wirings is None or t.capability.max_wirings >= 2)
+        ),
+        None,
+    )
+    limits = [t for t in candidates if t.native and t.capability.max_wirings is not None]
+    limited = next((t for t in limits if (t.capability.max_wirings or 0) <= MAX_FILL), None)
+    too_big = limits[0].capability if limits and limited is None else None
+    primary = required or provided or limited
+    other = None
+    if primary is not None:
+        others = [
+            (actor, c)
+            for actor in server.all_actors()
+            if actor.node_id != primary.actor.node_id
+            for c in actor.capabilities
+            if c.type != WIRING_TYPE_URI
+        ]
+        same = [
+            c
+            for _, c in others
+            if c.type == primary.capability.type and c.provided == primary.capability.provided
+        ]
+        pool = same or [c for _, c in others]
+        other = pool[0] if pool else None
+    return Targets(required, provided, limited, too_big, other)
+
+
+@dataclass(frozen=True, slots=True)
+class ReferenceCapability:
+    """A capability the kit's reference server exposes."""
+
+    id: str
+    type: str
+    provided: bool
+    members: tuple[Member, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class Counterparts:
+    """The reference capabilities a target needs, by the job each one does."""
+
+    good: tuple[str, ...]
+    """Ids of counterparts the target should accept, best first (at least two)."""
+    bare: str | None
+    """Same type and direction as ``good`` but none of the members (None: none known)."""
+    other_type: str
+    same_direction: str
+
+
+@dataclass(frozen=True, slots=True)
+class ReferencePlan:
+    """Everything the reference server exposes, and each target's counterparts."""
+
+    capabilities: tuple[ReferenceCapability, ...]
+    counterparts: Mapping[str, Counterparts]
+    """By the target capability's NodeId."""
+
+
+def plan_reference(
+    targets: Iterable[Target], members: Mapping[str, Sequence[Member]]
+) -> ReferencePlan:
+    """The reference capabilities for ``targets``; ``members`` by type URI, where known."""
+    made: dict[str, ReferenceCapability] = {}
+    counterparts: dict[str, Counterparts] = {}
+    types: dict[str, int] = {}
+
+    def add(capability: ReferenceCapability) -> str:
+        made.setdefault(capability.id, capability)
+        return capability.id
+
+    for target in targets:
+        kind = target.capability.type
+        number = types.setdefault(kind, len(types) + 1)
+        provided = not target.capability.provided
+        known = tuple(members.get(kind, ()))
+        side = "Provider" if provided else "Consumer"
+        count = 2
+        if target.capability.provided and target.capability.max_wirings is not None:
+            count = max(count, target.capability.max_wirings + 1)
+        good = tuple(
+            add(ReferenceCapability(f"Conf{number}{side}{i}", kind, provided, known))
+            for i in range(1, count + 1)
+        )
+        bare = None
+        if known and provided:  # members are resolved by the required end only
+            bare = add(ReferenceCapability(f"Conf{number}{side}Bare", kind, provided))
+        other_side = "Provider" if not provided else "Consumer"
+        other = add(ReferenceCapability(f"ConfOther{side}", OTHER_TYPE, provided))
+        same = add(ReferenceCapability(f"Conf{number}{other_side}1", kind, not provided, known))
+        counterparts[target.capability.node_id] = Counterparts(good, bare, other, same)
+    return ReferencePlan(tuple(made.values()), counterparts)
