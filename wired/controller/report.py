@@ -227,6 +227,9 @@ class Reporter:
 
     def _snapshot(self, report: PassReport, desired: Desired) -> StateSnapshot:
         observed = report.actual
+        up: dict[str, bool] = {}
+        for server in report.cell.servers:  # indexed once: not a scan per server
+            up[server.endpoint] = up.get(server.endpoint, False) or server.reachable
         drift_counts: dict[str, int] = {}
         for drift in report.plan.drift:
             drift_counts[str(drift.kind)] = drift_counts.get(str(drift.kind), 0) + 1
@@ -254,10 +257,7 @@ class Reporter:
             }
         )
         return StateSnapshot(
-            servers_up={
-                name: any(s.endpoint == ep and s.reachable for s in report.cell.servers)
-                for name, ep in desired.endpoints.items()
-            },
+            servers_up={name: up.get(ep, False) for name, ep in desired.endpoints.items()},
             drift=drift_counts,
             wires={
                 "desired": len(wanted),

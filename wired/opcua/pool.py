@@ -25,6 +25,11 @@ from wired.opcua.settings import ConnectionSettings
 
 PUBLISHING_INTERVAL_MS = 50
 """How often a server may report model changes: the floor of the repair latency."""
+WATCHDOG_INTERVAL = 5.0
+"""Seconds between asyncua's probes of a quiet session (a Read of ServerState). A closed
+connection is seen at once without it; the probe finds one that died silently (a cable
+pulled). asyncua's default, 1 s, costs a Read per second per server: 1,000 a second on a
+plant of 1,000 machines, the daemon's whole idle CPU."""
 RECONNECT_BASE = 0.5
 RECONNECT_CAP = 30.0
 RECENT = 120.0
@@ -124,7 +129,9 @@ class SessionPool:
 
     async def _connect(self, name: str) -> None:
         link = self._links[name]
-        client = Client(link.endpoint, timeout=self.timeout(name))
+        client = Client(
+            link.endpoint, timeout=self.timeout(name), watchdog_intervall=WATCHDOG_INTERVAL
+        )
         client.session_timeout = SESSION_TIMEOUT_MS
         try:
             await configure(client, self.settings(name))
