@@ -87,3 +87,20 @@ async def test_unreachable_server_is_reported_not_raised() -> None:
     assert not report.reachable
     assert report.error
     assert report.results == ()
+
+
+async def test_simulated_turntable_passes_every_case_that_applies() -> None:
+    """A wired.sim turntable (an SDK server) fails nothing, with the cell's stations as remotes."""
+    from wired.sim.cell import start_cell
+
+    async with start_cell() as cell:
+        ids = [m.id for m in cell.topology.machines]
+        turntable = next(m.id for m in cell.topology.machines if m.kind.value == "turntable")
+        remotes = [cell.endpoint(m) for m in ids if m != turntable]
+        report = await run_conformance(
+            cell.endpoint(turntable), RunOptions(write=True, remotes=remotes)
+        )
+    assert report.failures == ()
+    assert report.verdict_of(Cases.MAX_WIRINGS_ENFORCED.id) is Verdict.PASS
+    assert report.verdict_of(Cases.REFUSE_MISSING_MEMBER.id) is Verdict.PASS
+    assert report.restored is True

@@ -39,12 +39,11 @@ def render_table(reports: Sequence[Report]) -> str:
             lines.append(f"  not tested: {report.error}")
             blocks.append("\n".join(lines))
             continue
-        width = max((len(r.case.id) for r in report.results), default=0)
-        for result in report.results:
-            subject = f" [{result.subject}]" if result.subject else ""
-            detail = _detail(result)
-            line = f"  {_MARK[result.verdict]}  {result.case.id:<{width}}{subject}"
-            lines.append(f"{line}  {detail}".rstrip())
+        labels = [f"{r.case.id} [{r.subject}]" if r.subject else r.case.id for r in report.results]
+        width = max((len(label) for label in labels), default=0)
+        for result, label in zip(report.results, labels, strict=True):
+            line = f"  {_MARK[result.verdict]}  {label:<{width}}  {_detail(result)}"
+            lines.append(line.rstrip())
         lines += [f"  note: {note}" for note in report.notes]
         if report.restored is not None:
             state = "restored" if report.restored else "NOT RESTORED"
