@@ -87,6 +87,18 @@ async def test_set_wiring_records_lists_and_tells_the_subsystem() -> None:
             assert (await grip.read_browse_name()).Name == "Grip"
 
 
+async def test_setting_the_same_wire_again_changes_nothing() -> None:
+    """A second identical SetWiring answers Good, lists the one wire, and neither tells the
+    subsystem nor stores anything again (no model change for the daemon to re-browse)."""
+    async with gripper_server() as gripper, robot_server() as robot, Client(robot.url) as client:
+        assert status_name(await wire_gripper(client, robot, gripper, role="Default")) == "Good"
+        assert status_name(await wire_gripper(client, robot, gripper, role="Default")) == "Good"
+        assert len(await listed_wires(client, robot.gripper_client.node_id)) == 1
+        assert len(robot.changes) == 1
+        assert status_name(await wire_gripper(client, robot, gripper, role="Other")) == "Good"
+        assert len(robot.changes) == 2  # a different role is a change
+
+
 async def test_set_wiring_on_required_replaces_the_previous_wire() -> None:
     """A second SetWiring on a required capability replaces its wire rather than adding one."""
     async with (

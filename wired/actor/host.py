@@ -427,6 +427,15 @@ class ActorHost:
                     0,
                 )
             remote = await self.checker.check(capability.local, wire)
+            same = capability.wires.get(wire.key)
+            unchanged = (
+                same is not None
+                and same.wire == wire
+                and same.remote is not None
+                and (not capability.single_wire or len(capability.wires) == 1)
+            )
+            if unchanged:
+                return  # idempotent: nothing stored again, no model change announced
             active = ActiveWire(wire, remote)
             if capability.single_wire:
                 wires = {wire.key: active}
