@@ -11,7 +11,7 @@ from wired.contract import WIRING_TYPE_URI, Dialect
 from wired.model.actual import Actual, Facts, Remote, Rewire, actual_from_cell, remember
 from wired.model.cell import Actor, Capability, Cell, ListedWire, Server, Summary, WiringEndpoint
 from wired.model.desired import Desired, DesiredWire, Ref
-from wired.model.plan import REPAIRABLE, Action, DriftKind, Op, apply, capacity, plan
+from wired.model.plan import REPAIRABLE, Action, DriftKind, Op, apply, apply_all, capacity, plan
 
 SYNC = "urn:test:sync"
 OTHER = "urn:test:other"
@@ -686,3 +686,21 @@ def test_each_make_is_the_first_pending_one_that_fits(s: Scenario) -> None:
             assert fitting[0].target == x.target, f"{x.describe()} out of order"
             del pending[x.target]
         a = apply(a, x)
+
+
+@settings(max_examples=200, deadline=None)
+@given(scenarios(), st.booleans())
+def test_applying_all_at_once_is_applying_one_by_one(s: Scenario, indexed: bool) -> None:
+    """``apply_all`` (one draft of the wiring) lists, counts and compares as the calls
+    applied one after another, whether or not the indexes were built before."""
+    if indexed:
+        s.actual.consumers(Ref("s0", "P0"))
+    actions = plan(s.desired, s.actual).actions
+    one_by_one = s.actual
+    for action in actions:
+        one_by_one = apply(one_by_one, action)
+    at_once = apply_all(s.actual, actions)
+    assert at_once == one_by_one
+    assert list(at_once.wires) == list(one_by_one.wires)
+    for ref in s.actual.capabilities:
+        assert at_once.consumers(ref) == one_by_one.consumers(ref) == fresh(at_once).consumers(ref)

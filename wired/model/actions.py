@@ -13,7 +13,7 @@ import heapq
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
 
-from wired.model.actual import Actual, Remote, Rewire
+from wired.model.actual import Actual, Draft, Remote, Rewire, Wiring
 from wired.model.desired import Desired, Ref
 from wired.model.resolution import Unresolved
 
@@ -107,7 +107,7 @@ class Plan:
         return bool(self.actions)
 
 
-def capacity(desired: Desired, actual: Actual, provider: Ref) -> int | None:
+def capacity(desired: Desired, actual: Wiring, provider: Ref) -> int | None:
     """How many consumers ``provider`` may have (None: unlimited)."""
     override = desired.max_consumers.get(provider)
     if override is not None:
@@ -116,7 +116,7 @@ def capacity(desired: Desired, actual: Actual, provider: Ref) -> int | None:
     return facts.max_wirings if facts else None
 
 
-def room_for(desired: Desired, actual: Actual, action: Action) -> bool:
+def room_for(desired: Desired, actual: Wiring, action: Action) -> bool:
     """Whether ``action`` keeps its provider within capacity: a SET of a required capability
     to a provider that has room for it, or uses it already; any other call."""
     if action.op is not Op.SET or action.remote is None:
@@ -140,24 +140,30 @@ def name_of(actual: Actual, remote: Remote) -> str:
 
 def apply(actual: Actual, action: Action) -> Actual:
     """The wiring after ``action`` succeeds, in the pure model (for tests and dry runs)."""
+    return actual.with_wires(action.target, wires_after(actual, action))
+
+
+def wires_after(actual: Wiring, action: Action) -> tuple[Remote, ...]:
+    """What ``action``'s target lists once the call succeeds."""
     listed = actual.listed(action.target)
     facts = actual.capabilities.get(action.target)
     if action.op is Op.SET and action.remote is not None:
         if facts is not None and facts.provided:
             kept = tuple(r for r in listed if r.address != action.remote.address)
-            return actual.with_wires(action.target, (*kept, action.remote))
-        return actual.with_wires(action.target, (action.remote,))
+            return (*kept, action.remote)
+        return (action.remote,)
     if action.remote is None:
-        return actual.with_wires(action.target, ())
+        return ()
     address = action.remote.address
-    return actual.with_wires(action.target, tuple(r for r in listed if r.address != address))
+    return tuple(r for r in listed if r.address != address)
 
 
 def apply_all(actual: Actual, actions: Iterable[Action]) -> Actual:
-    """The wiring after every one of ``actions`` succeeds, in order (each costs its change)."""
+    """The wiring after every one of ``actions`` succeeds, in order (it costs the changes)."""
+    draft = Draft(actual)
     for action in actions:
-        actual = apply(actual, action)
-    return actual
+        draft.set_wires(action.target, wires_after(draft, action))
+    return draft.to_actual()
 
 
 class Makes:
@@ -170,9 +176,10 @@ class Makes:
     providers can start to fit: those are looked at again, nothing else.
     """
 
-    def __init__(self, desired: Desired, model: Actual, pending: list[Action]) -> None:
+    def __init__(self, desired: Desired, model: Draft, pending: list[Action]) -> None:
         self.desired = desired
         self.model = model
+        """The wiring as the calls taken so far leave it."""
         self.pending = pending
         self.alive = [True] * len(pending)
         self.left = len(pending)
@@ -241,16 +248,11 @@ class Makes:
         return self.pending[i]
 
     def _apply(self, action: Action) -> None:
-        before = self.model
-        self.model = after = apply(before, action)
-        changed = {
-            p
-            for p in map(
-                after.resolve, (*before.listed(action.target), *after.listed(action.target))
-            )
-            if p is not None
-        }
-        for provider in changed:
+        model, target = self.model, action.target
+        before = model.listed(target)
+        model.set_wires(target, wires_after(model, action))
+        ends = (*before, *model.listed(target))
+        for provider in {p for p in map(model.resolve, ends) if p is not None}:
             for j in self.waiting.get(provider, ()):
-                if self.alive[j] and room_for(self.desired, after, self.pending[j]):
+                if self.alive[j] and room_for(self.desired, model, self.pending[j]):
                     heapq.heappush(self.ready, j)

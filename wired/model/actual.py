@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import TypeVar
+from typing import Protocol, TypeVar
 
 from wired.contract import Dialect, Native, Prototype
 from wired.model.addressing import canonical_node_id, normalise_endpoint, normalise_node_id
@@ -188,6 +188,82 @@ class Actual:
         return view
 
 
+class Wiring(Protocol):
+    """What a test of room and a model of calls read: an ``Actual``, or a ``Draft`` of one."""
+
+    @property
+    def capabilities(self) -> Mapping[Ref, Facts]: ...
+
+    def listed(self, ref: Ref) -> tuple[Remote, ...]: ...
+
+    def resolve(self, remote: Remote) -> Ref | None: ...
+
+    def consumers(self, provider: Ref) -> frozenset[Ref]: ...
+
+
+class Draft:
+    """The wiring of an ``Actual`` changed in place, for one owner that makes many changes
+    in a row and keeps no state in between (the planner ordering its calls): each change
+    costs O(1) and its consumers, whatever the size of the cell. The ``Actual`` is not
+    changed."""
+
+    def __init__(self, actual: Actual) -> None:
+        self._actual = actual
+        self._wires: dict[Ref, tuple[Remote, ...]] = {}
+        self._users: dict[Ref, frozenset[Ref]] = {}
+
+    @property
+    def capabilities(self) -> Mapping[Ref, Facts]:
+        """The capabilities of the ``Actual`` (a draft changes wires only)."""
+        return self._actual.capabilities
+
+    def listed(self, ref: Ref) -> tuple[Remote, ...]:
+        """The wires ``ref`` lists now."""
+        if ref in self._wires:
+            return self._wires[ref]
+        return self._actual.listed(ref)
+
+    def resolve(self, remote: Remote) -> Ref | None:
+        """As ``Actual.resolve``."""
+        return self._actual.resolve(remote)
+
+    def consumers(self, provider: Ref) -> frozenset[Ref]:
+        """The required capabilities listing ``provider`` now."""
+        if provider in self._users:
+            return self._users[provider]
+        return self._actual.consumers(provider)
+
+    def set_wires(self, ref: Ref, wires: tuple[Remote, ...]) -> None:
+        """``ref`` lists ``wires`` from now on."""
+        facts = self.capabilities.get(ref)
+        if facts is not None and not facts.provided:
+            before = {p for p in map(self.resolve, self.listed(ref)) if p is not None}
+            after = {p for p in map(self.resolve, wires) if p is not None}
+            for provider in before - after:
+                self._users[provider] = self.consumers(provider) - {ref}
+            for provider in after - before:
+                self._users[provider] = self.consumers(provider) | {ref}
+        self._wires[ref] = wires
+
+    def to_actual(self) -> Actual:
+        """An ``Actual`` with the draft's changes (it costs the changes, not the cell)."""
+        actual = self._actual
+        if not self._wires:
+            return actual
+        changed = Actual(
+            actual.capabilities,
+            _updated_many(actual.wires, self._wires),
+            actual.down,
+            actual.remembered,
+        )
+        known = actual.__dict__
+        if "_by_address" in known:
+            changed.__dict__["_by_address"] = known["_by_address"]
+        if "_consumers" in known:
+            changed.__dict__["_consumers"] = _updated_many(known["_consumers"], self._users)
+        return changed
+
+
 class Overlay(Mapping[K, V]):
     """An unchanging map with a few changes laid over it: a persistent map for ``Actual``.
 
@@ -238,6 +314,18 @@ class Overlay(Mapping[K, V]):
 
 _FOLD_AT = 16
 """Changes an ``Overlay`` keeps unfolded whatever the size of its base."""
+
+
+def _updated_many(mapping: Mapping[K, V], changes: Mapping[K, V]) -> Mapping[K, V]:
+    if not changes:
+        return mapping
+    if isinstance(mapping, Overlay):
+        base, changes = mapping._base, {**mapping._changes, **changes}
+    else:
+        base = mapping
+    if len(changes) > _FOLD_AT and len(changes) ** 2 > len(base):
+        return Overlay({**base, **changes}, {})
+    return Overlay(base, dict(changes), sum(1 for key in changes if key not in base))
 
 
 def _updated(mapping: Mapping[K, V], key: K, value: V) -> Mapping[K, V]:

@@ -42,8 +42,9 @@ from wired.model.actions import (
     capacity,
     name_of,
     room_for,
+    wires_after,
 )
-from wired.model.actual import Actual, Facts, Remote
+from wired.model.actual import Actual, Draft, Facts, Remote
 from wired.model.desired import Desired, DesiredWire, Ref
 from wired.model.resolution import Unresolved, frozen, unresolved
 
@@ -492,10 +493,14 @@ class _Planner:
         The next make is always the first pending one (in ``_key`` order) that fits. Which
         ones fit changes only where a call changed a provider's consumers, so only the
         makes waiting for those providers are looked at again: a plan of n calls costs
-        about n log n, not n squared (``wired.model.actions.Makes``).
+        about n log n, not n squared (``wired.model.actions.Makes``), on a ``Draft`` of
+        the wiring that each call changes in place.
         """
         ordered = sorted(self.clears, key=_key)
-        makes = Makes(self.desired, apply_all(self.actual, ordered), sorted(self.sets, key=_key))
+        model = Draft(self.actual)
+        for action in ordered:
+            model.set_wires(action.target, wires_after(model, action))
+        makes = Makes(self.desired, model, sorted(self.sets, key=_key))
         dropped: set[Ref] = set()
         while makes.left:
             ready = makes.next_ready()
