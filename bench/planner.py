@@ -12,7 +12,9 @@ For each size: ``actual_from_cell``; ``plan`` of commissioning from zero (nothin
 ``judge`` and ``advise`` of that plan; ``plan`` of the converged cell; and the incremental
 case, one turntable side's wire removed in the converged cell, planned for the whole cell
 and for its component only (``wired.model.keys``: the index is built once per cell, the
-component's plan is what a repair costs). Each figure is the median of repeated runs.
+component's plan is what a repair costs). Each figure is the best of repeated runs (at
+least 3, for about a second), garbage collection on, the discovered cell alive as in the
+daemon.
 Ratios are against a baseline measured in the same run: the one-copy lab cell (8 servers),
 per server, so that 1.0 means "linear in the cell" whatever the machine's speed.
 """
@@ -21,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import statistics
 import time
 from collections.abc import Callable
 
@@ -134,8 +135,9 @@ def lab_cells(copies: int) -> tuple[Desired, Cell]:
     )
 
 
-def median_ms(run: Callable[[], object], *, budget: float = 1.0, at_least: int = 3) -> float:
-    """The median wall time of ``run`` in ms, over ``budget`` seconds and ``at_least`` runs."""
+def best_ms(run: Callable[[], object], *, budget: float = 1.0, at_least: int = 3) -> float:
+    """The least wall time of ``run`` in ms, over ``budget`` seconds and ``at_least`` runs:
+    on a shared machine, the run the other processes disturbed least."""
     samples: list[float] = []
     started = time.perf_counter()
     while len(samples) < at_least or (
@@ -144,7 +146,7 @@ def median_ms(run: Callable[[], object], *, budget: float = 1.0, at_least: int =
         t = time.perf_counter()
         run()
         samples.append(time.perf_counter() - t)
-    return statistics.median(samples) * 1000
+    return min(samples) * 1000
 
 
 def fresh(actual: Actual) -> Actual:
@@ -166,26 +168,26 @@ def converge(desired: Desired, actual: Actual) -> Actual:
 def measure(copies: int, keys: bool) -> dict[str, float]:
     desired, cell = lab_cells(copies)
     row: dict[str, float] = {"servers": len(cell.servers)}
-    row["actual_from_cell"] = median_ms(lambda: actual_from_cell(cell, desired))
+    row["actual_from_cell"] = best_ms(lambda: actual_from_cell(cell, desired))
     zero = actual_from_cell(cell, desired)
-    row["plan"] = median_ms(lambda: plan(desired, fresh(zero)))
+    row["plan"] = best_ms(lambda: plan(desired, fresh(zero)))
     commissioning = plan(desired, zero)
     row["actions"] = len(commissioning.actions)
-    row["judge"] = median_ms(lambda: judge(desired, zero, commissioning))
-    row["advise"] = median_ms(lambda: advise(desired, zero, commissioning))
+    row["judge"] = best_ms(lambda: judge(desired, zero, commissioning))
+    row["advise"] = best_ms(lambda: advise(desired, zero, commissioning))
     converged = converge(desired, zero)
-    row["plan_converged"] = median_ms(lambda: plan(desired, fresh(converged)))
+    row["plan_converged"] = best_ms(lambda: plan(desired, fresh(converged)))
     broken_ref = Ref(f"c{copies // 2:04d}-turntable1", "NORTH_CLIENT")
     broken = fresh(converged.with_wires(broken_ref, ()))
-    row["incremental_whole"] = median_ms(lambda: plan(desired, fresh(broken)))
+    row["incremental_whole"] = best_ms(lambda: plan(desired, fresh(broken)))
     if keys:
         from wired.model.keys import component_index, plan_component
 
-        row["component_index"] = median_ms(lambda: component_index(desired, fresh(broken)))
+        row["component_index"] = best_ms(lambda: component_index(desired, fresh(broken)))
         index = component_index(desired, broken)
         refs = index.of(broken_ref)
         row["component_size"] = len(refs)
-        row["incremental_component"] = median_ms(
+        row["incremental_component"] = best_ms(
             lambda: plan_component(desired, broken, refs, context=index.context)
         )
     return row

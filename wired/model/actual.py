@@ -268,7 +268,7 @@ class Overlay(Mapping[K, V]):
     """An unchanging map with a few changes laid over it: a persistent map for ``Actual``.
 
     ``updated`` copies only the changes; when they grow past the square root of the map
-    they are folded into a new base, so an update costs O(sqrt(n)) at worst, amortised.
+    they are folded into a plain map, so an update costs O(sqrt(n)) at worst, amortised.
     Iteration is in the order ``{**base, **changes}`` would give.
     """
 
@@ -303,11 +303,11 @@ class Overlay(Mapping[K, V]):
     def __repr__(self) -> str:
         return repr(dict(self.items()))
 
-    def updated(self, key: K, value: V) -> Overlay[K, V]:
-        """A copy with ``key`` mapped to ``value``."""
+    def updated(self, key: K, value: V) -> Mapping[K, V]:
+        """A copy with ``key`` mapped to ``value`` (a plain map when the changes are folded)."""
         changes = {**self._changes, key: value}
         if len(changes) > _FOLD_AT and len(changes) ** 2 > len(self._base):
-            return Overlay({**self._base, **changes}, {})
+            return {**self._base, **changes}
         added = self._added + (key not in self._changes and key not in self._base)
         return Overlay(self._base, changes, added)
 
@@ -324,7 +324,7 @@ def _updated_many(mapping: Mapping[K, V], changes: Mapping[K, V]) -> Mapping[K, 
     else:
         base = mapping
     if len(changes) > _FOLD_AT and len(changes) ** 2 > len(base):
-        return Overlay({**base, **changes}, {})
+        return {**base, **changes}
     return Overlay(base, dict(changes), sum(1 for key in changes if key not in base))
 
 
