@@ -1,7 +1,8 @@
 # The paper's lab cell ("Factory in a Box", section VI): two turntables side by side,
 # turntable1's EAST side facing turntable2's WEST side, and six machines on the free sides.
 # The layout is the physical truth; wires are not in this file (the cell starts unwired).
-# Ports are used only with fixed ports (`--ports fixed`); tests use ephemeral ports.
+# `wired sim` listens on these ports (those of config/factory-in-a-box.yaml); tests and a
+# second cell on one machine ask for `--ports ephemeral`, and the OS picks.
 name: factory-in-a-box
 host: 127.0.0.1
 

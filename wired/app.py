@@ -37,7 +37,7 @@ from wired.model.desired import Desired
 from wired.model.plan import Action, DriftKind, plan
 from wired.model.verdict import judge
 from wired.observability.events import EventLog
-from wired.observability.http import ControlServer
+from wired.observability.http import CannotListen, ControlServer
 from wired.observability.logging import configure_logging, get_logger
 from wired.observability.metrics import Metrics
 from wired.observability.sdnotify import Notifier
@@ -377,7 +377,16 @@ class RunOptions:
 
 
 async def run_daemon(options: RunOptions) -> int:
-    """``wired run``: the daemon, until SIGTERM or SIGINT (a second one forces)."""
+    """``wired run``: the daemon, until SIGTERM or SIGINT (a second one forces).
+
+    1, with one line on stderr, when the spec file cannot be read or the port cannot be
+    bound: a start-up mistake is said, not logged as a traceback. (A spec that can be read
+    but does not validate is reported and waited on: it can be fixed while the daemon runs.)
+    """
+    unreadable = _unreadable(options.spec_path)
+    if unreadable is not None:
+        print(f"wired run: {unreadable}", file=sys.stderr)
+        return EXIT_ERROR
     configure_logging(
         json={"json": True, "console": False}.get(options.log_format or ""), level=options.log_level
     )
@@ -437,7 +446,11 @@ async def run_daemon(options: RunOptions) -> int:
         host=options.host,
         port=options.port,
     )
-    await control.start()
+    try:
+        await control.start()
+    except CannotListen as exc:
+        print(f"wired run: {exc} (another wired run? choose one with --port)", file=sys.stderr)
+        return EXIT_ERROR
     events.emit(
         "daemon.started",
         key="daemon",
@@ -464,7 +477,17 @@ async def run_daemon(options: RunOptions) -> int:
         for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
             loop.remove_signal_handler(sig)
         await control.stop()
+        events.emit("daemon.stopped", key="daemon")
     return EXIT_OK
+
+
+def _unreadable(path: Path) -> str | None:
+    """Why the spec file cannot be read (missing, a folder, no permission); None if it can."""
+    try:
+        with path.open("rb"):
+            return None
+    except OSError as exc:
+        return f"cannot read the spec {path}: {exc.strerror or exc}"
 
 
 class _LazyEdges:

@@ -65,11 +65,29 @@ def parser() -> argparse.ArgumentParser:
 
     run = commands.add_parser("run", help="the reconciliation daemon")
     run.add_argument("spec", type=Path)
-    run.add_argument("--host", default="127.0.0.1", help="address of /metrics, /status, /healthz")
-    run.add_argument("--port", type=int, default=DEFAULT_PORT)
+    run.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address of /metrics, /status, /healthz (default: %(default)s)",
+    )
+    run.add_argument(
+        "--port",
+        type=int,
+        default=DEFAULT_PORT,
+        help="port of /metrics, /status, /healthz; 0: one the OS picks (default: %(default)s)",
+    )
     run.add_argument("--dry-run", action="store_true", help="observe and report; call nothing")
-    run.add_argument("--log-format", choices=["json", "console"], default=None)
-    run.add_argument("--log-level", default="info")
+    run.add_argument(
+        "--log-format",
+        choices=["json", "console"],
+        default=None,
+        help="json for machines, console for people (default: console if stderr is a terminal)",
+    )
+    run.add_argument(
+        "--log-level",
+        default="info",
+        help="debug, info, warning or error (default: %(default)s)",
+    )
     run.add_argument(
         "--no-events",
         action="store_true",
@@ -84,8 +102,12 @@ def parser() -> argparse.ArgumentParser:
     )
 
     status = commands.add_parser("status", help="ask a running daemon for its status")
-    status.add_argument("--url", default=f"http://127.0.0.1:{DEFAULT_PORT}")
-    status.add_argument("--json", action="store_true")
+    status.add_argument(
+        "--url",
+        default=f"http://127.0.0.1:{DEFAULT_PORT}",
+        help="where the daemon answers (default: %(default)s)",
+    )
+    status.add_argument("--json", action="store_true", help="print the status document as JSON")
 
     commands.add_parser("discover", help="recover a cell's architecture", add_help=False)
     commands.add_parser("export", help="write a spec of the wiring as it is", add_help=False)

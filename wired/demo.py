@@ -9,6 +9,7 @@
    stops production there), while the other plotters go on.
 4. The wire is put back in the file: the daemon rewires it and plotter2 produces again.
 A summary follows and the demo exits (``--keep-running`` leaves cell and daemon up).
+When the cell cannot start (a port of 4840-4847 in use), one line says so and it exits 1.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from pathlib import Path
 from typing import TextIO
 
 from wired.sim.cell import Cell, start_cell
+from wired.sim.cli import cannot_listen
 
 SPEC = Path(__file__).resolve().parent.parent / "config" / "factory-in-a-box.yaml"
 PLOTTER2_WIRE = "  - {required: turntable1/SOUTH_CLIENT, provided: plotter2/SyncServer}\n"
@@ -43,8 +45,10 @@ async def run_demo(*, keep_running: bool = False, out: TextIO | None = None) -> 
         say(f"{SPEC} no longer has the line the demo edits: {PLOTTER2_WIRE.strip()}")
         return 1
     ok = True
+    up = False
     try:
         async with start_cell(ports="fixed", state_dir=workdir / "state") as cell:
+            up = True
             say("The simulated cell is up: 8 machines, each its own OPC UA server, and no wires.")
             await asyncio.sleep(2.0)
             say.production(cell, "after 2 s without wires")
@@ -102,8 +106,16 @@ async def run_demo(*, keep_running: bool = False, out: TextIO | None = None) -> 
                     await asyncio.Event().wait()
             finally:
                 await _stop(daemon)
+    except* OSError as errors:
+        if up:
+            raise
+        why = cannot_listen(errors)
+        print(f"wired demo: {why} (a wired sim or another demo running?)", file=sys.stderr)
+        ok = False
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
+    if not up:
+        return 1
     say("Demo complete." if ok else "Demo FAILED: a step did not show what it should (see above).")
     return 0 if ok else 1
 

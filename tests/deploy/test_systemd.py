@@ -1,4 +1,5 @@
-"""deploy/systemd/wired.service: systemd's own checks, its hardening, and sd_notify for real."""
+"""deploy/systemd: systemd's own checks of wired.service and wired@.service, their hardening,
+and sd_notify for real."""
 
 from __future__ import annotations
 
@@ -16,6 +17,9 @@ from tests.deploy.live import DEPLOY, REPO, WIRED, running_daemon, tool
 from wired.cli import parser
 
 UNIT = DEPLOY / "systemd" / "wired.service"
+TEMPLATE = DEPLOY / "systemd" / "wired@.service"
+PER_CELL = {"Description", "ExecStart", "StateDirectory", "CacheDirectory", "SyslogIdentifier"}
+"""What the template sets per cell; everything else is wired.service's."""
 INSTALLED_WIRED = "/opt/wired/bin/wired"
 SYSTEMD_ANALYZE = tool("systemd-analyze")
 needs_systemd = pytest.mark.skipif(
@@ -39,16 +43,16 @@ def unit_entries(text: str) -> list[tuple[str, str, str]]:
     return entries
 
 
-def values(key: str, section: str = "Service") -> list[str]:
+def values(key: str, section: str = "Service", *, unit: Path = UNIT) -> list[str]:
     """Every value ``key`` has in ``section`` of the unit."""
-    return [v for s, k, v in unit_entries(UNIT.read_text()) if s == section and k == key]
+    return [v for s, k, v in unit_entries(unit.read_text()) if s == section and k == key]
 
 
-def runnable_copy(directory: Path) -> Path:
+def runnable_copy(directory: Path, unit: Path = UNIT) -> Path:
     """The unit with ExecStart pointing at this checkout's wired, so verify finds the binary."""
-    text = UNIT.read_text()
+    text = unit.read_text()
     assert INSTALLED_WIRED in text
-    copy = directory / "wired.service"
+    copy = directory / unit.name
     copy.write_text(text.replace(INSTALLED_WIRED, WIRED))
     return copy
 
@@ -66,6 +70,53 @@ def test_unit_passes_systemd_analyze_verify(tmp_path: Path) -> None:
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "wired.service" not in result.stdout + result.stderr
+
+
+@needs_systemd
+def test_template_passes_systemd_analyze_verify_for_an_instance(tmp_path: Path) -> None:
+    """`systemd-analyze verify wired@cell-a.service` accepts the template, with no complaint."""
+    assert SYSTEMD_ANALYZE is not None
+    runnable_copy(tmp_path, TEMPLATE)
+    result = subprocess.run(
+        [SYSTEMD_ANALYZE, "verify", str(tmp_path / "wired@cell-a.service")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "wired@" not in result.stdout + result.stderr
+
+
+def test_template_gives_each_cell_its_spec_port_state_and_user() -> None:
+    """wired@CELL runs /etc/wired/CELL.yaml on WIRED_PORT from CELL.env, state in wired/CELL."""
+    assert values("EnvironmentFile", unit=TEMPLATE) == ["/etc/wired/%i.env"]  # required: no "-"
+    assert values("StateDirectory", unit=TEMPLATE) == ["wired/%i"]
+    assert values("User", unit=TEMPLATE) == ["wired-%i"]  # not one dynamic user for all cells
+    [exec_start] = values("ExecStart", unit=TEMPLATE)
+    program, *argv = shlex.split(exec_start.replace("${WIRED_PORT}", "9465"))
+    assert program == INSTALLED_WIRED
+    args = parser().parse_args(argv)
+    assert (args.command, str(args.spec), args.host, args.port, str(args.state_dir)) == (
+        "run",
+        "/etc/wired/%i.yaml",
+        "127.0.0.1",
+        9465,
+        "/var/lib/wired/%i",
+    )
+
+
+def test_template_is_the_unit_but_for_the_cell() -> None:
+    """Every setting of wired.service is in the template, but those it makes per cell."""
+    template = set(unit_entries(TEMPLATE.read_text()))
+    missing = [
+        entry
+        for entry in unit_entries(UNIT.read_text())
+        if entry not in template
+        and entry[1] not in PER_CELL
+        and not entry[2].startswith("XDG_CACHE_HOME=")
+    ]
+    assert missing == []
 
 
 @needs_systemd

@@ -201,6 +201,8 @@ async def test_wired_sim_runs_the_secured_cell_from_the_command_line(tmp_path: P
         [
             wired,
             "sim",
+            "--ports",
+            "ephemeral",
             "--pki",
             str(tmp_path / "pki"),
             "--password-file",

@@ -103,7 +103,7 @@ def test_status_shows_counts_machines_and_side_wires() -> None:
 
 
 def test_command_line_parsing() -> None:
-    """Options map to fields; ports default to ephemeral; a bad duration is a usage error."""
+    """Options map to fields; ports default to none asked; a bad duration is a usage error."""
     options = parse(["cell.yaml", "--ports", "fixed", "--wire", "--duration", "5"])
     assert (str(options.topology), options.ports, options.wire, options.duration) == (
         "cell.yaml",
@@ -111,7 +111,7 @@ def test_command_line_parsing() -> None:
         True,
         5.0,
     )
-    assert parse([]).ports == "ephemeral"
+    assert parse([]).ports is None  # the topology decides (tests/unit/test_sim_cli.py)
     with pytest.raises(SystemExit) as caught:
         parse(["--duration", "-1"])
     assert caught.value.code == 2

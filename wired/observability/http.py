@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import os
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -78,6 +79,21 @@ def parse_head(head: bytes) -> tuple[str, str]:
     return match["method"], target.split("?", 1)[0]
 
 
+class CannotListen(OSError):
+    """The control server could not bind its address: which one, and the system's reason."""
+
+    def __init__(self, host: str, port: int, cause: OSError) -> None:
+        reason = cause.strerror or str(cause)
+        if cause.errno and reason.startswith("error while attempting"):  # asyncio's wording
+            reason = os.strerror(cause.errno)  # names the address again: just the reason
+        super().__init__(cause.errno, f"cannot listen on {host}:{port}: {reason}")
+        self.host = host
+        self.port = port
+
+    def __str__(self) -> str:
+        return str(self.strerror)
+
+
 class ControlServer:
     """The daemon's HTTP endpoint for Prometheus, probes and a human-readable status."""
 
@@ -117,12 +133,15 @@ class ControlServer:
         return port
 
     async def start(self) -> None:
-        """Listen on host:port; returns once the socket is bound."""
+        """Listen on host:port; returns once the socket is bound (CannotListen if it cannot)."""
         if self._server is not None:
             raise RuntimeError("the control server is already started")
-        self._server = await asyncio.start_server(
-            self._handle, self._host, self._requested_port, limit=MAX_HEAD_BYTES
-        )
+        try:
+            self._server = await asyncio.start_server(
+                self._handle, self._host, self._requested_port, limit=MAX_HEAD_BYTES
+            )
+        except OSError as exc:  # in use, not an address of this host, no permission
+            raise CannotListen(self._host, self._requested_port, exc) from None
 
     async def stop(self) -> None:
         """Stop listening and close the connections still open."""

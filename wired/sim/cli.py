@@ -2,8 +2,14 @@
 
     python -m wired.sim [TOPOLOGY] [--ports fixed|ephemeral] [--wire] [--duration SECONDS]
 
+Ports are the topology's own when it gives every machine one (the shipped cell: 4840-4847,
+the ports ``config/factory-in-a-box.yaml`` names), so ``wired run`` on the shipped spec
+finds the cell; ``--ports ephemeral`` lets the OS pick. ``--wire`` wires what the shipped
+spec says, providers' listings included, so that ``wired plan`` then has nothing to do.
+
 The first Ctrl-C (or SIGTERM) stops the cell cleanly (all servers closed at once); a
 second one stops waiting for the goodbyes. ``main`` parses; ``run`` is the program.
+A start-up failure (a port in use, a file that cannot be read) is one line and exit 1.
 """
 
 from __future__ import annotations
@@ -11,10 +17,14 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import gc
 import logging
+import os
+import re
 import signal
 import sys
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
@@ -22,11 +32,15 @@ from typing import TextIO
 from wired.actor import Account, UserDirectory, hash_password
 from wired.actor.pki import Pki
 from wired.contract import WIRING_ROLE
-from wired.sim.cell import PortMode, start_cell
+from wired.sim.cell import Cell, PortMode, start_cell
+from wired.sim.plan import PlannedWire
 from wired.sim.security import CellSecurity
 from wired.sim.status import render
 from wired.sim.topology import Topology, TopologyError, default_topology_path, load_topology
-from wired.sim.wiring import apply_plan
+from wired.sim.wiring import WiringResult, apply_plan
+
+_ADDRESS = re.compile(r"\('(?P<host>[^']*)', (?P<port>\d+)\)")
+"""The address in asyncio's bind error: ``... bind on address ('127.0.0.1', 4840): ...``."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -34,7 +48,8 @@ class Options:
     """What the command line asked for."""
 
     topology: Path
-    ports: PortMode
+    ports: PortMode | None
+    """None: the topology's ports when it gives every machine one, else ephemeral."""
     wire: bool
     duration: float | None
     interval: float
@@ -45,53 +60,70 @@ class Options:
     password_file: Path | None = None
 
 
-def parse(argv: list[str] | None = None) -> Options:
-    """Parse the command line (argparse exits with status 2 on a usage error)."""
-    parser = argparse.ArgumentParser(
+def parser() -> argparse.ArgumentParser:
+    """The argument parser of ``wired sim`` (every default in its help)."""
+    command = argparse.ArgumentParser(
         prog="wired sim", description="Run the simulated production cell on this machine."
     )
-    parser.add_argument(
+    command.add_argument(
         "topology",
         nargs="?",
         type=Path,
         default=default_topology_path(),
         help="topology YAML (default: the paper's cell, config/topology-factory-in-a-box.yaml)",
     )
-    parser.add_argument(
+    command.add_argument(
         "--ports",
         choices=["ephemeral", "fixed"],
-        default="ephemeral",
-        help="ports the OS picks (default) or the topology's fixed ports",
+        default=None,
+        help="the topology's fixed ports, or ports the OS picks (default: fixed when the"
+        " topology gives every machine a port, as the shipped one does, else ephemeral)",
     )
-    parser.add_argument(
-        "--wire", action="store_true", help="wire the cell correctly at start (SetWiring)"
+    command.add_argument(
+        "--wire",
+        action="store_true",
+        help="wire every turntable side to what faces it at start, providers' listings"
+        " included (for the shipped cell: what config/factory-in-a-box.yaml says)",
     )
-    parser.add_argument(
-        "--duration", type=_positive, default=None, help="exit after this many seconds"
+    command.add_argument(
+        "--duration",
+        type=_positive,
+        default=None,
+        help="exit after this many seconds (default: run until Ctrl-C)",
     )
-    parser.add_argument(
-        "--interval", type=_positive, default=2.0, help="seconds between status prints"
+    command.add_argument(
+        "--interval",
+        type=_positive,
+        default=2.0,
+        help="seconds between status prints (default: %(default)s)",
     )
-    parser.add_argument(
+    command.add_argument(
         "--state-dir", type=Path, default=None, help="keep wirings here (default: temporary)"
     )
-    parser.add_argument("-v", "--verbose", action="store_true", help="log the simulator's events")
-    parser.add_argument(
+    command.add_argument("-v", "--verbose", action="store_true", help="log the simulator's events")
+    command.add_argument(
         "--pki",
         type=Path,
         default=None,
         help="secure the cell with this PKI (made by `wired certs DIR --names <machines>`)",
     )
-    parser.add_argument(
-        "--wiring-user", default="wired", help="with --pki: the user allowed to rewire"
+    command.add_argument(
+        "--wiring-user",
+        default="wired",
+        help="with --pki: the user allowed to rewire (default: %(default)s)",
     )
-    parser.add_argument(
+    command.add_argument(
         "--password-file",
         type=Path,
         default=None,
         help="with --pki: the wiring user's password (first line); without, nobody may rewire",
     )
-    args = parser.parse_args(argv)
+    return command
+
+
+def parse(argv: list[str] | None = None) -> Options:
+    """Parse the command line (argparse exits with status 2 on a usage error)."""
+    args = parser().parse_args(argv)
     return Options(
         topology=args.topology,
         ports=args.ports,
@@ -122,6 +154,19 @@ def main(argv: list[str] | None = None) -> int:
         return asyncio.run(run(options))
     except (asyncio.CancelledError, KeyboardInterrupt):  # a second signal: no goodbyes
         return 130
+    finally:
+        leave_to_the_os()
+
+
+def leave_to_the_os() -> None:
+    """Let the process exit without collecting the garbage of a stopped cell.
+
+    Every machine's server holds an OPC UA address space, about 200,000 objects in cycles
+    for the shipped cell; the interpreter's collections at exit took 0.3-1.9 s after the
+    cell had stopped in 0.05 s. Frozen objects are left out of those collections: the OS
+    frees the memory at once.
+    """
+    gc.freeze()
 
 
 async def run(options: Options, *, out: TextIO = sys.stdout) -> int:
@@ -131,16 +176,49 @@ async def run(options: Options, *, out: TextIO = sys.stdout) -> int:
     except TopologyError as exc:
         print(f"wired sim: {exc}", file=sys.stderr)
         return 1
+    try:
+        security = _security(options)
+    except OSError as exc:
+        print(f"wired sim: cannot read {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 1
     stop = asyncio.Event()
     _install_signals(stop)
     failed = False
     try:
-        await _serve(topology, options, stop, out)
+        await _serve(topology, options, security, stop, out)
     except* OSError as errors:  # e.g. a fixed port already in use
-        for error in _leaves(errors):
-            print(f"wired sim: {error}", file=sys.stderr)
+        hint = "" if ports_of(options, topology) == "ephemeral" else " (--ports ephemeral?)"
+        print(f"wired sim: {cannot_listen(errors)}{hint}", file=sys.stderr)
         failed = True
     return 1 if failed else 0
+
+
+def ports_of(options: Options, topology: Topology) -> PortMode:
+    """The ports asked for; without ``--ports``, fixed when every machine has a port."""
+    if options.ports is not None:
+        return options.ports
+    return "fixed" if all(m.port is not None for m in topology.machines) else "ephemeral"
+
+
+def cannot_listen(errors: BaseExceptionGroup[OSError]) -> str:
+    """One line for the machines that could not start: the addresses, then the reason.
+
+    ``cannot listen on 127.0.0.1:4840, 127.0.0.1:4841: Address already in use`` rather
+    than a traceback (or a line) per machine.
+    """
+    by_reason: dict[str, list[str]] = {}
+    for error in _leaves(errors):
+        match = _ADDRESS.search(str(error))
+        if match is None or not isinstance(error, OSError) or not error.errno:
+            by_reason.setdefault(str(error), [])
+            continue
+        address = f"{match['host']}:{match['port']}"
+        by_reason.setdefault(os.strerror(error.errno), []).append(address)
+    parts = [
+        f"cannot listen on {', '.join(addresses)}: {reason}" if addresses else reason
+        for reason, addresses in by_reason.items()
+    ]
+    return "; ".join(parts)
 
 
 def _security(options: Options) -> CellSecurity | None:
@@ -156,22 +234,28 @@ def _security(options: Options) -> CellSecurity | None:
     return CellSecurity(Pki(options.pki), users=UserDirectory(accounts))
 
 
-async def _serve(topology: Topology, options: Options, stop: asyncio.Event, out: TextIO) -> None:
+async def _serve(
+    topology: Topology,
+    options: Options,
+    security: CellSecurity | None,
+    stop: asyncio.Event,
+    out: TextIO,
+) -> None:
     began = time.monotonic()
-    security = _security(options)
     async with start_cell(
-        topology, ports=options.ports, state_dir=options.state_dir, security=security
+        topology,
+        ports=ports_of(options, topology),
+        state_dir=options.state_dir,
+        security=security,
     ) as cell:
         up = time.monotonic() - began
         print(f"{topology.name}: {len(cell.machines)} machines up in {up:.2f}s", file=out)
         for machine_id in cell.machines:
             print(f"  {machine_id:<12} {cell.endpoint(machine_id)}", file=out)
         if options.wire:
-            results = await apply_plan(cell)
-            failed = [r for r in results if not r.ok]
-            print(f"wired {len(results) - len(failed)} of {len(results)} wires", file=out)
-            for result in failed:
-                print(f"  {result.planned}: {result.status}", file=out)
+            wires, listings = await wire_as_specified(cell)
+            for line in wiring_report(wires, listings):
+                print(line, file=out)
         started = time.monotonic()
         while not stop.is_set():
             print(render(cell.view(), elapsed=time.monotonic() - started), file=out, flush=True)
@@ -185,6 +269,42 @@ async def _serve(topology: Topology, options: Options, stop: asyncio.Event, out:
                     await stop.wait()
         stopping = time.monotonic()
     print(f"stopped in {time.monotonic() - stopping:.2f}s", file=out)
+
+
+def provider_listings(cell: Cell, plan: Iterable[PlannedWire]) -> list[PlannedWire]:
+    """The providers' listings of ``plan``: each provider with a Wiring endpoint lists its
+    consumer, as ``wired apply`` makes it list it.
+
+    In the shipped cell that is each turntable's ``<SIDE>_SERVER`` facing the other turntable
+    (stations and plotters have no Wiring endpoint): without the listing, ``wired plan`` on
+    ``config/factory-in-a-box.yaml`` still wants two calls after ``--wire``.
+    """
+    return [
+        PlannedWire(p.remote_machine, p.remote_capability_id, p.turntable, p.local_capability_id)
+        for p in plan
+        if "Wiring" in cell.machines[p.remote_machine].capabilities
+    ]
+
+
+async def wire_as_specified(cell: Cell) -> tuple[list[WiringResult], list[WiringResult]]:
+    """Wire ``cell`` as its spec says: the consumers' wires, then the providers' listings."""
+    plan = cell.plan()
+    wires = await apply_plan(cell, plan)
+    if not all(result.ok for result in wires):
+        return wires, []  # a listing of a wire that failed would be a dangling one
+    return wires, await apply_plan(cell, provider_listings(cell, plan))
+
+
+def wiring_report(wires: list[WiringResult], listings: list[WiringResult]) -> list[str]:
+    """What ``--wire`` did: how many wires and listings were set, and each failure."""
+    wired = sum(1 for result in wires if result.ok)
+    head = f"wired {wired} of {len(wires)} wires"
+    if listings:
+        listed = sum(1 for result in listings if result.ok)
+        head += f"; {listed} of {len(listings)} providers list their consumer"
+    return [head] + [
+        f"  {result.planned}: {result.status}" for result in (*wires, *listings) if not result.ok
+    ]
 
 
 def _install_signals(stop: asyncio.Event) -> None:
