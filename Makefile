@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint typecheck layers unit clean bench-sdk bench-discovery bench-daemon bench-fleet
+.PHONY: install demo test lint typecheck layers unit clean bench-sdk bench-discovery bench-daemon bench-fleet bench-planner
 
 install: $(STAMP)
 
@@ -44,6 +44,9 @@ bench-daemon: install
 
 bench-fleet: install
 	PYTHONPATH=. $(BIN)/python bench/fleet.py
+
+bench-planner: install
+	PYTHONPATH=. $(BIN)/python bench/planner.py
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache
