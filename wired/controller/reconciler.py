@@ -22,11 +22,12 @@ import structlog
 from wired.controller.memory import MemoryStore
 from wired.controller.queue import Hold, WorkQueue
 from wired.controller.throttle import Throttle
+from wired.model.actions import room_for
 from wired.model.actual import Actual, actual_from_cell, remember
 from wired.model.batches import batches
 from wired.model.cell import Cell
 from wired.model.desired import Desired
-from wired.model.plan import Action, Op, Plan, apply, capacity, plan
+from wired.model.plan import Action, Op, Plan, apply, plan
 from wired.opcua.actuator import Outcome
 
 
@@ -237,7 +238,7 @@ class Reconciler:
             return Step(action, hold=hold)
         if dry_run:
             return Step(action, hold=Hold("DryRun", "dry run: nothing is called"))
-        if not _room(desired, model, action):
+        if not room_for(desired, model, action):
             return Step(action, hold=Hold("WaitingForRoom", "its provider is not free yet"))
         if self.throttle is not None and not self.throttle.take(action.target.server):
             message = f"server {action.target.server} had its share of calls this minute"
@@ -272,21 +273,6 @@ def _memory(model: Actual, steps: list[Step]) -> Actual:
         if action.remote.address not in {r.address for r in listed}:
             model = model.with_wires(action.target, (*listed, action.remote))
     return model
-
-
-def _room(desired: Desired, model: Actual, action: Action) -> bool:
-    """Whether a SetWiring on a required capability keeps its provider within capacity."""
-    if action.op is not Op.SET or action.remote is None:
-        return True
-    facts = model.capabilities.get(action.target)
-    if facts is None or facts.provided:
-        return True
-    provider = model.resolve(action.remote)
-    if provider is None:
-        return True
-    limit = capacity(desired, model, provider)
-    users = model.consumers(provider)
-    return limit is None or action.target in users or len(users) < limit
 
 
 NO_EFFECT_STREAK = 2
