@@ -1,82 +1,72 @@
-"""Serve /metrics, /healthz, /readyz and /status over a minimal HTTP/1.1 server on asyncio.
+"""The daemon's HTTP port on aiohttp: /metrics, /healthz, /readyz, /status, /api, and more routes.
 
-Four read-only routes do not justify a web framework as a dependency. The server reads one
-bounded request head, answers, and closes the connection (``Connection: close``), so there is
-no keep-alive, no body and no chunking to get wrong. Whatever a client sends, the worst it
-gets is a 4xx; the server keeps serving the next connection.
+The hand-written HTTP/1.1 server this replaces answered four read-only routes; the operator's
+page (``wired.web``) needs a body on some requests, a stream of updates and static assets, so
+the port runs on aiohttp (why aiohttp: ``docs/operations.md``, "The page"). This module owns
+the server and the routes every daemon has; ``routes=`` adds others (the page's), each with a
+one-line summary that ``/api`` lists for machines.
+
+Rules it keeps: a failing callable is a 500 and serving goes on; a path outside the routes is
+404 ``no route PATH``; a request body over ``MAX_BODY_BYTES`` is 413 before a handler runs;
+a busy port is one ``CannotListen`` naming the address and the system's reason. Nothing here
+blocks the event loop: every handler computes from what the daemon already holds.
 """
 
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import json
+import logging
 import os
-import re
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from http import HTTPStatus
+from collections.abc import Awaitable, Callable, Mapping, Sequence
+from dataclasses import dataclass
 
+from aiohttp import web
 from prometheus_client import CollectorRegistry
-from prometheus_client.exposition import CONTENT_TYPE_LATEST, generate_latest
+from prometheus_client.exposition import CONTENT_TYPE_LATEST, choose_encoder, generate_latest
 from structlog.typing import FilteringBoundLogger
 
-# A request head (request line and headers) larger than this is refused: our routes take no
-# parameters, so a few KiB is generous.
-MAX_HEAD_BYTES = 8192
-# Time a client gets to send its request head, so a slow or idle one cannot hold a connection.
-READ_TIMEOUT_SECONDS = 5.0
-# After answering, what the client still sends (a body, the rest of an oversized head) is read
-# and dropped for a moment before closing: closing a socket with unread input makes the kernel
-# send a reset, which can destroy the response before the client has read it.
-LINGER_SECONDS = 1.0
-LINGER_BYTES = 64 * 1024
-TEXT = "text/plain; charset=utf-8"
-ALLOWED = ("GET", "HEAD")
-REQUEST_LINE = re.compile(r"(?P<method>[!#$%&'*+\-.^_`|~0-9A-Za-z]+) (?P<target>\S+) HTTP/1\.[01]")
+# A request body larger than this is refused (413): the only bodies are the page's edit
+# requests, a few hundred bytes of JSON.
+MAX_BODY_BYTES = 64 * 1024
+# aiohttp's own bounds on a request head: a request line or a header beyond this is a 400.
+MAX_LINE_BYTES = 8190
+# How long stop() waits for handlers still running (a page's update stream ends at once).
+SHUTDOWN_SECONDS = 1.0
+TEXT = "text/plain"
+
+# aiohttp logs every malformed request it answers 400 (a port scan, a TLS hello) as an ERROR
+# with a traceback. The client got its answer; the daemon's log is for the cell. Our own
+# handlers' failures are logged as http.handler_failed.
+PROTOCOL_LOG = logging.getLogger("wired.http.protocol")
+PROTOCOL_LOG.setLevel(logging.CRITICAL)
+
+Handler = Callable[[web.Request], Awaitable[web.StreamResponse]]
+STOPPING: web.AppKey[asyncio.Event] = web.AppKey("stopping", asyncio.Event)
+"""Set when the server stops: long-lived handlers (event streams) end on it."""
 
 
 @dataclass(frozen=True, slots=True)
-class Response:
-    """What to answer: status, content type and body (left out for HEAD)."""
+class Route:
+    """One route of the port: method, path, handler, and what it is for (listed by /api)."""
 
-    status: HTTPStatus
-    body: bytes = b""
-    content_type: str = TEXT
-    headers: Mapping[str, str] = field(default_factory=dict)
+    method: str
+    path: str
+    handler: Handler
+    summary: str
 
 
-def _text(status: HTTPStatus, text: str) -> Response:
+def text(status: int, body: str, *, headers: Mapping[str, str] | None = None) -> web.Response:
     """A plain-text response with a trailing newline."""
-    return Response(status, f"{text}\n".encode())
+    return web.Response(
+        status=status, text=f"{body}\n", content_type=TEXT, headers=dict(headers or {})
+    )
 
 
-class BadRequest(Exception):
-    """The request head is not HTTP/1.x we understand; answered with ``status``."""
-
-    def __init__(self, status: HTTPStatus, reason: str) -> None:
-        super().__init__(reason)
-        self.status = status
-
-
-def parse_head(head: bytes) -> tuple[str, str]:
-    """The method and path of a request head, or BadRequest."""
-    try:
-        text = head.decode("ascii")
-    except UnicodeDecodeError:
-        raise BadRequest(HTTPStatus.BAD_REQUEST, "request head is not ASCII") from None
-    request_line, *headers = text.removesuffix("\r\n\r\n").split("\r\n")
-    match = REQUEST_LINE.fullmatch(request_line)
-    if match is None:
-        raise BadRequest(HTTPStatus.BAD_REQUEST, "malformed request line")
-    for header in headers:
-        name, colon, _ = header.partition(":")
-        if not colon or not name or name != name.strip():
-            raise BadRequest(HTTPStatus.BAD_REQUEST, "malformed header")
-    target = match["target"]
-    if not target.startswith("/"):
-        raise BadRequest(HTTPStatus.BAD_REQUEST, "only paths are accepted as request targets")
-    return match["method"], target.split("?", 1)[0]
+def json_response(document: object, *, status: int = 200) -> web.Response:
+    """``document`` as pretty JSON (sorted keys, indent 2); unknown types as strings."""
+    body = json.dumps(document, sort_keys=True, indent=2, default=str) + "\n"
+    return web.Response(status=status, body=body.encode(), content_type="application/json")
 
 
 class CannotListen(OSError):
@@ -95,7 +85,7 @@ class CannotListen(OSError):
 
 
 class ControlServer:
-    """The daemon's HTTP endpoint for Prometheus, probes and a human-readable status."""
+    """The daemon's HTTP endpoint for Prometheus, probes, status, and the routes given."""
 
     def __init__(
         self,
@@ -107,6 +97,7 @@ class ControlServer:
         host: str = "127.0.0.1",
         port: int = 9464,
         log: FilteringBoundLogger | None = None,
+        routes: Sequence[Route] = (),
     ) -> None:
         self._registry = registry
         self._health = health
@@ -115,136 +106,124 @@ class ControlServer:
         self._host = host
         self._requested_port = port
         self._log = log
-        self._server: asyncio.Server | None = None
-        self._connections: set[asyncio.Task[object]] = set()
-        self._routes: dict[str, Callable[[], Response]] = {
-            "/metrics": self._metrics,
-            "/healthz": self._healthz,
-            "/readyz": self._readyz,
-            "/status": self._status_json,
-        }
+        self._runner: web.AppRunner | None = None
+        self._port = 0
+        self.routes: tuple[Route, ...] = (
+            Route("GET", "/metrics", self._metrics, "Prometheus exposition of the registry"),
+            Route("GET", "/healthz", self._healthz, "200 while the loop is alive, 503 if not"),
+            Route("GET", "/readyz", self._readyz, "200 once a spec is held and reconciled"),
+            Route("GET", "/status", self._status_json, "the status document (conditions)"),
+            Route("GET", "/api", self._index, "this list of routes, as JSON"),
+            *routes,
+        )
+
+    @property
+    def host(self) -> str:
+        """The address the server listens on."""
+        return self._host
 
     @property
     def port(self) -> int:
         """The port the server listens on (the one the OS picked when asked for port 0)."""
-        if self._server is None or not self._server.sockets:
+        if self._runner is None:
             raise RuntimeError("the control server is not started")
-        port: int = self._server.sockets[0].getsockname()[1]
-        return port
+        return self._port
+
+    def application(self) -> web.Application:
+        """The aiohttp application of these routes (tests drive it without a socket)."""
+        app = web.Application(client_max_size=MAX_BODY_BYTES, middlewares=[self._guard])
+        app[STOPPING] = asyncio.Event()
+
+        async def stopping(app: web.Application) -> None:
+            app[STOPPING].set()
+
+        app.on_shutdown.append(stopping)
+        for route in self.routes:
+            if route.method == "GET":
+                app.router.add_get(route.path, route.handler)
+            else:
+                app.router.add_route(route.method, route.path, route.handler)
+        return app
 
     async def start(self) -> None:
         """Listen on host:port; returns once the socket is bound (CannotListen if it cannot)."""
-        if self._server is not None:
+        if self._runner is not None:
             raise RuntimeError("the control server is already started")
+        runner = web.AppRunner(
+            self.application(),
+            access_log=None,
+            logger=PROTOCOL_LOG,
+            shutdown_timeout=SHUTDOWN_SECONDS,
+            max_line_size=MAX_LINE_BYTES,
+            max_field_size=MAX_LINE_BYTES,
+        )
+        await runner.setup()
+        site = web.TCPSite(runner, self._host, self._requested_port, reuse_address=True)
         try:
-            self._server = await asyncio.start_server(
-                self._handle, self._host, self._requested_port, limit=MAX_HEAD_BYTES
-            )
+            await site.start()
         except OSError as exc:  # in use, not an address of this host, no permission
+            await runner.cleanup()
             raise CannotListen(self._host, self._requested_port, exc) from None
+        self._runner = runner
+        self._port = int(runner.addresses[0][1])
 
     async def stop(self) -> None:
-        """Stop listening and close the connections still open."""
-        server, self._server = self._server, None
-        if server is None:
-            return
-        server.close()
-        # close() only stops accepting; a client that connected and sent nothing would hold
-        # its handler until READ_TIMEOUT_SECONDS, so handlers still running are cancelled.
-        for task in list(self._connections):
-            task.cancel()
-        await server.wait_closed()
+        """Stop listening, end the streams and close the connections still open."""
+        runner, self._runner = self._runner, None
+        if runner is not None:
+            await runner.cleanup()
 
-    async def _handle(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        """Answer one request on a fresh connection, then close it."""
-        task = asyncio.current_task()
-        if task is not None:
-            self._connections.add(task)
+    @web.middleware
+    async def _guard(self, request: web.Request, handler: Handler) -> web.StreamResponse:
+        """Bodies over the limit are 413, unknown paths 404, a failing handler 500."""
+        length = request.content_length
+        if length is not None and length > MAX_BODY_BYTES:
+            return text(413, f"request body over {MAX_BODY_BYTES} bytes")
         try:
-            response, method = await self._respond(reader)
-            await self._send(writer, response, head_only=method == "HEAD")
-            await self._linger(reader, writer)
-        except (ConnectionError, asyncio.IncompleteReadError):
-            pass  # the client went away: nobody to answer
-        finally:
-            self._connections.discard(task)
-            writer.close()
-            with contextlib.suppress(ConnectionError):
-                await writer.wait_closed()
-
-    async def _respond(self, reader: asyncio.StreamReader) -> tuple[Response, str]:
-        """Read the request head and produce the response and the method it answers."""
-        try:
-            async with asyncio.timeout(READ_TIMEOUT_SECONDS):
-                head = await reader.readuntil(b"\r\n\r\n")
-            method, path = parse_head(head)
-        except TimeoutError:
-            return _text(HTTPStatus.REQUEST_TIMEOUT, "request head not received in time"), ""
-        except asyncio.LimitOverrunError:
-            return _text(HTTPStatus.REQUEST_HEADER_FIELDS_TOO_LARGE, "request head too large"), ""
-        except asyncio.IncompleteReadError as incomplete:
-            if not incomplete.partial:
-                raise  # a connection opened and closed without a request
-            return _text(HTTPStatus.BAD_REQUEST, "incomplete request head"), ""
-        except BadRequest as bad:
-            return _text(bad.status, str(bad)), ""
-        if method not in ALLOWED:
-            allow = {"Allow": ", ".join(ALLOWED)}
-            text = f"{method} not allowed\n".encode()
-            return Response(HTTPStatus.METHOD_NOT_ALLOWED, text, headers=allow), method
-        route = self._routes.get(path)
-        if route is None:
-            return _text(HTTPStatus.NOT_FOUND, f"no route {path}"), method
-        try:
-            return route(), method
+            return await handler(request)
+        except web.HTTPNotFound:
+            return text(404, f"no route {request.path}")
+        except web.HTTPMethodNotAllowed as refused:
+            allow = {"Allow": refused.headers.get("Allow", "")}
+            return text(405, f"{request.method} not allowed", headers=allow)
+        except web.HTTPRequestEntityTooLarge:
+            return text(413, f"request body over {MAX_BODY_BYTES} bytes")
+        except (web.HTTPException, ConnectionError):
+            raise
         except Exception:  # a failing callable must not take the endpoint down with it
             if self._log is not None:
-                self._log.exception("http.handler_failed", path=path)
-            return _text(HTTPStatus.INTERNAL_SERVER_ERROR, "internal error"), method
+                self._log.exception("http.handler_failed", path=request.path)
+            return text(500, "internal error")
 
-    @staticmethod
-    async def _send(writer: asyncio.StreamWriter, response: Response, *, head_only: bool) -> None:
-        """Write the status line, headers and (unless HEAD) the body."""
-        lines = [
-            f"HTTP/1.1 {response.status.value} {response.status.phrase}",
-            f"Content-Type: {response.content_type}",
-            f"Content-Length: {len(response.body)}",
-            "Connection: close",
-            *(f"{name}: {value}" for name, value in response.headers.items()),
-        ]
-        writer.write(("\r\n".join(lines) + "\r\n\r\n").encode("latin-1"))
-        if not head_only:
-            writer.write(response.body)
-        await writer.drain()
+    async def _metrics(self, request: web.Request) -> web.Response:
+        """The exposition of the registry: the text format, or OpenMetrics when asked for."""
+        accept = request.headers.get("Accept", "")
+        if "application/openmetrics-text" in accept:
+            encoder, content_type = choose_encoder(accept)
+            return web.Response(
+                body=encoder(self._registry), headers={"Content-Type": content_type}
+            )
+        body = generate_latest(self._registry)
+        return web.Response(body=body, headers={"Content-Type": CONTENT_TYPE_LATEST})
 
-    @staticmethod
-    async def _linger(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        """Say we are done sending, then drop what the client still sends, for a bounded time."""
-        if writer.can_write_eof():
-            writer.write_eof()
-        dropped = 0
-        with contextlib.suppress(TimeoutError):
-            async with asyncio.timeout(LINGER_SECONDS):
-                while dropped < LINGER_BYTES and (chunk := await reader.read(4096)):
-                    dropped += len(chunk)
-
-    def _metrics(self) -> Response:
-        """The exposition of the registry in the Prometheus text format."""
-        return Response(HTTPStatus.OK, generate_latest(self._registry), CONTENT_TYPE_LATEST)
-
-    def _healthz(self) -> Response:
+    async def _healthz(self, request: web.Request) -> web.Response:
         """200 while the daemon's loop is alive, 503 when it is stuck or dead."""
-        if self._health():
-            return _text(HTTPStatus.OK, "ok")
-        return _text(HTTPStatus.SERVICE_UNAVAILABLE, "unhealthy")
+        return text(200, "ok") if self._health() else text(503, "unhealthy")
 
-    def _readyz(self) -> Response:
+    async def _readyz(self, request: web.Request) -> web.Response:
         """200 once the daemon has a spec and has reconciled, 503 before."""
-        if self._ready():
-            return _text(HTTPStatus.OK, "ready")
-        return _text(HTTPStatus.SERVICE_UNAVAILABLE, "not ready")
+        return text(200, "ready") if self._ready() else text(503, "not ready")
 
-    def _status_json(self) -> Response:
+    async def _status_json(self, request: web.Request) -> web.Response:
         """The daemon's status as pretty JSON (sorted keys); unknown types as strings."""
-        body = json.dumps(self._status(), sort_keys=True, indent=2, default=str) + "\n"
-        return Response(HTTPStatus.OK, body.encode(), "application/json")
+        return json_response(self._status())
+
+    async def _index(self, request: web.Request) -> web.Response:
+        """Every route with its method and summary."""
+        return json_response(
+            {
+                "routes": [
+                    {"method": r.method, "path": r.path, "summary": r.summary} for r in self.routes
+                ]
+            }
+        )
