@@ -6,9 +6,10 @@ import pytest
 
 from wired.sim.plan import PlannedWire, correct_wiring
 from wired.sim.protocol import Leg, Pallet, Side
-from wired.sim.routing import Layout, next_plotter, route
+from wired.sim.routing import Layout, WiredSide, next_plotter, onward_route, route, wired_layout
 from wired.sim.scale import replicate
 from wired.sim.topology import default_topology_path, load_topology, pallet_routes_of
+from wired.sim.transport import Network, Transport
 
 N, E, S, W = Side.NORTH, Side.EAST, Side.SOUTH, Side.WEST
 
@@ -95,3 +96,80 @@ def test_replicas_have_distinct_ids_and_port_blocks(default: object) -> None:
     assert ports == list(range(10000, 10016))
     assert two.plotter_order[0] == "c001-plotter1"
     assert replicate(default, 1)[0].machines[0].port is None  # type: ignore[arg-type]
+
+
+def _wired(*pairs: tuple[str, Side, str, str]) -> list[WiredSide]:
+    return [WiredSide(*pair) for pair in pairs]
+
+
+DEFAULT_WIRES = _wired(
+    ("turntable1", W, "input1", "SyncServer"),
+    ("turntable1", N, "plotter1", "SyncServer"),
+    ("turntable1", S, "plotter2", "SyncServer"),
+    ("turntable1", E, "turntable2", "WEST_SERVER"),
+    ("turntable2", N, "plotter3", "SyncServer"),
+    ("turntable2", E, "output1", "SyncServer"),
+)
+OCCUPIED = frozenset(f"{t}/{s.value}" for t in ("turntable1", "turntable2") for s in (N, E, S, W))
+TURNTABLES = frozenset({"turntable1", "turntable2"})
+
+
+def test_wired_layout_places_machines_where_their_wires_lead() -> None:
+    """A side leads to what its wire names; one wire of a link serves both directions."""
+    layout = wired_layout(DEFAULT_WIRES, turntables=TURNTABLES, occupied=OCCUPIED)
+    assert layout.places["plotter2"] == ("turntable1", S)
+    assert "plotter4" not in layout.places  # nobody wired it
+    assert layout.links[("turntable2", W)] == ("turntable1", E)
+
+
+def test_a_side_where_nothing_stands_routes_nowhere() -> None:
+    """A wire from a side whose presence sensor sees nothing there is not a way."""
+    occupied = OCCUPIED - {"turntable1/SOUTH"}
+    layout = wired_layout(DEFAULT_WIRES, turntables=TURNTABLES, occupied=occupied)
+    assert "plotter2" not in layout.places
+
+
+def test_onward_route_follows_the_wires_not_the_file() -> None:
+    """plotter2 wired at turntable2/SOUTH instead: the route to it crosses both turntables."""
+    wires = [w for w in DEFAULT_WIRES if w.remote_machine != "plotter2"]
+    wires.append(WiredSide("turntable2", S, "plotter2", "SyncServer"))
+    layout = wired_layout(wires, turntables=TURNTABLES, occupied=OCCUPIED)
+    assert onward_route(layout, ("turntable1", W), "plotter2", ["output1"]) == (
+        Leg("turntable1", W, E),
+        Leg("turntable2", W, S),
+        Leg("turntable2", S, E),
+    )
+    with pytest.raises(ValueError, match="no wired way to plotter4"):
+        onward_route(layout, ("turntable1", W), "plotter4", ["output1"])
+
+
+def _transport(wires: list[WiredSide]) -> Transport:
+    network = Network(
+        wired=wires,
+        turntables=TURNTABLES,
+        occupied=OCCUPIED,
+        plotters=["plotter1", "plotter2", "plotter3", "plotter4"],
+        outputs=["output1"],
+    )
+    return Transport(lambda: network)
+
+
+def test_an_unwired_plotter_gets_no_work() -> None:
+    """Only plotters with a wired way there and back are reachable from the input station."""
+    transport = _transport(DEFAULT_WIRES)
+    assert transport.reachable("input1") == ["plotter1", "plotter2", "plotter3"]
+    assert transport.plan("input1", "plotter4") is None
+
+
+def test_a_pallet_whose_plotter_is_out_of_reach_goes_to_the_next_one() -> None:
+    """At a turntable an undrawn pallet for an unwired plotter is routed to the next plotter."""
+    transport = _transport(DEFAULT_WIRES)
+    pallet = Pallet("input1-00001", "plotter4", ())
+    routed = transport.onward("turntable1", W, pallet)
+    assert routed is not None
+    assert (routed.plotter, routed.leg) == ("plotter1", 0)
+    assert routed.next_exit("turntable1", W) is N
+    drawn = Pallet("input1-00002", "plotter2", (), drawn=True)
+    back = transport.onward("turntable1", S, drawn)
+    assert back is not None
+    assert back.route == (Leg("turntable1", S, E), Leg("turntable2", W, E))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import tempfile
 import time
 from collections.abc import AsyncIterator, Callable
@@ -21,14 +22,14 @@ from pathlib import Path
 from typing import Literal
 
 from wired.actor import Wire
-from wired.sim import faults
+from wired.sim import changes, faults
 from wired.sim.incidents import Incident, IncidentKind, IncidentLog
 from wired.sim.machine import Machine
 from wired.sim.physics import Physics
 from wired.sim.plan import PlannedWire, correct_wiring
 from wired.sim.plotter import Plotter
-from wired.sim.protocol import SYNC_SERVER_ID, Leg, Side
-from wired.sim.routing import Layout
+from wired.sim.protocol import SYNC_SERVER_ID, Side, sync_type_uri
+from wired.sim.routing import Layout, WiredSide
 from wired.sim.runner import Runner, ServerFactory
 from wired.sim.security import CellSecurity
 from wired.sim.sides import SideWorker
@@ -40,9 +41,12 @@ from wired.sim.topology import (
     Topology,
     default_topology_path,
     load_topology,
-    pallet_routes_of,
 )
+from wired.sim.topology import Machine as TopologyMachine
+from wired.sim.transport import Network, Transport
 from wired.sim.turntable import Turntable
+
+log = logging.getLogger(__name__)
 
 PortMode = Literal["ephemeral", "fixed"]
 
@@ -61,6 +65,17 @@ class Counters:
     """Blank pallets that reached an output station."""
     finished_per_plotter: dict[str, int]
     started_per_plotter: dict[str, int]
+    scrapped: int = 0
+    """Pallets taken out of the cell with a machine that held them (each with a reason)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Scrapped:
+    """A pallet taken out of the cell: never silently lost."""
+
+    pallet: str
+    machine: str
+    reason: str
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,44 +107,84 @@ class Cell:
         self.incident_log = IncidentLog()
         self.machines: dict[str, Machine] = {}
         self.runners: dict[str, Runner] = {}
+        self.scrapped: list[Scrapped] = []
         self._group: asyncio.TaskGroup | None = None
-        routes = pallet_routes_of(topology)
+        self._state_dir, self._ports, self._proxies = state_dir, ports, proxies
+        self._factory = factory
+        self._changing = asyncio.Lock()
+        self.transport = Transport(self._network)
         for spec in topology.machines:
-            machine = self._machine(spec.id, spec.kind, routes)
-            if ports == "fixed" and spec.port is None:
-                raise ValueError(f"{spec.id} has no port in the topology (needed for fixed ports)")
-            self.machines[spec.id] = machine
-            self.runners[spec.id] = Runner(
-                machine,
-                host=topology.host,
-                port=spec.port if ports == "fixed" and spec.port is not None else 0,
-                state_dir=state_dir / spec.id,
-                proxy=proxies,
-                factory=factory,
-                check_timeout=topology.timing.call_timeout,
-                security=security.machine(spec.id) if security else None,
-            )
+            self._install(spec)
 
-    def _machine(
-        self, machine_id: str, kind: Kind, routes: dict[tuple[str, str], tuple[Leg, ...]]
-    ) -> Machine:
+    def _install(self, spec: TopologyMachine) -> None:
+        """Build a machine of the topology and its runner (not started)."""
+        if self._ports == "fixed" and spec.port is None:
+            raise ValueError(f"{spec.id} has no port in the topology (needed for fixed ports)")
+        machine = self._machine(spec.id, spec.kind)
+        machine.sync_type = sync_type_uri(spec.sync)
+        self.machines[spec.id] = machine
+        self.runners[spec.id] = Runner(
+            machine,
+            host=self.topology.host,
+            port=spec.port if self._ports == "fixed" and spec.port is not None else 0,
+            state_dir=self._state_dir / spec.id,
+            proxy=self._proxies,
+            factory=self._factory,
+            check_timeout=self.topology.timing.call_timeout,
+            security=self.security.machine(spec.id) if self.security else None,
+        )
+
+    def _machine(self, machine_id: str, kind: Kind) -> Machine:
         timing, physics, incidents = self.topology.timing, self.physics, self.incident_log
         if kind is Kind.INPUT_STATION:
-            order = self.topology.plotter_order
             return InputStation(
                 machine_id=machine_id,
                 timing=timing,
                 physics=physics,
                 incidents=incidents,
-                routes={plotter: routes[(machine_id, plotter)] for plotter in order},
-                order=order,
+                transport=self.transport,
+                order=self.topology.plotter_order,
             )
-        made: type[Plotter | Turntable | OutputStation] = OutputStation
-        if kind is Kind.PLOTTER:
-            made = Plotter
-        elif kind is Kind.TURNTABLE:
-            made = Turntable
+        if kind is Kind.TURNTABLE:
+            return Turntable(
+                machine_id=machine_id,
+                timing=timing,
+                physics=physics,
+                incidents=incidents,
+                transport=self.transport,
+            )
+        made: type[Plotter | OutputStation] = Plotter if kind is Kind.PLOTTER else OutputStation
         return made(machine_id=machine_id, timing=timing, physics=physics, incidents=incidents)
+
+    def _network(self) -> Network:
+        """What the transport system sees now: the turntables' checked wires, occupied sides."""
+        by_endpoint = {runner.endpoint: machine_id for machine_id, runner in self.runners.items()}
+        wired: list[WiredSide] = []
+        turntables: list[str] = []
+        outputs: list[str] = []
+        for machine_id, machine in self.machines.items():
+            if isinstance(machine, OutputStation):
+                outputs.append(machine_id)
+            if not isinstance(machine, Turntable):
+                continue
+            turntables.append(machine_id)
+            for side, worker in machine.sides.items():
+                active = worker.wire
+                if active is None or active.remote is None:
+                    continue
+                remote = by_endpoint.get(active.wire.remote_endpoint.rstrip("/"))
+                if remote is not None:
+                    wired.append(
+                        WiredSide(machine_id, side, remote, active.wire.remote_capability_id)
+                    )
+        occupied = frozenset(at for at in self.physics.layout.facing_map if "/" in at)
+        return Network(
+            wired=wired,
+            turntables=frozenset(turntables),
+            occupied=occupied,
+            plotters=self.topology.plotter_order,
+            outputs=outputs,
+        )
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -168,6 +223,101 @@ class Cell:
         """Stop and start one machine; with ``forget_wirings`` it comes back as a new one."""
         await self.stop_machine(machine_id, forget_wirings=forget_wirings)
         await self.start_machine(machine_id)
+
+    # ------------------------------------------------------------------ a live topology
+
+    async def change(self, topology: Topology) -> changes.Diff:
+        """Make the running cell what ``topology`` says, as people on the shop floor would.
+
+        Removed machines are switched off and taken away: a pallet one of them held is
+        counted as scrapped (``scrapped``, a ``scrapped`` incident), never silently lost. A
+        moved station or plotter is switched off, carried (its pallet with it) and switched
+        on where it now stands; a machine of another variant restarts with its new type.
+        Added machines start (turntables last). Who stands where changes at once (physics),
+        wires do not: that is the daemon's job. The cell's timing stays as it is.
+        """
+        async with self._changing:
+            new = topology.model_copy(update={"timing": self.topology.timing})
+            found = changes.diff(self.topology, new)
+            stopping = [*found.removed, *found.restarted]
+            await self._switch(stopping, on=False)
+            for machine_id in found.removed:
+                self._take_away(machine_id)
+            self.topology = new
+            self.physics.layout = Layout.of(new.layout)
+            for machine_id in found.restarted:
+                machine = self.machines[machine_id]
+                machine.sync_type = sync_type_uri(new.machine(machine_id).sync)
+                if machine_id in found.moved and isinstance(machine, Plotter):
+                    machine.handover.held_by = None  # the turntable it was engaged with is not here
+            for machine_id in found.added:
+                self._install(new.machine(machine_id))
+            for machine in self.machines.values():
+                if isinstance(machine, InputStation):
+                    machine.order = new.plotter_order
+            await self._switch([*found.added, *found.restarted], on=True)
+            for line in found.lines(new):
+                log.info("%s: %s", new.name, line)
+            return found
+
+    async def _switch(self, machine_ids: list[str], *, on: bool) -> None:
+        """Switch machines on (turntables last) or off (turntables first), a batch at a time."""
+        turntables = [i for i in machine_ids if self.machines[i].kind is Kind.TURNTABLE]
+        others = [i for i in machine_ids if i not in turntables]
+        for batch in (others, turntables) if on else (turntables, others):
+            async with asyncio.TaskGroup() as switching:
+                for machine_id in batch:
+                    if on:
+                        switching.create_task(self.start_machine(machine_id))
+                    else:
+                        switching.create_task(self.stop_machine(machine_id, forget_wirings=True))
+
+    def _take_away(self, machine_id: str) -> None:
+        for pallet, at in self.physics.pallets().items():
+            if at == machine_id:
+                reason = f"taken out of the cell with {machine_id}"
+                self.physics.scrap(pallet, at)
+                self.scrapped.append(Scrapped(pallet, machine_id, reason))
+                self.incident_log.report(IncidentKind.SCRAPPED, machine_id, pallet, reason)
+        del self.machines[machine_id]
+        del self.runners[machine_id]
+
+    async def add(
+        self,
+        machine_id: str,
+        kind: Kind | str,
+        *,
+        at: str | None = None,
+        sides: dict[str, str] | None = None,
+        port: int | None = None,
+        sync: str = "pallet-sync:1",
+    ) -> changes.Diff:
+        """Add a machine: a station or plotter ``at`` a free side, or a turntable whose
+        ``sides`` face other turntables' free sides (``{"NORTH": "turntable1/SOUTH"}``)."""
+        new = changes.added(
+            self.topology, machine_id, Kind(kind), at=at, sides=sides, port=port, sync=sync
+        )
+        return await self.change(new)
+
+    async def remove(self, machine_id: str) -> changes.Diff:
+        """Take a machine out of the cell (a pallet on it is scrapped, with the reason)."""
+        return await self.change(changes.removed(self.topology, machine_id))
+
+    async def replace(
+        self, old_id: str, new_id: str, *, port: int | None = None, sync: str | None = None
+    ) -> changes.Diff:
+        """Put a new machine (new id, new endpoint, same or newer type) where ``old_id`` stood."""
+        return await self.change(
+            changes.replaced(self.topology, old_id, new_id, port=port, sync=sync)
+        )
+
+    async def move(self, machine_id: str, to: str) -> changes.Diff:
+        """Carry a station or plotter to the free side ``to`` (``turntable2/SOUTH``)."""
+        return await self.change(changes.moved(self.topology, machine_id, to))
+
+    async def change_variant(self, machine_id: str, sync: str) -> changes.Diff:
+        """Give a machine another variant: its sync capability's type (``pallet-sync:2``)."""
+        return await self.change(changes.with_variant(self.topology, machine_id, sync))
 
     # ------------------------------------------------------------------ addresses
 
@@ -279,6 +429,7 @@ class Cell:
             rejected=sum(m.rejected for m in outputs),
             finished_per_plotter=finished,
             started_per_plotter=started,
+            scrapped=len(self.scrapped),
         )
 
     def unaccounted(self) -> dict[str, str]:

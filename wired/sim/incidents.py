@@ -27,6 +27,8 @@ class IncidentKind(enum.StrEnum):
     """A pallet arrived where its route does not go."""
     UNDRAWN = "undrawn"
     """The output station received a pallet that no plotter drew on."""
+    SCRAPPED = "scrapped"
+    """A pallet was taken out of the cell with the machine that held it."""
     PROTOCOL = "protocol"
     """A handover went wrong in another way (bad answer, pallet not where it should be)."""
 

@@ -19,6 +19,7 @@ from wired.actor.remote import ClientSetup
 from wired.sim.handover import HandoverServer, Provider
 from wired.sim.incidents import IncidentLog
 from wired.sim.physics import Physics
+from wired.sim.protocol import SYNC_TYPE_URI
 from wired.sim.topology import Kind, Timing
 
 
@@ -39,6 +40,8 @@ class Machine(abc.ABC):
         self.incidents = incidents
         self.capabilities: dict[str, Capability] = {}
         self.server: Server | None = None
+        self.sync_type = SYNC_TYPE_URI
+        """The type URI of its sync capability (its variant; takes effect on the next start)."""
 
     def handover_server(self, provider: Provider) -> HandoverServer:
         """The sync capability of a station or plotter: it stands at its own position."""

@@ -47,6 +47,10 @@ class Physics:
             raise PhysicsError(f"pallet {pallet_id} is at {holder}, not at {at}")
         del self._holder[pallet_id]
 
+    def scrap(self, pallet_id: str, at: str) -> None:
+        """The pallet leaves the cell with machine ``at`` (taken out; counted as scrapped)."""
+        self.retire(pallet_id, at)
+
     def holder(self, pallet_id: str) -> str | None:
         """Which machine holds the pallet (None: it is not in the cell)."""
         return self._holder.get(pallet_id)

@@ -22,7 +22,6 @@ from wired.sim.machine import Machine
 from wired.sim.physics import Physics
 from wired.sim.protocol import (
     SYNC_SERVER_ID,
-    SYNC_TYPE_URI,
     Direction,
     HandoverState,
     Pallet,
@@ -59,7 +58,7 @@ class Plotter(Machine):
         members = await self.handover.expose(server, handover, ns, "Plotter/Transport/Handover")
         actor = await host.actor(handover)
         self.capabilities[SYNC_SERVER_ID] = await actor.provide(
-            SYNC_SERVER_ID, SYNC_TYPE_URI, role="Default", implemented_by=members, max_wirings=1
+            SYNC_SERVER_ID, self.sync_type, role="Default", implemented_by=members, max_wirings=1
         )
         await self._publish()
 

@@ -23,16 +23,32 @@ from typing import Any, Final
 
 from wired.actor import CapabilityDefinition, Member, MemberKind
 
-SYNC_TYPE_URI: Final = "urn:factory-in-a-box:capability:pallet-sync:1"
+SYNC_TYPE_PREFIX: Final = "urn:factory-in-a-box:capability:"
+SYNC_TYPE_URI: Final = SYNC_TYPE_PREFIX + "pallet-sync:1"
+_MEMBERS: Final = (
+    Member("State", MemberKind.VARIABLE),
+    Member("Initiate", MemberKind.METHOD),
+    Member("Start", MemberKind.METHOD),
+)
 SYNC: Final = CapabilityDefinition(
     SYNC_TYPE_URI,
-    members=(
-        Member("State", MemberKind.VARIABLE),
-        Member("Initiate", MemberKind.METHOD),
-        Member("Start", MemberKind.METHOD),
-    ),
+    members=_MEMBERS,
     description="Synchronises the handover of one pallet between two neighbouring machines.",
 )
+SYNC_V2_TYPE_URI: Final = SYNC_TYPE_PREFIX + "pallet-sync:2"
+SYNC_V2: Final = CapabilityDefinition(
+    SYNC_V2_TYPE_URI,
+    members=_MEMBERS,
+    compatible_with=frozenset({SYNC_TYPE_URI}),
+    description="pallet-sync:1's handover, same members; its vendor declares it compatible.",
+)
+"""A newer variant (a new plotter head's controller): the turntables accept it by declaration."""
+
+
+def sync_type_uri(variant: str) -> str:
+    """The type URI of a variant written in a topology: ``pallet-sync:2`` -> its URN."""
+    return SYNC_TYPE_PREFIX + variant
+
 
 #: Id of the single sync capability of stations and plotters (the paper's "SyncServer").
 SYNC_SERVER_ID: Final = "SyncServer"

@@ -129,3 +129,71 @@ def next_plotter(order: list[str], after: str | None) -> str:
     if after not in order:
         return order[0]
     return order[(order.index(after) + 1) % len(order)]
+
+
+@dataclass(frozen=True, slots=True)
+class WiredSide:
+    """A turntable side's current, checked wire: where it leads (a machine's capability)."""
+
+    turntable: str
+    side: Side
+    remote_machine: str
+    remote_capability_id: str
+
+
+def wired_layout(
+    wired: Sequence[WiredSide], *, turntables: frozenset[str], occupied: frozenset[str]
+) -> Layout:
+    """The layout as the transport system knows it: from the wires, not from the layout file.
+
+    A side counts when it is wired and something physically stands there (``occupied``: the
+    positions a side's presence sensor sees taken); it leads to what its wire names. Who
+    really stands there is the physics' business: a wrong wire routes pallets to a side
+    whose provider then refuses them (``WRONG_POSITION``), visibly. A link between two
+    turntables needs the wire of one of them (either one can move a pallet across).
+    """
+    places: dict[str, tuple[str, Side]] = {}
+    links: dict[tuple[str, Side], tuple[str, Side]] = {}
+    for wire in wired:
+        if position(wire.turntable, wire.side) not in occupied:
+            continue
+        remote = wire.remote_machine
+        if remote in turntables:
+            other, _, suffix = wire.remote_capability_id.partition("_")
+            if suffix != "SERVER" or other not in Side.__members__:
+                continue
+            here, there = (wire.turntable, wire.side), (remote, Side(other))
+            links.setdefault(here, there)
+            links.setdefault(there, here)
+        else:
+            places.setdefault(remote, (wire.turntable, wire.side))
+    return Layout(facing_map={}, places=places, links=links)
+
+
+def onward_route(
+    layout: Layout, start: tuple[str, Side], plotter: str | None, outputs: Sequence[str]
+) -> tuple[Leg, ...]:
+    """From a turntable side: to ``plotter`` (None: already drawn), then to the nearest output.
+
+    ValueError when the plotter or every output is out of reach.
+    """
+    legs: tuple[Leg, ...] = ()
+    here = start
+    if plotter is not None:
+        if plotter not in layout.places:
+            raise ValueError(f"no wired way to {plotter}")
+        legs = route(layout, start, layout.places[plotter])
+        here = layout.places[plotter]
+    best: tuple[Leg, ...] | None = None
+    for output in outputs:
+        if output not in layout.places:
+            continue
+        try:
+            back = route(layout, here, layout.places[output])
+        except ValueError:
+            continue
+        if best is None or len(back) < len(best):
+            best = back
+    if best is None:
+        raise ValueError("no wired way to an output station")
+    return legs + best

@@ -19,7 +19,7 @@ from asyncua import Server
 from wired.actor import ActorHost, StoreIssue, endpoint_url, new_server, stop_server
 from wired.actor.host import STORE_FILE
 from wired.sim.machine import Machine
-from wired.sim.protocol import SYNC
+from wired.sim.protocol import SYNC, SYNC_V2
 from wired.sim.proxy import LatencyProxy
 from wired.sim.security import MachineSecurity
 
@@ -100,7 +100,7 @@ class Runner:
         sdk = await ActorHost.attach(
             server,
             state_dir=self.state_dir,
-            definitions=[SYNC],
+            definitions=[SYNC, SYNC_V2],
             check_timeout=self.check_timeout,
             users=secured.users if secured else None,
             client_setup=secured.client_setup(self.check_timeout) if secured else None,

@@ -263,6 +263,7 @@ class SideWorker:
                 platform.reservation = None
                 reservation = await self.reserve(pallet)
                 if reservation is None:
+                    turntable.reroute_deck()
                     return turntable.timing.poll
                 platform.reservation = reservation
             await turntable.turn(self.side)
@@ -303,13 +304,12 @@ class SideWorker:
                 if not reply.waiting:
                     await self.refused(reply)
                 return
-            offered = reply.pallet
-            exit_side = offered.next_exit(turntable.id, self.side)
-            if exit_side is None:
+            offered = turntable.transport.onward(turntable.id, self.side, reply.pallet)
+            if offered is None:  # no wired way on (yet): not a fault, wait for the wiring
                 await link.abort(self.position, reply.token)
-                message = f"{offered.id} does not travel via {self.position}"
-                await self.fault(IncidentKind.NO_ROUTE, message)
+                await self.pause(f"no wired way on for {reply.pallet.id} ({reply.pallet.plotter})")
                 return
+            exit_side = offered.route[0].exit
             exit_worker = turntable.sides[exit_side]
             reservation = await exit_worker.reserve(offered.advanced())
             if reservation is None:
@@ -335,7 +335,7 @@ class SideWorker:
                 await self.refused(done)
                 return
             platform.incoming = None
-            platform.load((done.pallet or offered).advanced(), exit_side, reservation)
+            platform.load(offered.advanced(), exit_side, reservation)
             reservation = None
             await self._say(SideCondition.IDLE, f"took {offered.id}, on to {exit_side.value}")
             exit_worker.wake()
@@ -353,6 +353,11 @@ class SideWorker:
         reason = reply.reason or Reason.INTERNAL
         kind = _FAULT_KINDS.get(reason, IncidentKind.PROTOCOL)
         await self.fault(kind, f"{reason.value}: {reply.message}")
+
+    async def pause(self, message: str) -> None:
+        """Wait ``retry`` seconds before the next try, without a fault: nothing is wrong."""
+        self._cool_until = asyncio.get_running_loop().time() + self.turntable.timing.retry
+        await self._say(SideCondition.WAITING, message)
 
     async def fault(self, kind: IncidentKind | None, message: str) -> None:
         """Show a fault, report it (unless the provider did), and pause for ``retry``."""

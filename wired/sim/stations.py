@@ -11,7 +11,6 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import itertools
-from collections.abc import Mapping
 
 from asyncua import Node, Server
 
@@ -23,7 +22,6 @@ from wired.sim.machine import Machine
 from wired.sim.physics import Physics
 from wired.sim.protocol import (
     SYNC_SERVER_ID,
-    SYNC_TYPE_URI,
     HandoverState,
     Leg,
     Pallet,
@@ -32,6 +30,7 @@ from wired.sim.protocol import (
 )
 from wired.sim.routing import next_plotter
 from wired.sim.topology import Kind, Timing
+from wired.sim.transport import Transport
 
 
 class InputStation(Machine):
@@ -47,12 +46,13 @@ class InputStation(Machine):
         timing: Timing,
         physics: Physics,
         incidents: IncidentLog,
-        routes: Mapping[str, tuple[Leg, ...]],
+        transport: Transport,
         order: list[str],
     ) -> None:
         super().__init__(machine_id=machine_id, timing=timing, physics=physics, incidents=incidents)
-        self.routes = dict(routes)
+        self.transport = transport
         self.order = order
+        """The round-robin order of plotters (the cell updates it when plotters come and go)."""
         self.next: Pallet | None = None
         self.last_plotter: str | None = None
         self.started = 0
@@ -69,7 +69,7 @@ class InputStation(Machine):
         self._nodes["Started"] = await nodes.add_count(unit, ns, "InputStation/Started")
         self._nodes["NextPlotter"] = await nodes.add_text(unit, ns, "InputStation/NextPlotter")
         self.capabilities[SYNC_SERVER_ID] = await host.prototype_unit(
-            unit, capability_id=SYNC_SERVER_ID, type_uri=SYNC_TYPE_URI, provided=True, wiring=False
+            unit, capability_id=SYNC_SERVER_ID, type_uri=self.sync_type, provided=True, wiring=False
         )
         await self._publish()
 
@@ -81,11 +81,14 @@ class InputStation(Machine):
     async def _feed(self) -> None:
         # Written so that a machine switched off mid-feed feeds again when switched on.
         while True:
+            if self.next is None and not self.order:  # no plotter in the cell (for now)
+                await asyncio.sleep(self.timing.retry)
+                continue
             if self.next is None:
                 await asyncio.sleep(self.timing.feed)
-                plotter = next_plotter(self.order, self.last_plotter)
+                plotter, route = self._plan(next_plotter(self.order, self.last_plotter))
                 serial = next(self._serial)
-                pallet = Pallet(f"{self.id}-{serial:05d}", plotter, self.routes[plotter])
+                pallet = Pallet(f"{self.id}-{serial:05d}", plotter, route)
                 self.physics.create(pallet.id, self.id)
                 self.next, self.last_plotter = pallet, plotter
                 self._planned_at = asyncio.get_running_loop().time()
@@ -94,6 +97,20 @@ class InputStation(Machine):
             self._empty.clear()
             if self.next is not None:
                 await self._empty.wait()
+
+    def _plan(self, first: str) -> tuple[str, tuple[Leg, ...]]:
+        """The first plotter from ``first`` on (round robin) with a wired way there and back.
+
+        A plotter nobody wired gets no work; with no way to any plotter yet the pallet is
+        planned for ``first`` and waits (the turntable routes it again when it takes it).
+        """
+        candidate = first
+        for _ in self.order:
+            route = self.transport.plan(self.id, candidate)
+            if route is not None:
+                return candidate, route
+            candidate = next_plotter(self.order, candidate)
+        return first, ()
 
     async def _publish(self) -> None:
         await nodes.write(self.server, self._nodes.get("Started"), self.started)
@@ -126,7 +143,8 @@ class InputStation(Machine):
         # The pallet is gone the moment it moves: a switch-off before ``finished`` must not
         # leave its record here to be offered again.
         self.started += 1
-        self.started_for[handover.pallet.plotter] += 1
+        plotter = handover.pallet.plotter
+        self.started_for[plotter] = self.started_for.get(plotter, 0) + 1
         self.next = None
         self._empty.set()
         return handover.pallet
@@ -141,10 +159,10 @@ class InputStation(Machine):
         now = asyncio.get_running_loop().time()
         if self.next is None or self.next.id != handover.pallet.id:
             return
-        if now - self._planned_at < self.timing.retry:
+        if now - self._planned_at < self.timing.retry or not self.order:
             return
-        plotter = next_plotter(self.order, self.next.plotter)
-        self.next = dataclasses.replace(self.next, plotter=plotter, route=self.routes[plotter])
+        plotter, route = self._plan(next_plotter(self.order, self.next.plotter))
+        self.next = dataclasses.replace(self.next, plotter=plotter, route=route)
         self.last_plotter, self._planned_at = plotter, now
         await self._publish()
 
@@ -180,7 +198,7 @@ class OutputStation(Machine):
         self._nodes["Rejected"] = await nodes.add_count(station, ns, "OutputStation/Rejected")
         actor = await host.actor(station)
         self.capabilities[SYNC_SERVER_ID] = await actor.provide(
-            SYNC_SERVER_ID, SYNC_TYPE_URI, role="Default", max_wirings=1
+            SYNC_SERVER_ID, self.sync_type, role="Default", max_wirings=1
         )
         await self._publish()
 

@@ -68,6 +68,12 @@ class Machine(_Model):
     kind: Kind
     port: int | None = Field(default=None, ge=1, le=65535)
     """Used with fixed ports only."""
+    sync: Annotated[str, StringConstraints(pattern=r"^[a-z][a-z0-9-]*:[0-9]+$")] = "pallet-sync:1"
+    """The variant: the type of its sync capability, ``urn:factory-in-a-box:capability:<sync>``.
+
+    ``pallet-sync:2`` declares itself compatible with ``pallet-sync:1`` (the turntables'
+    type); any other type is one the turntables cannot use. Turntables keep ``pallet-sync:1``.
+    """
 
 
 class Routing(_Model):
@@ -180,6 +186,8 @@ def _consistency(topology: Topology) -> Iterator[tuple[str, str]]:
             if machine.port in ports:
                 yield f"machines[{index}].port", f"{machine.port} is also {ports[machine.port]}'s"
             ports[machine.port] = machine.id
+        if machine.kind is Kind.TURNTABLE and machine.sync != "pallet-sync:1":
+            yield f"machines[{index}].sync", "a turntable's sides are pallet-sync:1"
     placed: dict[str, str] = {}
     for turntable, sides in topology.layout.items():
         if kinds.get(turntable) is not Kind.TURNTABLE:

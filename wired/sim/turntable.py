@@ -35,6 +35,7 @@ from wired.sim.protocol import (
 from wired.sim.routing import SIDES, position
 from wired.sim.sides import Incoming, Reservation, SideWorker
 from wired.sim.topology import Kind, Timing
+from wired.sim.transport import Transport
 
 log = logging.getLogger(__name__)
 
@@ -85,6 +86,8 @@ class Onward:
 
     exit: Side
     reservation: Reservation
+    pallet: Pallet
+    """Its record routed from here (this turntable's leg first)."""
 
 
 class SideProvider:
@@ -108,12 +111,13 @@ class SideProvider:
         platform = turntable.platform
         if not platform.free:
             raise Denied(Reason.BUSY, f"{turntable.id} is busy ({platform.holder or 'loaded'})")
-        exit_side = pallet.next_exit(turntable.id, self.side)
-        if exit_side is None:
-            raise Denied(Reason.NO_ROUTE, f"{pallet.id} does not travel via {turntable.id}")
+        routed = turntable.transport.onward(turntable.id, self.side, pallet)
+        if routed is None:  # the wiring changed since the consumer routed it here
+            raise Denied(Reason.BUSY, f"{turntable.id} has no wired way on for {pallet.id}")
+        exit_side = routed.route[0].exit
         platform.claim(self.holder)
         try:
-            reservation = await turntable.sides[exit_side].reserve(pallet.advanced())
+            reservation = await turntable.sides[exit_side].reserve(routed.advanced())
         except BaseException:
             platform.release(self.holder)
             raise
@@ -121,7 +125,7 @@ class SideProvider:
             platform.release(self.holder)
             raise Denied(Reason.BUSY, f"{turntable.id} cannot pass it on at {exit_side.value} now")
         await turntable.refresh()
-        return Onward(exit_side, reservation)
+        return Onward(exit_side, reservation, routed)
 
     async def offer(self, consumer: str) -> tuple[Pallet, object]:
         platform = self.turntable.platform
@@ -140,7 +144,7 @@ class SideProvider:
             turntable.physics.move(handover.pallet.id, other, turntable.id)
             onward = handover.context
             assert isinstance(onward, Onward)  # what admit() returned
-            platform.load(handover.pallet.advanced(), onward.exit, onward.reservation)
+            platform.load(onward.pallet.advanced(), onward.exit, onward.reservation)
             handover.context = None
         else:
             turntable.physics.move(handover.pallet.id, turntable.id, other)
@@ -172,9 +176,16 @@ class Turntable(Machine):
     namespace_uri = "urn:factory-in-a-box:turntable"
 
     def __init__(
-        self, *, machine_id: str, timing: Timing, physics: Physics, incidents: IncidentLog
+        self,
+        *,
+        machine_id: str,
+        timing: Timing,
+        physics: Physics,
+        incidents: IncidentLog,
+        transport: Transport,
     ) -> None:
         super().__init__(machine_id=machine_id, timing=timing, physics=physics, incidents=incidents)
+        self.transport = transport
         self.platform = Platform()
         self.sides = {side: SideWorker(self, side) for side in SIDES}
         self.servers = {
@@ -279,6 +290,27 @@ class Turntable(Machine):
             platform.incoming = None
             return True
         return changed
+
+    def reroute_deck(self) -> bool:
+        """Send the pallet on board another way when the wiring changed under it.
+
+        Called when its exit cannot take it now (no reservation is held): a rewire, a
+        plotter moved or removed. True if the exit changed (the new exit side is woken).
+        """
+        platform = self.platform
+        pallet = platform.pallet
+        if pallet is None or platform.reservation is not None or pallet.leg <= 0:
+            return False
+        leg = pallet.route[pallet.leg - 1]
+        if leg.turntable != self.id:
+            return False
+        routed = self.transport.onward(self.id, leg.entry, pallet)
+        if routed is None or routed.route[0].exit is platform.exit:
+            return False
+        log.info("%s: %s now leaves by %s", self.id, pallet.id, routed.route[0].exit.value)
+        platform.pallet, platform.exit = routed.advanced(), routed.route[0].exit
+        self.sides[routed.route[0].exit].wake()
+        return True
 
     async def turn(self, side: Side) -> None:
         """Turn the deck to face ``side``."""
