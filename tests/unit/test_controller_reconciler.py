@@ -416,3 +416,39 @@ async def test_concurrent_workers_never_give_an_exclusive_provider_two_consumers
     assert max(worst) == 1
     for consumer, provider in pairs:
         assert world.wired_to(consumer) == [provider]
+
+
+async def test_each_repair_of_the_same_wire_is_its_own_event() -> None:
+    """A wire removed twice and repaired twice logs two drift.detected and two wire.applied
+    lines: a successful call is a happening, not a repeat to aggregate."""
+    from prometheus_client import CollectorRegistry
+    from structlog.testing import capture_logs
+
+    from wired.controller.report import Reporter
+    from wired.observability.events import EventLog
+    from wired.observability.logging import get_logger
+    from wired.observability.metrics import Metrics
+
+    world, clock = lab(), Clock()
+    d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
+    with capture_logs() as logs:
+        reporter = Reporter(
+            metrics=Metrics(registry=CollectorRegistry()),
+            events=EventLog(log=get_logger("wired")),
+            status=StatusBook(name="cell"),
+            wall=clock,
+        )
+        r = Reconciler(
+            observer=world,
+            effector=world,
+            queue=WorkQueue(clock=clock, rng=random.Random(7)),
+            clock=clock,
+            on_step=reporter.step,
+            on_plan=reporter.planned,
+        )
+        for _ in range(2):
+            for _ in range(2):
+                reporter.pass_done(await r.reconcile(d), d, generation=1, trigger="test")
+            world.servers["t1"].capabilities["NORTH_CLIENT"].wires.clear()
+    names = [e["event"] for e in logs if e["event"].startswith(("drift.", "wire."))]
+    assert names == ["drift.detected", "wire.applied", "drift.resolved"] * 2

@@ -154,9 +154,10 @@ class Reporter:
         if not outcome.ok and not outcome.permanent:
             self.metrics.queue_retries.inc()  # the work queue will try it again after backoff
         target, remote = step.action.target, self._name_of(step.action.remote)
+        key = f"call:{target}:{step.action.op}:{remote or '*'}"
         self.events.emit(
             "wire.applied" if outcome.ok else "wire.failed",
-            key=f"call:{target}:{step.action.op}:{remote or '*'}",
+            key=key,
             server=target.server,
             capability=target.capability,
             reconcile_id=step.reconcile_id,
@@ -168,6 +169,10 @@ class Reporter:
             message=outcome.message,
             permanent=outcome.permanent,
         )
+        if outcome.ok:
+            # A call that worked is a happening of its own: the next repair of the same wire
+            # is logged again (repeated failures stay aggregated, see EventLog).
+            self.events.forget(key)
 
     def _unresolved_events(self, report: PassReport) -> None:
         """A name of the spec that the cell does not resolve: once when it appears."""
