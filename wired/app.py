@@ -34,7 +34,7 @@ from wired.model.addressing import normalise_endpoint
 from wired.model.advice import advise
 from wired.model.cell import Cell
 from wired.model.desired import Desired
-from wired.model.plan import Action, DriftKind, plan
+from wired.model.plan import Action, DriftKind, Plan, plan
 from wired.model.verdict import judge
 from wired.observability.events import EventLog
 from wired.observability.http import CannotListen, ControlServer
@@ -51,6 +51,14 @@ from wired.render.status_text import no_daemon, status_text
 from wired.spec import LoadedSpec, SpecRejected, load_spec, parse_duration
 from wired.spec.desired import desired_from_loaded
 from wired.spec.schema import Server, WiringSpec
+from wired.web import (
+    CellSource,
+    EditSetupError,
+    LatestPlan,
+    RecentEvents,
+    edit_policy,
+    page_routes,
+)
 
 EXIT_OK, EXIT_ERROR, EXIT_CHANGES = 0, 1, 2
 
@@ -374,6 +382,10 @@ class RunOptions:
     """Subscribe to the servers' model-change events; without, changes are seen at resync."""
     state_dir: Path | None = None
     """Where what down servers had when last seen outlives a restart (None: not kept)."""
+    allow_edit: bool = False
+    """The page may write the spec file (wiring by pick); off by default."""
+    edit_token_file: Path | None = None
+    """A file holding the bearer token edits must carry (required off loopback)."""
 
 
 async def run_daemon(options: RunOptions) -> int:
@@ -387,6 +399,13 @@ async def run_daemon(options: RunOptions) -> int:
     if unreadable is not None:
         print(f"wired run: {unreadable}", file=sys.stderr)
         return EXIT_ERROR
+    try:
+        policy = edit_policy(
+            host=options.host, allow_edit=options.allow_edit, token_file=options.edit_token_file
+        )
+    except EditSetupError as exc:
+        print(f"wired run: {exc}", file=sys.stderr)
+        return EXIT_ERROR
     configure_logging(
         json={"json": True, "console": False}.get(options.log_format or ""), level=options.log_level
     )
@@ -397,7 +416,8 @@ async def run_daemon(options: RunOptions) -> int:
     metrics = Metrics(
         registry=registry, drift_kinds=[str(k) for k in DriftKind], version=__version__
     )
-    events = EventLog(log=log)
+    recent = RecentEvents()  # the page's list of events: what the EventLog writes
+    events = EventLog(log=recent.wrap(log))
     initial = _initial_spec(options.spec_path)
     status = StatusBook(name=initial.metadata.name if initial else "unknown")
     reporter = Reporter(metrics=metrics, events=events, status=status)
@@ -420,13 +440,19 @@ async def run_daemon(options: RunOptions) -> int:
     memory = None
     if options.state_dir is not None:
         memory = MemoryStore(options.state_dir, spec=spec_name, log=log)
+    latest = LatestPlan()
+
+    def planned(reconcile_id: str, the_plan: Plan) -> None:
+        reporter.planned(reconcile_id, the_plan)
+        latest.planned(reconcile_id, the_plan)  # the page shows a pass's drift before its calls
+
     reconciler = Reconciler(
         observer=edges,
         effector=edges,
         queue=WorkQueue(clock=time.monotonic),
         throttle=Throttle(clock=time.monotonic),
         on_step=reporter.step,
-        on_plan=reporter.planned,
+        on_plan=planned,
         memory=memory,
     )
     metrics.longest_running.set_function(reconciler.longest_running)
@@ -445,6 +471,21 @@ async def run_daemon(options: RunOptions) -> int:
         status=lambda: {**status.document(), "events": events.summary()},
         host=options.host,
         port=options.port,
+        log=log,
+        routes=page_routes(
+            source=CellSource(
+                status=status.document,
+                report=lambda: daemon.last_report,
+                desired=lambda: daemon.desired,
+                loaded=lambda: daemon.loaded,
+                generation=lambda: daemon.generation,
+                recent=recent,
+                latest=latest,
+            ),
+            policy=policy,
+            spec_path=options.spec_path,
+            emit=events.emit,
+        ),
     )
     try:
         await control.start()
@@ -457,6 +498,8 @@ async def run_daemon(options: RunOptions) -> int:
         version=__version__,
         port=control.port,
         spec=str(options.spec_path),
+        page=f"http://{options.host}:{control.port}/",
+        edit="allowed" if policy.allowed else "off",
     )
     loop = asyncio.get_running_loop()
     signals = {"count": 0}

@@ -3,7 +3,7 @@
 wired validate SPEC                 check a spec file (exit 0 valid, 1 errors)
 wired plan SPEC [--json] [--detailed-exitcode]
 wired apply SPEC [--dry-run] [--yes] [--daemon-url URL]
-wired run SPEC [--port N] [--host H] [--dry-run] [--state-dir DIR]
+wired run SPEC [--port N] [--host H] [--dry-run] [--state-dir DIR] [--allow-edit]
 wired status [--url URL] [--json]
 wired discover ENDPOINT... | --spec SPEC
 wired export ENDPOINT... [--spec SPEC] [-o FILE]   a spec of the wiring as it is
@@ -100,6 +100,18 @@ def parser() -> argparse.ArgumentParser:
         help="keep what down servers had when last seen here, across restarts "
         f"(default: ${STATE_DIR_ENV}, else not kept)",
     )
+    run.add_argument(
+        "--allow-edit",
+        action="store_true",
+        help="let the page at / write the spec file (wiring by pick; default: off)",
+    )
+    run.add_argument(
+        "--edit-token-file",
+        type=Path,
+        default=None,
+        help="file with the bearer token page edits must carry; required with --allow-edit"
+        " when --host is not loopback (default: none)",
+    )
 
     status = commands.add_parser("status", help="ask a running daemon for its status")
     status.add_argument(
@@ -183,6 +195,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             log_level=args.log_level,
             subscribe=not args.no_events,
             state_dir=args.state_dir or _env_path(STATE_DIR_ENV),
+            allow_edit=args.allow_edit,
+            edit_token_file=args.edit_token_file,
         )
         return asyncio.run(app.run_daemon(options))
     if args.command == "status":

@@ -1,0 +1,23 @@
+"""The operator's page: the cell as a live graph, served by the daemon on its HTTP port.
+
+``page_routes`` gives ``ControlServer`` the page (``/``), its assets (shipped in the wheel:
+no CDN, plant networks are offline), its data (``/api/cell``), its live stream
+(``/api/stream``, Server-Sent Events) and wiring by pick (``/api/candidates``,
+``/api/preview``, ``/api/edit``). It sits above the controller and below ``wired.app``,
+which lends it the daemon's state as callables (``CellSource``).
+"""
+
+from wired.web.auth import EditPolicy, EditSetupError, edit_policy
+from wired.web.cell import CellSource
+from wired.web.recent import LatestPlan, RecentEvents
+from wired.web.routes import page_routes
+
+__all__ = [
+    "CellSource",
+    "EditPolicy",
+    "EditSetupError",
+    "LatestPlan",
+    "RecentEvents",
+    "edit_policy",
+    "page_routes",
+]

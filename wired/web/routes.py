@@ -1,0 +1,272 @@
+"""The page's routes on the daemon's port: the page, its assets, its data, its stream, its edits.
+
+``page_routes`` returns them for ``ControlServer(routes=...)``. Reads compute from what the
+daemon holds; the only write is ``POST /api/edit``, guarded by ``EditPolicy`` (see
+``wired.web.auth``) and made by ``wired.web.edit``. The live stream (``/api/stream``,
+Server-Sent Events) sends the cell document whenever it changes, checked every
+``STREAM_TICK`` seconds, one JSON computation per tick however many pages are open; the
+browser's EventSource reconnects by itself after ``retry`` milliseconds.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from collections.abc import Callable
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from aiohttp import web
+
+from wired.model.compatible import candidates
+from wired.model.desired import Ref
+from wired.observability.http import STOPPING, Route, json_response, text
+from wired.web.auth import EditPolicy
+from wired.web.cell import CellSource, cell_document, short_type
+from wired.web.edit import EditRefused, change, write_atomically
+
+STREAM_TICK = 0.2
+"""Seconds between looks at the cell for a stream: changes reach the page within this."""
+KEEPALIVE_SECONDS = 15.0
+"""A comment line this often keeps proxies and the browser from closing an idle stream."""
+RETRY_MILLISECONDS = 1000
+ASSETS = {
+    "page.js": "text/javascript",
+    "page.css": "text/css",
+}
+NAME_LIMIT = 64
+
+Emit = Callable[..., object]
+
+
+def _asset(name: str) -> bytes:
+    return resources.files("wired.web").joinpath("assets", name).read_bytes()
+
+
+def _ref(value: object, field: str) -> Ref:
+    if not isinstance(value, str) or value.count("/") != 1 or not all(value.split("/")):
+        raise web.HTTPBadRequest(text=f"{field} must be SERVER/CapabilityId\n")
+    server, capability = value.split("/")
+    return Ref(server, capability)
+
+
+class Page:
+    """The handlers, over one daemon's source of data, edit policy and spec file."""
+
+    def __init__(
+        self, *, source: CellSource, policy: EditPolicy, spec_path: Path, emit: Emit
+    ) -> None:
+        self.source = source
+        self.policy = policy
+        self.spec_path = spec_path
+        self.emit = emit
+        self._lock = asyncio.Lock()
+        self._cached: tuple[float, str] = (float("-inf"), "")
+
+    def document(self) -> dict[str, Any]:
+        """The cell document now."""
+        return cell_document(self.source, edit=self.policy.describe())
+
+    def _snapshot(self) -> str:
+        """The document as compact JSON, computed at most once per tick."""
+        now = time.monotonic()
+        at, body = self._cached
+        if now - at >= STREAM_TICK:
+            body = json.dumps(self.document(), separators=(",", ":"), default=str)
+            self._cached = (now, body)
+        return body
+
+    async def index(self, request: web.Request) -> web.Response:
+        """The page."""
+        return web.Response(body=_asset("index.html"), content_type="text/html", charset="utf-8")
+
+    async def asset(self, request: web.Request) -> web.Response:
+        """One of the page's files (scripts, styles): shipped in the wheel, no CDN."""
+        name = request.match_info["name"]
+        if name not in ASSETS:
+            return text(404, f"no route {request.path}")
+        return web.Response(
+            body=_asset(name),
+            content_type=ASSETS[name],
+            charset="utf-8",
+            headers={"Cache-Control": "no-cache"},
+        )
+
+    async def cell(self, request: web.Request) -> web.Response:
+        """The cell as the daemon holds it."""
+        return json_response(self.document())
+
+    async def stream(self, request: web.Request) -> web.StreamResponse:
+        """The cell document each time it changes, as Server-Sent Events."""
+        response = web.StreamResponse(
+            headers={
+                "Content-Type": "text/event-stream",
+                "Cache-Control": "no-cache",
+                "X-Accel-Buffering": "no",
+            }
+        )
+        await response.prepare(request)
+        await response.write(f"retry: {RETRY_MILLISECONDS}\n\n".encode())
+        stopping = request.app[STOPPING]
+        last, quiet_since = "", time.monotonic()
+        while not stopping.is_set():
+            body = self._snapshot()
+            if body != last:
+                await response.write(f"event: cell\ndata: {body}\n\n".encode())
+                last, quiet_since = body, time.monotonic()
+            elif time.monotonic() - quiet_since > KEEPALIVE_SECONDS:
+                await response.write(b": keep-alive\n\n")
+                quiet_since = time.monotonic()
+            try:
+                async with asyncio.timeout(STREAM_TICK):
+                    await stopping.wait()
+            except TimeoutError:
+                pass
+        return response
+
+    async def candidates(self, request: web.Request) -> web.Response:
+        """The compatible providers of a required capability, best first."""
+        consumer = _ref(request.query.get("required"), "required")
+        desired, report = self.source.desired(), self.source.report()
+        if desired is None or report is None:
+            return text(503, "the daemon has not reconciled yet")
+        actual = report.after or report.actual
+        facts = actual.capabilities.get(consumer)
+        if facts is None or facts.provided:
+            return text(404, f"{consumer} is not a required capability of the cell")
+        current = next(
+            (w.provider for w in desired.wires_naming(consumer) if w.consumer == consumer), None
+        )
+        found = candidates(desired, actual, consumer)
+        return json_response(
+            {
+                "required": str(consumer),
+                "type": facts.type,
+                "typeName": short_type(facts.type),
+                "desired": str(current) if current else None,
+                "candidates": [
+                    {
+                        "provider": str(c.provider),
+                        "type": c.type,
+                        "typeName": short_type(c.type),
+                        "free": c.free,
+                        "exact": c.exact,
+                    }
+                    for c in found
+                ],
+            }
+        )
+
+    async def _pick(self, request: web.Request) -> tuple[Ref, Ref, str, dict[str, Any]]:
+        """The (required, provider, digest) of a JSON pick request, and its body."""
+        if request.content_type != "application/json":
+            raise web.HTTPUnsupportedMediaType(text="send the pick as application/json\n")
+        try:
+            body = await request.json()
+        except ValueError:
+            raise web.HTTPBadRequest(text="the body is not JSON\n") from None
+        if not isinstance(body, dict):
+            raise web.HTTPBadRequest(text="the body must be a JSON object\n")
+        required = _ref(body.get("required"), "required")
+        provider = _ref(body.get("provider"), "provider")
+        digest = body.get("digest")
+        if not isinstance(digest, str):
+            raise web.HTTPBadRequest(text="digest: the spec digest the page saw is required\n")
+        desired, report = self.source.desired(), self.source.report()
+        if desired is not None and report is not None:
+            actual = report.after or report.actual
+            offered = {c.provider for c in candidates(desired, actual, required)}
+            if provider not in offered:
+                raise web.HTTPUnprocessableEntity(
+                    text=f"{provider} is not a compatible provider with room for {required}\n"
+                )
+        return required, provider, digest, body
+
+    async def preview(self, request: web.Request) -> web.Response:
+        """The spec change of a pick, as a diff and the whole new YAML (nothing written)."""
+        required, provider, digest, _ = await self._pick(request)
+        try:
+            edit = change(
+                self.spec_path, required=str(required), provider=str(provider), digest=digest
+            )
+        except EditRefused as refused:
+            return text(refused.status, str(refused))
+        return json_response(
+            {
+                "diff": edit.diff,
+                "yaml": edit.text,
+                "digest": edit.digest,
+                "previous": edit.previous,
+                "edit": self.policy.describe(),
+            }
+        )
+
+    async def edit(self, request: web.Request) -> web.Response:
+        """Write a pick into the spec file (``--allow-edit``; the token when one is set)."""
+        if not self.policy.allowed:
+            return text(
+                403,
+                "editing is off: start wired run with --allow-edit, or copy the YAML"
+                " into the spec yourself",
+            )
+        if not self.policy.accepts(request.headers.get("Authorization")):
+            return text(
+                401,
+                "a bearer token is required (Authorization: Bearer, see --edit-token-file)",
+                headers={"WWW-Authenticate": 'Bearer realm="wired"'},
+            )
+        origin = request.headers.get("Origin")
+        if origin is not None and origin.split("://", 1)[-1] != request.host:
+            return text(403, f"an edit from {origin} is not from this page")
+        required, provider, digest, body = await self._pick(request)
+        by = str(body.get("by") or "anonymous")[:NAME_LIMIT]
+        peer = request.remote or "unknown"
+        async with self._lock:  # two edits at once: the second sees the first's digest
+            try:
+                edit = change(
+                    self.spec_path, required=str(required), provider=str(provider), digest=digest
+                )
+            except EditRefused as refused:
+                return text(refused.status, str(refused))
+            await asyncio.to_thread(write_atomically, self.spec_path, edit.text)
+        self.emit(
+            "spec.edited",
+            key=f"spec.edit:{required}",
+            required=str(required),
+            provided=str(provider),
+            previous=edit.previous,
+            by=by,
+            peer=peer,
+            authenticated="token" if self.policy.token_required else "loopback",
+            digest=edit.digest,
+            path=str(self.spec_path),
+        )
+        return json_response({"digest": edit.digest, "diff": edit.diff, "previous": edit.previous})
+
+
+def page_routes(
+    *, source: CellSource, policy: EditPolicy, spec_path: Path, emit: Emit
+) -> list[Route]:
+    """The page's routes, for ``ControlServer(routes=...)``."""
+    page = Page(source=source, policy=policy, spec_path=spec_path, emit=emit)
+    return [
+        Route("GET", "/", page.index, "the operator's page: the cell, live"),
+        Route("GET", "/assets/{name}", page.asset, "the page's scripts and styles"),
+        Route("GET", "/api/cell", page.cell, "the cell as the daemon holds it (the page's data)"),
+        Route("GET", "/api/stream", page.stream, "Server-Sent Events: the cell on each change"),
+        Route(
+            "GET",
+            "/api/candidates",
+            page.candidates,
+            "?required=SERVER/Id: compatible providers, best first",
+        ),
+        Route("POST", "/api/preview", page.preview, "a pick's change to the spec, as a diff"),
+        Route(
+            "POST",
+            "/api/edit",
+            page.edit,
+            "write a pick into the spec (--allow-edit; token off loopback)",
+        ),
+    ]
