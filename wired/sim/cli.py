@@ -143,6 +143,8 @@ def main(argv: list[str] | None = None) -> int:
 
     130 when a second signal cut the shutdown short.
     """
+    if argv and argv[0] == "scenario":
+        return scenario_main(argv[1:])
     options = parse(argv)
     logging.basicConfig(
         level=logging.INFO if options.verbose else logging.WARNING,
@@ -154,6 +156,23 @@ def main(argv: list[str] | None = None) -> int:
         return asyncio.run(run(options))
     except (asyncio.CancelledError, KeyboardInterrupt):  # a second signal: no goodbyes
         return 130
+    finally:
+        leave_to_the_os()
+
+
+def scenario_main(argv: list[str]) -> int:
+    """``wired sim scenario NAME``: one of the paper's moments of change, narrated."""
+    from wired.sim.scenarios import SCENARIOS, run_scenario
+
+    choose = argparse.ArgumentParser(
+        prog="wired sim scenario",
+        description="Start a cell and wired run, change the cell and the spec, narrate.",
+    )
+    choose.add_argument("name", choices=sorted(SCENARIOS), help="which moment of change")
+    name = choose.parse_args(argv).name
+    logging.getLogger("asyncua").setLevel(logging.CRITICAL)
+    try:
+        return asyncio.run(run_scenario(name))
     finally:
         leave_to_the_os()
 
@@ -257,18 +276,63 @@ async def _serve(
             for line in wiring_report(wires, listings):
                 print(line, file=out)
         started = time.monotonic()
-        while not stop.is_set():
-            print(render(cell.view(), elapsed=time.monotonic() - started), file=out, flush=True)
-            wait = options.interval
-            if options.duration is not None:
-                wait = min(wait, options.duration - (time.monotonic() - started))
-                if wait <= 0:
-                    break
-            with contextlib.suppress(TimeoutError):
-                async with asyncio.timeout(wait):
-                    await stop.wait()
+        watcher = asyncio.create_task(watch_topology(cell, options.topology, stop, out))
+        try:
+            await _print_status(cell, options, stop, out, started)
+        finally:
+            watcher.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await watcher
         stopping = time.monotonic()
     print(f"stopped in {time.monotonic() - stopping:.2f}s", file=out)
+
+
+async def watch_topology(
+    cell: Cell, path: Path, stop: asyncio.Event, out: TextIO, *, every: float = 0.5
+) -> None:
+    """Apply each saved change of the topology file to the running cell (``Cell.change``).
+
+    Polled (``every`` seconds, by content): the file is small and a missed inotify event
+    would leave the cell behind its file. A file that does not load is said in one line
+    and ignored until the next save; timing changes wait for the next start.
+    """
+    seen = _read(path)
+    while not stop.is_set():
+        await asyncio.sleep(every)
+        text = _read(path)
+        if text == seen or text is None:
+            continue
+        seen = text
+        try:
+            found = await cell.change(load_topology(path))
+        except (TopologyError, KeyError, ValueError) as exc:
+            print(f"wired sim: {path} not applied: {exc}", file=out, flush=True)
+            continue
+        for line in found.lines(cell.topology) or ["nothing to change"]:
+            print(f"{path.name}: {line}", file=out, flush=True)
+
+
+def _read(path: Path) -> str | None:
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError:
+        return None
+
+
+async def _print_status(
+    cell: Cell, options: Options, stop: asyncio.Event, out: TextIO, started: float
+) -> None:
+    """Print the status block every ``interval`` seconds until stopped or ``duration``."""
+    while not stop.is_set():
+        print(render(cell.view(), elapsed=time.monotonic() - started), file=out, flush=True)
+        wait = options.interval
+        if options.duration is not None:
+            wait = min(wait, options.duration - (time.monotonic() - started))
+            if wait <= 0:
+                break
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout(wait):
+                await stop.wait()
 
 
 def provider_listings(cell: Cell, plan: Iterable[PlannedWire]) -> list[PlannedWire]:
