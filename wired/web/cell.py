@@ -68,8 +68,12 @@ def state_of(condition: Mapping[str, Any] | None) -> tuple[str, str, str]:
 
 
 def short_type(uri: str) -> str:
-    """The last part of a type URI (``.../SyncServerType`` -> ``SyncServerType``)."""
-    return uri.rstrip("/#").rsplit("/", 1)[-1].rsplit("#", 1)[-1] or uri
+    """A type URI as a short label: its last path part, or a URN's last two parts
+    (``.../SyncServerType`` -> ``SyncServerType``, ``urn:x:pallet-sync:1`` -> ``pallet-sync:1``)."""
+    tail = uri.rstrip("/#").rsplit("/", 1)[-1].rsplit("#", 1)[-1] or uri
+    if tail.startswith("urn:"):
+        tail = ":".join(tail.split(":")[-2:])
+    return tail
 
 
 def _iso(moment: float) -> str:

@@ -85,7 +85,8 @@
         }
         cg.appendChild(el("text", { class: "id", x: 26, y: ry + 13 }, c.id));
         const note = c.provided ? `${c.typeName}${c.maxWirings ? ` ${c.consumers}/${c.maxWirings}` : ""}` : (c.state === "ok" ? c.typeName : c.state === "drift" ? c.reason : c.state);
-        cg.appendChild(el("text", { class: `type ${c.state || ""}`, x: W - 8, y: ry + 13, "text-anchor": "end" }, note));
+        const label = note.length > 16 ? note.slice(0, 15) + "…" : note;
+        cg.appendChild(el("text", { class: `type ${c.state || ""}`, x: W - 8, y: ry + 13, "text-anchor": "end" }, label));
         cg.appendChild(el("title", {}, `${c.ref} (${kind}, ${c.type})${c.message ? "\n" + c.message : ""}`));
         if (!c.provided) cg.addEventListener("click", () => openPick(c.ref));
         g.appendChild(cg);
