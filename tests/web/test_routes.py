@@ -300,3 +300,24 @@ async def test_the_stream_sends_the_cell_at_once(reading: Any) -> None:
         rest += await reply.content.readany()
     assert json.loads(rest)["servers"][0]["name"] == "t1"
     reply.close()
+
+
+def test_wired_run_with_allow_edit_off_loopback_and_no_token_is_one_line(tmp_path: Path) -> None:
+    """``wired run --allow-edit --host 0.0.0.0`` without a token file exits 1 with one line."""
+    import subprocess
+
+    from tests.e2e.harness import WIRED
+
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SPEC)
+    done = subprocess.run(
+        [WIRED, "run", str(spec), "--allow-edit", "--host", "0.0.0.0", "--port", "0"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert done.returncode == 1
+    assert done.stdout == ""
+    assert done.stderr == (
+        "wired run: --allow-edit on 0.0.0.0, which is not loopback, needs --edit-token-file\n"
+    )
