@@ -8,6 +8,9 @@
    wire removed). The daemon unwires it live: the path to plotter2 stops (a missing wire
    stops production there), while the other plotters go on.
 4. The wire is put back in the file: the daemon rewires it and plotter2 produces again.
+5. plotter2 is replaced by a new plotter5 (port 4848) at the same side, and the spec is
+   edited to name it: the daemon wires plotter5 and it produces (``wired sim scenario`` runs
+   this and the paper's other moments of change).
 A summary follows and the demo exits (``--keep-running`` leaves cell and daemon up).
 When the cell cannot start (a port of 4840-4847 in use), one line says so and it exits 1.
 """
@@ -31,6 +34,8 @@ from wired.sim.cli import cannot_listen
 
 SPEC = Path(__file__).resolve().parent.parent / "config" / "factory-in-a-box.yaml"
 PLOTTER2_WIRE = "  - {required: turntable1/SOUTH_CLIENT, provided: plotter2/SyncServer}\n"
+PLOTTER2_SERVER = 'plotter2:   {endpoint: "opc.tcp://127.0.0.1:4843"}'
+PLOTTER5_SERVER = 'plotter5:   {endpoint: "opc.tcp://127.0.0.1:4848"}'
 
 
 async def run_demo(*, keep_running: bool = False, out: TextIO | None = None) -> int:
@@ -41,7 +46,7 @@ async def run_demo(*, keep_running: bool = False, out: TextIO | None = None) -> 
     spec = workdir / "factory-in-a-box.yaml"
     shutil.copy(SPEC, spec)
     original = spec.read_text()
-    if PLOTTER2_WIRE not in original:
+    if PLOTTER2_WIRE not in original or PLOTTER2_SERVER not in original:
         say(f"{SPEC} no longer has the line the demo edits: {PLOTTER2_WIRE.strip()}")
         return 1
     ok = True
@@ -100,6 +105,19 @@ async def run_demo(*, keep_running: bool = False, out: TextIO | None = None) -> 
                 )
                 say.production(cell, "after the rewiring (plotter2 produces again)")
                 ok &= resumed
+
+                say("plotter2 is replaced by a new plotter5 on port 4848; the spec names it.")
+                await cell.replace("plotter2", "plotter5", port=4848)
+                spec.write_text(
+                    original.replace(PLOTTER2_SERVER, PLOTTER5_SERVER).replace(
+                        "plotter2/SyncServer", "plotter5/SyncServer"
+                    )
+                )
+                replaced = await cell.wait_until(
+                    lambda: cell.counters().finished_per_plotter.get("plotter5", 0) > 0, within=30
+                )
+                say.production(cell, "after the replacement (plotter5 produces)")
+                ok &= replaced
                 say.summary(cell, port)
                 if keep_running:
                     say("Cell and daemon keep running; Ctrl-C stops both.")
