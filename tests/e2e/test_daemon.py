@@ -157,7 +157,10 @@ async def test_plan_and_apply_exit_codes(cell: Cell, tmp_path: Path) -> None:
 
     code, out = await wired("plan", str(spec), "--detailed-exitcode")
     assert code == 2, out
-    assert "+ turntable1/NORTH_CLIENT -> SyncServer" in out
+    assert "+ turntable1/NORTH_CLIENT -> plotter1/SyncServer" in out
+    assert "+ turntable1/EAST_SERVER lists turntable2/WEST_CLIENT (its consumer)" in out
+    told = "2 provider(s) told of their consumer"
+    assert f"Plan: 8 to wire, 0 to rewire, 0 to unwire, {told}." in out
     code, out = await wired("plan", str(spec), "--json")
     assert code == 0
     assert json.loads(out)["summary"]["add"] >= 8

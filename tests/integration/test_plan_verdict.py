@@ -76,7 +76,7 @@ async def test_plan_reports_the_overcommitted_provider_once(contradictory: TwoRo
         f" robot1/GripperClient ({spec}:10), robot2/GripperClient ({spec}:11)" in text
     )
     assert text.count("serves at most 1 consumer(s) (MaxWirings), but the spec gives it") == 1
-    assert "~ robot1/GripperClient -> GripServer" in text
+    assert "~ robot1/GripperClient -> gripperA/GripServer (was gripperB/GripServer)" in text
     assert "matches" not in text
     assert "not ours" not in text
     assert "? robot2/GripperClient could use gripperB/GripServer (1 free)" in text

@@ -64,7 +64,7 @@ def test_plan_text_is_terraform_like() -> None:
     text = plan_text(
         plan(desired(("t1/NORTH_CLIENT", "p1/SyncServer")), cell(T1N, P1)), title="wired plan: x"
     )
-    assert "  + t1/NORTH_CLIENT -> SyncServer (missing wire to p1/SyncServer)" in text
+    assert "  + t1/NORTH_CLIENT -> p1/SyncServer\n" in text + "\n"
     assert text.endswith("Plan: 1 to wire, 0 to rewire, 0 to unwire.")
 
 
@@ -84,7 +84,7 @@ def test_plan_json_is_versioned_and_complete() -> None:
         "SyncServer",
         "+",
     )
-    assert document["summary"] == {"add": 1, "change": 0, "remove": 0}
+    assert document["summary"] == {"add": 1, "change": 0, "remove": 0, "listings": 0}
 
 
 def test_discover_with_spec_uses_its_security_settings() -> None:

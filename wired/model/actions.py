@@ -83,13 +83,22 @@ class Action:
     symbol: str
     kind: DriftKind
     reason: str
+    other: str = ""
+    """The far end as people name it (``plotter1/SyncServer``); empty for "all wires"."""
+    listing: bool = False
+    """A provider told of its consumer (the provider's side of a wire), not a new wire."""
 
     def describe(self) -> str:
-        """One line like Terraform's: ``~ turntable1/NORTH_CLIENT -> plotter1/SyncServer``."""
+        """One line like Terraform's, naming both ends as ``server/Capability``:
+        ``~ turntable1/NORTH_CLIENT -> plotter1/SyncServer (was plotter2/SyncServer)``."""
+        why = f" ({self.reason})" if self.reason else ""
+        far = self.other or (self.remote.capability_id if self.remote else "")
         if self.op is Op.SET and self.remote is not None:
-            return f"{self.symbol} {self.target} -> {self.remote.capability_id} ({self.reason})"
-        what = f"wire to {self.remote.capability_id}" if self.remote else "all wires"
-        return f"{self.symbol} {self.target}: remove {what} ({self.reason})"
+            if self.listing:
+                return f"{self.symbol} {self.target} lists {far} (its consumer)"
+            return f"{self.symbol} {self.target} -> {far}{why}"
+        what = f"wire to {far}" if self.remote else "all wires"
+        return f"{self.symbol} {self.target}: remove {what}{why}"
 
 
 @dataclass(frozen=True, slots=True)

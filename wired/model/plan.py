@@ -253,8 +253,13 @@ class _Planner:
             )
             return
         symbol = "+" if not listed else "~"
+        was = ", ".join(name_of(self.actual, r) for r in listed)
+        reason = {
+            DriftKind.WRONG_WIRE: f"was {was}",
+            DriftKind.DANGLING_ENDPOINT: f"was dangling: {was}",
+        }.get(kind, "")
         self.sets.append(
-            Action(Op.SET, consumer, target.remote, rewire, symbol, kind, _short(kind, provider))
+            Action(Op.SET, consumer, target.remote, rewire, symbol, kind, reason, str(provider))
         )
 
     def _is(self, remote: Remote, facts: Facts) -> bool:
@@ -301,6 +306,7 @@ class _Planner:
                             "-",
                             DriftKind.EXTRA_WIRE,
                             "not in the spec",
+                            name_of(self.actual, remote),
                         )
                     )
             present = {self.actual.resolve(r) for r in listed}
@@ -315,6 +321,8 @@ class _Planner:
                         "+",
                         DriftKind.MISSING_WIRE,
                         f"consumer {consumer}",
+                        str(consumer),
+                        listing=True,
                     )
                 )
 
@@ -434,6 +442,7 @@ class _Planner:
                         "-",
                         DriftKind.EXTRA_WIRE,
                         "not in the spec",
+                        name_of(self.actual, remote) if remote is not None else "",
                     )
                 )
 
@@ -576,11 +585,3 @@ def _key(action: Action) -> tuple[str, str, str]:
 
 def _side(facts: Facts) -> str:
     return "provided" if facts.provided else "required"
-
-
-def _short(kind: DriftKind, provider: Ref) -> str:
-    return {
-        DriftKind.MISSING_WIRE: f"missing wire to {provider}",
-        DriftKind.WRONG_WIRE: f"wired elsewhere; the spec says {provider}",
-        DriftKind.DANGLING_ENDPOINT: f"dangling; the spec says {provider}",
-    }.get(kind, str(kind))

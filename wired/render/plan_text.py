@@ -16,9 +16,17 @@ PLAN_SCHEMA = "wired.plan/v1"
 
 
 def summary_counts(plan: Plan) -> dict[str, int]:
-    """How many wires the plan adds, changes and removes."""
-    symbols = Counter(action.symbol for action in plan.actions)
-    return {"add": symbols["+"], "change": symbols["~"], "remove": symbols["-"]}
+    """How many wires the plan adds, changes and removes, and how many providers it tells
+    of a consumer (the providers' side of wires, counted apart so that an 8-wire spec reads
+    as 8 to wire)."""
+    symbols = Counter(action.symbol for action in plan.actions if not action.listing)
+    listings = sum(1 for action in plan.actions if action.listing)
+    return {
+        "add": symbols["+"],
+        "change": symbols["~"],
+        "remove": symbols["-"],
+        "listings": listings,
+    }
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,7 +76,7 @@ def plan_text(
         list(verdict.repaired) if verdict else [d for d in plan.drift if d.kind in REPAIRABLE]
     )
     if plan.actions:
-        lines.append("Drift these calls repair:" if repaired else "Calls:")
+        lines.append("Calls, and the drift they repair:" if repaired else "Calls:")
         lines.extend(f"  {action.describe()}" for action in plan.actions)
         lines.append("")
     unrepairable = (
@@ -97,9 +105,14 @@ def plan_text(
         lines.append("")
     counts = summary_counts(plan)
     if plan.actions:
+        told = (
+            f", {counts['listings']} provider(s) told of their consumer"
+            if counts["listings"]
+            else ""
+        )
         head = (
             f"Plan: {counts['add']} to wire, {counts['change']} to rewire,"
-            f" {counts['remove']} to unwire."
+            f" {counts['remove']} to unwire{told}."
         )
     else:
         head = "No changes."
