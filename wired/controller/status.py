@@ -75,6 +75,8 @@ class StatusBook:
     last_error_time: float | None = None
     last_success_time: float | None = None
     spec_error: str | None = None
+    _records: int = 0
+    _cached: tuple[object, dict[str, Any]] | None = None
 
     def set(
         self,
@@ -95,6 +97,7 @@ class StatusBook:
     ) -> None:
         """Fold one pass into the status (``verdict``: the plan's, else judged here)."""
         verdict = verdict or judge(desired, report.actual, report.plan)
+        self._records += 1
         by_ref: dict[Ref, list[tuple[DriftKind, str]]] = {}
         for drift in report.plan.drift:
             by_ref.setdefault(drift.ref, []).append((drift.kind, drift.message))
@@ -198,7 +201,23 @@ class StatusBook:
             )
 
     def document(self) -> dict[str, Any]:
-        """The status as JSON (what ``/status`` and ``wired status`` show)."""
+        """The status as JSON (what ``/status`` and ``wired status`` show).
+
+        Built once per change, not once per request: a page or a poller asking every few
+        hundred milliseconds must not cost the daemon a walk over a thousand wires each time.
+        """
+        key = (
+            self._records,
+            self.generation,
+            self.spec_error,
+            self.last_error,
+            self.last_success_time,
+        )
+        if self._cached is None or self._cached[0] != key:
+            self._cached = (key, self._document())
+        return self._cached[1]
+
+    def _document(self) -> dict[str, Any]:
         return {
             "apiVersion": "wired/v1",
             "kind": "WiringStatus",

@@ -77,6 +77,7 @@ class SessionPool:
         self.rng = rng or random.Random()
         self._links: dict[str, _Link] = {}
         self._closing: set[asyncio.Task[None]] = set()
+        self._event_filter: ua.EventFilter | None = None
         self.connects = 0
 
     def set_servers(self, endpoints: Mapping[str, str]) -> list[str]:
@@ -163,8 +164,16 @@ class SessionPool:
                 pool.lost(name, "the subscription reported a status change")
 
         subscription = await client.create_subscription(PUBLISHING_INTERVAL_MS, Handler())
+        if self._event_filter is None:
+            # Built from the standard event type's definition (namespace 0, the same on every
+            # server): browsed once, not once per server (a handful of requests each).
+            self._event_filter = await subscription._create_eventfilter(
+                ua.NodeId(ua.ObjectIds.GeneralModelChangeEventType), True
+            )
         await subscription.subscribe_events(
-            client.nodes.server, ua.NodeId(ua.ObjectIds.GeneralModelChangeEventType)
+            client.nodes.server,
+            ua.NodeId(ua.ObjectIds.GeneralModelChangeEventType),
+            evfilter=self._event_filter,
         )
         return subscription
 
