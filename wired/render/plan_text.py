@@ -84,9 +84,11 @@ def plan_text(
         if verdict
         else [d for d in plan.drift if d.kind not in REPAIRABLE]
     )
-    named = {u.ref for u in plan.unresolved}  # said above, under the errors of the spec
+    said = {u.message() for u in plan.unresolved}  # said above, under the errors of the spec
     unrepairable = [
-        d for d in unrepairable if not (d.kind is DriftKind.CAPABILITY_MISSING and d.ref in named)
+        d
+        for d in unrepairable
+        if not (d.kind is DriftKind.CAPABILITY_MISSING and d.message in said)
     ]
     if unrepairable:
         lines.append("Drift no call can repair:")
