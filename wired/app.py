@@ -25,10 +25,13 @@ from wired import __version__
 from wired.controller.daemon import Daemon, DaemonSettings
 from wired.controller.memory import MemoryStore
 from wired.controller.queue import WorkQueue
-from wired.controller.reconciler import Reconciler, Step
+from wired.controller.reconciler import Memory, Reconciler, Step
 from wired.controller.report import Reporter
 from wired.controller.status import StatusBook
 from wired.controller.throttle import Throttle
+from wired.ha.coordinator import Coordinator
+from wired.ha.elector import HaSettings, Leadership
+from wired.ha.memory import EtcdMemory
 from wired.model.actual import actual_from_cell
 from wired.model.addressing import normalise_endpoint
 from wired.model.advice import advise
@@ -386,6 +389,8 @@ class RunOptions:
     """The page may write the spec file (wiring by pick); off by default."""
     edit_token_file: Path | None = None
     """A file holding the bearer token edits must carry (required off loopback)."""
+    ha: HaSettings | None = None
+    """Active/standby on etcd (``--ha-etcd``): only the leader calls (None: alone, no etcd)."""
 
 
 async def run_daemon(options: RunOptions) -> int:
@@ -437,9 +442,29 @@ async def run_daemon(options: RunOptions) -> int:
         return spec.metadata.name if spec is not None else status.name
 
     edges = _LazyEdges(changed, current_spec, subscribe=options.subscribe)
-    memory = None
+    memory: Memory | None = None
     if options.state_dir is not None:
         memory = MemoryStore(options.state_dir, spec=spec_name, log=log)
+    coordinator = None
+    if options.ha is not None:
+
+        def leadership(state: Leadership) -> None:
+            events.emit(
+                "ha.leadership",
+                key="ha",
+                leading=state.leading,
+                leader=state.leader,
+                reason=state.reason,
+                etcd_up=state.coordination_up,
+            )
+            if state.leading and daemon_box:
+                reconciler.reload_memory()  # take what the previous leader wrote
+                daemon_box[0].wake("leader")
+
+        coordinator = Coordinator(
+            settings=options.ha, spec=spec_name, registry=registry, log=log, on_change=leadership
+        )
+        memory = EtcdMemory(elector=coordinator.elector, spec=spec_name, log=log)
     latest = LatestPlan()
 
     def planned(reconcile_id: str, the_plan: Plan) -> None:
@@ -454,6 +479,7 @@ async def run_daemon(options: RunOptions) -> int:
         on_step=reporter.step,
         on_plan=planned,
         memory=memory,
+        gate=coordinator.gate if coordinator is not None else None,
     )
     metrics.longest_running.set_function(reconciler.longest_running)
     daemon = Daemon(
@@ -468,7 +494,9 @@ async def run_daemon(options: RunOptions) -> int:
         registry=registry,
         health=daemon.healthy,
         ready=daemon.ready,
-        status=lambda: {**status.document(), "events": events.summary()},
+        status=lambda: _with_leadership(
+            {**status.document(), "events": events.summary()}, coordinator
+        ),
         host=options.host,
         port=options.port,
         log=log,
@@ -515,13 +543,25 @@ async def run_daemon(options: RunOptions) -> int:
         loop.add_signal_handler(sig, stop)
     loop.add_signal_handler(signal.SIGHUP, daemon.request_reload)
     try:
-        await daemon.run()
+        async with asyncio.TaskGroup() as group:
+            if coordinator is not None:
+                group.create_task(coordinator.run())
+            try:
+                await daemon.run()
+            finally:
+                if coordinator is not None:
+                    coordinator.stop()  # resign: a standby takes over at once
     finally:
         for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
             loop.remove_signal_handler(sig)
         await control.stop()
         events.emit("daemon.stopped", key="daemon")
     return EXIT_OK
+
+
+def _with_leadership(document: dict[str, Any], coordinator: Coordinator | None) -> dict[str, Any]:
+    """The status document, with the leadership when the daemon is one of several."""
+    return coordinator.status(document) if coordinator is not None else document
 
 
 def _unreadable(path: Path) -> str | None:

@@ -4,6 +4,7 @@ wired validate SPEC                 check a spec file (exit 0 valid, 1 errors)
 wired plan SPEC [--json] [--detailed-exitcode]
 wired apply SPEC [--dry-run] [--yes] [--daemon-url URL]
 wired run SPEC [--port N] [--host H] [--dry-run] [--state-dir DIR] [--allow-edit]
+              [--ha-etcd URL[,URL...] [--ha-id NAME] [--ha-lease 5s]]
 wired status [--url URL] [--json]
 wired discover ENDPOINT... | --spec SPEC
 wired export ENDPOINT... [--spec SPEC] [-o FILE]   a spec of the wiring as it is
@@ -17,14 +18,22 @@ from __future__ import annotations
 import argparse
 import asyncio
 import os
+import socket
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from wired import __version__
 
+if TYPE_CHECKING:  # not a cycle: imported when used, so `wired --help` stays quick
+    from wired.ha.elector import HaSettings
+
 DEFAULT_PORT = 9464
 STATE_DIR_ENV = "WIRED_STATE_DIR"
+HA_ETCD_ENV = "WIRED_HA_ETCD"
+HA_ID_ENV = "WIRED_HA_ID"
+HA_LEASE_ENV = "WIRED_HA_LEASE"
 
 
 def parser() -> argparse.ArgumentParser:
@@ -113,6 +122,24 @@ def parser() -> argparse.ArgumentParser:
         " when --host is not loopback (default: none)",
     )
 
+    run.add_argument(
+        "--ha-etcd",
+        default=None,
+        metavar="URL[,URL...]",
+        help="active/standby: campaign for leadership on these etcd members; only the leader "
+        f"calls (default: ${HA_ETCD_ENV}, else alone, no etcd)",
+    )
+    run.add_argument(
+        "--ha-id",
+        default=None,
+        help=f"this member's name among the daemons (default: ${HA_ID_ENV}, else the host name)",
+    )
+    run.add_argument(
+        "--ha-lease",
+        default=None,
+        help=f"the leader's lease, e.g. 5s (default: ${HA_LEASE_ENV}, else 5s)",
+    )
+
     status = commands.add_parser("status", help="ask a running daemon for its status")
     status.add_argument(
         "--url",
@@ -133,6 +160,12 @@ def parser() -> argparse.ArgumentParser:
 
     demo = commands.add_parser("demo", help="the embedded default, end to end")
     demo.add_argument("--keep-running", action="store_true", help="do not exit after the demo")
+    demo.add_argument(
+        "--scenario",
+        metavar="NAME",
+        help="run one moment of change instead, as `wired sim scenario NAME` does:"
+        " replace-plotter, add-turntable, move-plotter, variant-change or maintenance",
+    )
     return top
 
 
@@ -197,6 +230,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             state_dir=args.state_dir or _env_path(STATE_DIR_ENV),
             allow_edit=args.allow_edit,
             edit_token_file=args.edit_token_file,
+            ha=ha_settings(args.ha_etcd, args.ha_id, args.ha_lease),
         )
         return asyncio.run(app.run_daemon(options))
     if args.command == "status":
@@ -204,8 +238,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "demo":
         from wired.demo import run_demo
 
-        return asyncio.run(run_demo(keep_running=args.keep_running))
+        return asyncio.run(run_demo(keep_running=args.keep_running, scenario=args.scenario))
     raise AssertionError(f"unhandled command {args.command}")
+
+
+def ha_settings(
+    etcd: str | None,
+    member: str | None,
+    lease: str | None,
+    *,
+    environ: Mapping[str, str] = os.environ,
+) -> HaSettings | None:
+    """The ``--ha-*`` options, each falling back to its environment variable; None (no
+    coordination) when no etcd endpoint is given."""
+    urls = [u.strip() for u in (etcd or environ.get(HA_ETCD_ENV, "")).split(",") if u.strip()]
+    if not urls:
+        return None
+    from wired.ha.elector import HaSettings
+    from wired.spec import parse_duration
+
+    name = member or environ.get(HA_ID_ENV, "") or socket.gethostname()
+    try:
+        seconds = parse_duration(lease or environ.get(HA_LEASE_ENV, "") or "5s")
+    except ValueError as exc:
+        raise SystemExit(f"wired run: --ha-lease: {exc}") from None
+    if seconds < 2:
+        raise SystemExit("wired run: --ha-lease must be at least 2s (etcd's shortest lease)")
+    return HaSettings(endpoints=tuple(urls), member=name, lease=seconds)
 
 
 def _env_path(name: str) -> Path | None:

@@ -13,13 +13,12 @@ from __future__ import annotations
 import asyncio
 import time
 import uuid
-from collections.abc import Callable, Mapping
+from collections.abc import Awaitable, Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import structlog
 
-from wired.controller.memory import MemoryStore
 from wired.controller.queue import Hold, WorkQueue
 from wired.controller.throttle import Throttle
 from wired.model.actions import room_for
@@ -49,6 +48,19 @@ class Effector(Protocol):
 
     async def execute(self, action: Action) -> Outcome:
         """Call the wiring method; never raises for a failure of the call."""
+        ...
+
+
+class Memory(Protocol):
+    """Where the down servers' memory outlives the process (``MemoryStore``: a file;
+    ``wired.ha.memory``: etcd, shared by the members of a spec)."""
+
+    async def load(self) -> Actual | None:
+        """The saved memory, or None."""
+        ...
+
+    async def save(self, last_seen: Actual) -> bool:
+        """Keep the down servers' part of ``last_seen``; True if written."""
         ...
 
 
@@ -118,7 +130,7 @@ class Reconciler:
     """Told of each step as it happens (events carry the time of the call)."""
     on_plan: Callable[[str, Plan], None] = field(default=lambda reconcile_id, plan: None)
     """Told of each plan before its calls (drift is reported before its repair)."""
-    memory: MemoryStore | None = None
+    memory: Memory | None = None
     """Where the down servers' part of ``_last_seen`` outlives a restart (None: nowhere)."""
     _last_seen: Actual | None = None
     """The previous pass's wiring: what a server that went down had (``remember``)."""
@@ -130,6 +142,15 @@ class Reconciler:
     Calls are short I/O waits; eight keep a commissioning of hundreds of servers brisk
     while the per-server throttle still bounds what one machine receives."""
     _running: dict[int, float] = field(default_factory=dict)
+    gate: Callable[[], Awaitable[Hold | None]] | None = None
+    """Asked before every call: a Hold when this daemon may not call now (``wired.ha``:
+    it does not lead); None, no gate."""
+
+    def reload_memory(self) -> None:
+        """Start the next pass from the saved memory, not from what this process saw (a
+        new leader takes what the previous one wrote: they watched the same cell)."""
+        self._memory_loaded = False
+        self._last_seen = None
 
     def next_wakeup(self) -> float | None:
         """When a held action may be tried again: a backoff ends or a call token is due."""
@@ -240,6 +261,8 @@ class Reconciler:
             return Step(action, hold=Hold("DryRun", "dry run: nothing is called"))
         if not room_for(desired, model, action):
             return Step(action, hold=Hold("WaitingForRoom", "its provider is not free yet"))
+        if self.gate is not None and (fenced := await self.gate()) is not None:
+            return Step(action, hold=fenced)
         if self.throttle is not None and not self.throttle.take(action.target.server):
             message = f"server {action.target.server} had its share of calls this minute"
             return Step(action, hold=Hold("RateLimited", message))

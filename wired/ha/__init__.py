@@ -1,0 +1,1 @@
+"""Active/standby daemons: leader election, fencing and shared memory on etcd."""

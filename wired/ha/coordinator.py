@@ -1,0 +1,150 @@
+"""What ``wired run --ha-etcd`` adds to the daemon: the gate before each call, metrics, status.
+
+``Coordinator`` owns the elector and hands the rest of the daemon three small things:
+
+* ``gate()``: awaited by the reconciler before every Wiring call; a ``Hold`` (reason
+  ``NotLeader``) when this member may not call now (``Elector.confirm``), else None;
+* ``describe()``: the leadership for ``/status`` (this member, the leader, whether etcd answers);
+* metrics on the daemon's registry (``HA_METRICS``, documented in docs/operations.md,
+  "High availability"), and one event per change of leadership through ``on_change``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+from prometheus_client import CollectorRegistry, Counter, Gauge
+from structlog.typing import FilteringBoundLogger
+
+from wired.controller.queue import Hold
+from wired.controller.status import Condition
+from wired.ha.elector import Elector, HaSettings, Leadership
+from wired.ha.etcd import EtcdClient
+
+HA_METRICS = (
+    "wired_leader",
+    "wired_leader_changes_total",
+    "wired_coordination_up",
+    "wired_ha_fenced_calls_total",
+)
+
+
+class HaMetrics:
+    """The metrics of coordination, on ``registry``."""
+
+    def __init__(self, *, registry: CollectorRegistry) -> None:
+        self.leader = Gauge(
+            "wired_leader", "1 while this member leads (only the leader calls)", registry=registry
+        )
+        self.changes = Counter(
+            "wired_leader_changes_total",
+            "Changes of the leader this member saw (itself or another)",
+            registry=registry,
+        )
+        self.coordination_up = Gauge(
+            "wired_coordination_up", "1 while etcd answers this member", registry=registry
+        )
+        self.fenced = Counter(
+            "wired_ha_fenced_calls_total",
+            "Wiring calls not made because this member does not lead",
+            ["reason"],
+            registry=registry,
+        )
+        for reason in ("Standby", "EtcdUnreachable", "LeaseLost", "LeaseRunningOut", "Starting"):
+            self.fenced.labels(reason=reason)
+
+
+class Coordinator:
+    """The elector of one daemon, with its gate, metrics and status."""
+
+    def __init__(
+        self,
+        *,
+        settings: HaSettings,
+        spec: Callable[[], str],
+        registry: CollectorRegistry,
+        log: FilteringBoundLogger,
+        on_change: Callable[[Leadership], None] = lambda leadership: None,
+    ) -> None:
+        self.metrics = HaMetrics(registry=registry)
+        self._on_change = on_change
+        self._leader: str | None = None
+        self.condition = Condition(
+            "Leader", "Unknown", "Starting", "not campaigned yet", time.time(), 0
+        )
+        # A request must end well within the half lease the leader may call for.
+        client = EtcdClient(settings.endpoints, timeout=max(0.2, settings.lease / 5))
+        self.elector = Elector(
+            client=client, settings=settings, spec=spec, log=log, on_change=self._changed
+        )
+
+    def _changed(self, leadership: Leadership) -> None:
+        self.metrics.leader.set(1 if leadership.leading else 0)
+        self.metrics.coordination_up.set(1 if leadership.coordination_up else 0)
+        if leadership.leader != self._leader and leadership.leader is not None:
+            self.metrics.changes.inc()
+        if leadership.leader is not None or not leadership.coordination_up:
+            self._leader = leadership.leader
+        status = "True" if leadership.leading else "False"
+        if (status, leadership.reason) != (self.condition.status, self.condition.reason):
+            self.condition = Condition(
+                "Leader", status, leadership.reason, _message(leadership), time.time(), 0
+            )
+        self._on_change(leadership)
+
+    async def gate(self) -> Hold | None:
+        """Why this member may not call now (a ``Hold``), or None: it leads, etcd says so."""
+        reason = await self.elector.confirm()
+        if reason is None:
+            return None
+        self.metrics.fenced.labels(reason=reason).inc()
+        leader = self.elector.state.leader
+        told = f"; {leader} leads" if leader and leader != self.elector.settings.member else ""
+        return Hold("NotLeader", f"this member does not lead ({reason}{told})")
+
+    def status(self, document: dict[str, Any]) -> dict[str, Any]:
+        """``document`` (the daemon's ``/status``) with the Leader condition and the
+        leadership (who leads, this member, whether etcd answers)."""
+        conditions = [c for c in document.get("conditions", []) if c.get("type") != "Leader"]
+        leader = {
+            **self.condition.as_json(),
+            "observedGeneration": document.get("observedGeneration", 0),
+        }
+        return {**document, "conditions": [*conditions, leader], "leadership": self.describe()}
+
+    def describe(self) -> dict[str, object]:
+        """The leadership as ``/status`` shows it."""
+        state = self.elector.state
+        return {
+            "member": self.elector.settings.member,
+            "leading": state.leading,
+            "leader": state.leader,
+            "coordinationUp": state.coordination_up,
+            "reason": state.reason,
+            "lease": self.elector.ttl,
+            "endpoints": list(self.elector.settings.endpoints),
+        }
+
+    async def run(self) -> None:
+        """Campaign and renew until ``stop``."""
+        try:
+            await self.elector.run()
+        finally:
+            await self.elector.client.close()
+
+    def stop(self) -> None:
+        """Resign and end ``run``."""
+        self.elector.stop()
+
+
+def _message(leadership: Leadership) -> str:
+    """The Leader condition's message, for people."""
+    if leadership.leading:
+        return "this member leads: it alone calls Wiring endpoints"
+    if not leadership.coordination_up:
+        return "etcd does not answer: no member calls until it does (the cell keeps its wires)"
+    if leadership.leader:
+        return f"standby: {leadership.leader} leads; this member observes and calls nothing"
+    return f"not leading ({leadership.reason}); campaigning"
