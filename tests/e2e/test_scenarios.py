@@ -65,12 +65,6 @@ async def test_replace_plotter(tmp_path: Path) -> None:
     assert cell.conflicts == 0
 
 
-@pytest.mark.xfail(
-    reason="sim: two-way traffic over turntable1/SOUTH-turntable3/NORTH can stall the cell"
-    " (turntable1 loaded for turntable3 while turntable3 holds a READY reservation at"
-    " plotter5); seen in about 1 run of 2, issue 14 left open for it",
-    strict=False,
-)
 async def test_add_turntable(tmp_path: Path) -> None:
     """turntable3 with plotter5 and plotter6 where plotter2 stood: commissioned, both produce."""
     cell, daemon, outcome, gained = await run("add-turntable", tmp_path)

@@ -173,3 +173,14 @@ def test_a_pallet_whose_plotter_is_out_of_reach_goes_to_the_next_one() -> None:
     back = transport.onward("turntable1", S, drawn)
     assert back is not None
     assert back.route == (Leg("turntable1", S, E), Leg("turntable2", W, E))
+
+
+def test_every_way_on_is_offered_the_preferred_first() -> None:
+    """Options of an undrawn pallet: its own plotter first, then each reachable one in turn."""
+    transport = _transport(DEFAULT_WIRES)
+    pallet = Pallet("input1-00001", "plotter2", ())
+    ways = list(transport.options("turntable1", W, pallet))
+    assert [w.plotter for w in ways] == ["plotter2", "plotter3", "plotter1"]
+    assert [w.route[0].exit for w in ways] == [S, E, N]
+    drawn = Pallet("input1-00002", "plotter2", (), drawn=True)
+    assert len(list(transport.options("turntable1", S, drawn))) == 1

@@ -263,7 +263,7 @@ class SideWorker:
                 platform.reservation = None
                 reservation = await self.reserve(pallet)
                 if reservation is None:
-                    turntable.reroute_deck()
+                    await turntable.reroute_deck()
                     return turntable.timing.poll
                 platform.reservation = reservation
             await turntable.turn(self.side)

@@ -16,7 +16,7 @@ has a few dozen sides, and a cached answer would be one more thing to keep right
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 from wired.sim.protocol import Leg, Pallet, Side
@@ -70,6 +70,14 @@ class Transport:
         The record's route starts with this turntable's leg (``leg`` 0). An undrawn pallet
         whose plotter cannot be reached goes to the next plotter that can.
         """
+        return next(self.options(turntable, entry, pallet), None)
+
+    def options(self, turntable: str, entry: Side, pallet: Pallet) -> Iterator[Pallet]:
+        """Every way on for the pallet from ``turntable``'s ``entry``, the preferred first.
+
+        A drawn pallet has one (to the nearest output); an undrawn one has one per plotter
+        it can reach, its own plotter first, then the others in round-robin order.
+        """
         layout, network = self.layout()
         start = (turntable, entry)
         if pallet.drawn:
@@ -87,5 +95,4 @@ class Transport:
                 legs = onward_route(layout, start, plotter, network.outputs)
             except ValueError:
                 continue
-            return dataclasses.replace(pallet, plotter=plotter or pallet.plotter, route=legs, leg=0)
-        return None
+            yield dataclasses.replace(pallet, plotter=plotter or pallet.plotter, route=legs, leg=0)

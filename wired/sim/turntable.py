@@ -291,11 +291,16 @@ class Turntable(Machine):
             return True
         return changed
 
-    def reroute_deck(self) -> bool:
-        """Send the pallet on board another way when the wiring changed under it.
+    async def reroute_deck(self) -> bool:
+        """Send the pallet on board another way when its exit cannot take it now.
 
-        Called when its exit cannot take it now (no reservation is held): a rewire, a
-        plotter moved or removed. True if the exit changed (the new exit side is woken).
+        Called from delivery when no reservation is held there: a rewire, a
+        plotter moved or removed. While the preferred way is still its exit, it waits there.
+        Otherwise the deck takes the first other way whose neighbour accepts the pallet
+        now, reserved before the exit changes: a turntable never holds a pallet it cannot
+        hand on. Without that a pallet for a removed plotter, sent to a plotter that holds
+        a drawn pallet waiting for this very deck, stalled both for good. True if the exit
+        changed (the new exit side is woken).
         """
         platform = self.platform
         pallet = platform.pallet
@@ -304,13 +309,21 @@ class Turntable(Machine):
         leg = pallet.route[pallet.leg - 1]
         if leg.turntable != self.id:
             return False
-        routed = self.transport.onward(self.id, leg.entry, pallet)
-        if routed is None or routed.route[0].exit is platform.exit:
-            return False
-        log.info("%s: %s now leaves by %s", self.id, pallet.id, routed.route[0].exit.value)
-        platform.pallet, platform.exit = routed.advanced(), routed.route[0].exit
-        self.sides[routed.route[0].exit].wake()
-        return True
+        for routed in self.transport.options(self.id, leg.entry, pallet):
+            exit_side = routed.route[0].exit
+            if exit_side is platform.exit:
+                return False  # its way is still that exit: wait for it there
+            reservation = await self.sides[exit_side].reserve(routed.advanced())
+            if reservation is None:
+                continue
+            if platform.pallet is not pallet:  # it left meanwhile (sensed): give the way back
+                await reservation.abort()
+                return False
+            log.info("%s: %s now leaves by %s", self.id, pallet.id, exit_side.value)
+            platform.load(routed.advanced(), exit_side, reservation)
+            self.sides[exit_side].wake()
+            return True
+        return False
 
     async def turn(self, side: Side) -> None:
         """Turn the deck to face ``side``."""
