@@ -12,13 +12,18 @@
    edited to name it: the daemon wires plotter5 and it produces (``wired sim scenario`` runs
    this and the paper's other moments of change).
 A summary follows and the demo exits (``--keep-running`` leaves cell and daemon up).
-When the cell cannot start (a port of 4840-4847 in use), one line says so and it exits 1.
+The daemon's live wiring page (``http://127.0.0.1:PORT/``, port 9464 when free) is printed
+at its start and is up for as long as the demo runs. When the cell cannot start (a port of
+4840-4848 in use), one line says so and it exits 1. ``--scenario NAME`` runs one of the
+paper's moments of change instead, as ``wired sim scenario NAME`` does (its own cell on
+ephemeral ports).
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import shutil
 import signal
 import socket
@@ -38,9 +43,17 @@ PLOTTER2_SERVER = 'plotter2:   {endpoint: "opc.tcp://127.0.0.1:4843"}'
 PLOTTER5_SERVER = 'plotter5:   {endpoint: "opc.tcp://127.0.0.1:4848"}'
 
 
-async def run_demo(*, keep_running: bool = False, out: TextIO | None = None) -> int:
-    """Run the demo; 0 when every step showed what it should."""
+PAGE_PORT = 9464
+"""The daemon's usual port (README): the demo's page is there unless something else is."""
+
+
+async def run_demo(
+    *, keep_running: bool = False, scenario: str | None = None, out: TextIO | None = None
+) -> int:
+    """Run the demo (or one scenario); 0 when every step showed what it should."""
     out = out or sys.stdout
+    if scenario is not None:
+        return await _run_scenario(scenario, keep_running=keep_running, out=out)
     say = _Narrator(out)
     workdir = Path(tempfile.mkdtemp(prefix="wired-demo-"))
     spec = workdir / "factory-in-a-box.yaml"
@@ -58,8 +71,12 @@ async def run_demo(*, keep_running: bool = False, out: TextIO | None = None) -> 
             await asyncio.sleep(2.0)
             say.production(cell, "after 2 s without wires")
             ok &= cell.counters().finished == 0
-            port = _free_port()
-            say(f"Starting the daemon: wired run {spec} (status on http://127.0.0.1:{port}/status)")
+            port = _page_port()
+            say(f"Starting the daemon: wired run {spec} --port {port}")
+            say(
+                f"The live wiring page: http://127.0.0.1:{port}/ (up while the demo runs;"
+                " --keep-running keeps it up)"
+            )
             daemon = await asyncio.create_subprocess_exec(
                 sys.executable,
                 "-m",
@@ -120,7 +137,10 @@ async def run_demo(*, keep_running: bool = False, out: TextIO | None = None) -> 
                 ok &= replaced
                 say.summary(cell, port)
                 if keep_running:
-                    say("Cell and daemon keep running; Ctrl-C stops both.")
+                    say(
+                        f"Cell and daemon keep running (http://127.0.0.1:{port}/);"
+                        " Ctrl-C stops both."
+                    )
                     await asyncio.Event().wait()
             finally:
                 await _stop(daemon)
@@ -136,6 +156,20 @@ async def run_demo(*, keep_running: bool = False, out: TextIO | None = None) -> 
         return 1
     say("Demo complete." if ok else "Demo FAILED: a step did not show what it should (see above).")
     return 0 if ok else 1
+
+
+async def _run_scenario(name: str, *, keep_running: bool, out: TextIO) -> int:
+    """``wired demo --scenario NAME``: what ``wired sim scenario NAME`` does."""
+    from wired.sim.scenarios import SCENARIOS, run_scenario
+
+    if name not in SCENARIOS:
+        print(
+            f"wired demo: no scenario {name!r} (one of {', '.join(sorted(SCENARIOS))})",
+            file=sys.stderr,
+        )
+        return 1
+    logging.getLogger("asyncua").setLevel(logging.CRITICAL)
+    return await run_scenario(name, keep_running=keep_running, out=out)
 
 
 class _Narrator:
@@ -184,7 +218,13 @@ async def _stop(process: asyncio.subprocess.Process) -> None:
             await process.wait()
 
 
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
+def _page_port() -> int:
+    """9464 when nothing listens there, else a free port the OS picks."""
+    for wanted in (PAGE_PORT, 0):
+        with socket.socket() as probe:
+            try:
+                probe.bind(("127.0.0.1", wanted))
+            except OSError:
+                continue
+            return int(probe.getsockname()[1])
+    raise OSError("no free loopback port")

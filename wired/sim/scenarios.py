@@ -220,14 +220,31 @@ SCENARIO_TIMING = Timing(
 # ---------------------------------------------------------------------------- running one
 
 
-async def run_scenario(name: str, *, out: TextIO | None = None) -> int:
-    """Start a cell (ephemeral ports) and ``wired run``, run one scenario, narrate; 0 if it held."""
-    stream = out or sys.stdout
-    start = time.monotonic()
+@dataclass
+class Measured:
+    """One scenario's run: what ``report`` says and ``bench/scenarios.py`` tabulates."""
 
-    def say(text: str) -> None:
-        print(f"[{name} {time.monotonic() - start:5.1f}s] {text}", file=stream, flush=True)
+    name: str
+    outcome: Outcome
+    calls: int | None
+    """The daemon's successful wiring calls from the change on (commissioning not counted)."""
+    conflicts: int
+    lost: int
+    """Pallets no record knows, plus records of pallets that are elsewhere."""
+    scrapped: int
 
+    @property
+    def ok(self) -> bool:
+        """Production resumed through the changed part, no conflict, nothing lost."""
+        return self.outcome.ok and self.conflicts == 0 and self.lost == 0
+
+
+Hold = Callable[[int], Awaitable[None]]
+"""Called with the daemon's port once the scenario is measured, before anything stops."""
+
+
+async def measure(name: str, *, say: Say, hold: Hold | None = None) -> Measured:
+    """Start a cell (ephemeral ports) and ``wired run`` as a process, run one scenario."""
     scenario = SCENARIOS[name]
     topology = scenario.topology(load_topology(default_topology_path()))
     with tempfile.TemporaryDirectory(prefix="wired-scenario-") as folder:
@@ -236,7 +253,10 @@ async def run_scenario(name: str, *, out: TextIO | None = None) -> int:
             spec = SpecFile(workdir / "spec.yaml", cell, resync="5s")
             spec.write()
             port = _free_port()
-            say(f"Cell up ({len(cell.machines)} machines); wired run on http://127.0.0.1:{port}")
+            say(
+                f"Cell up ({len(cell.machines)} machines); wired run, its live wiring page"
+                f" on http://127.0.0.1:{port}/"
+            )
             daemon = await asyncio.create_subprocess_exec(
                 sys.executable, "-m", "wired.cli", "run", str(spec.path), "--port", str(port),
                 "--log-format", "console", stdin=asyncio.subprocess.DEVNULL,
@@ -244,14 +264,46 @@ async def run_scenario(name: str, *, out: TextIO | None = None) -> int:
             try:
                 ok = await cell.wait_until(lambda: cell.counters().finished >= 4, within=40)
                 production(cell, say, "before the change")
+                before = wiring_calls(port)
                 outcome = await scenario.change(cell, spec, say)
                 outcome.ok &= ok
                 production(cell, say, "after the change")
-                say(report(cell, outcome, calls=wiring_calls(port)))
+                after = wiring_calls(port)
+                calls = after - before if after is not None and before is not None else None
                 outcome.ok &= await cell.wait_until(lambda: healthy(cell), within=5)
+                measured = Measured(
+                    name,
+                    outcome,
+                    calls,
+                    cell.conflicts,
+                    len(cell.unaccounted()) + len(cell.ghosts()),
+                    len(cell.scrapped),
+                )
+                say(report(measured))
+                if hold is not None:
+                    await hold(port)
             finally:
                 await _stop(daemon)
-    return 0 if outcome.ok else 1
+    return measured
+
+
+async def run_scenario(name: str, *, keep_running: bool = False, out: TextIO | None = None) -> int:
+    """Run one scenario and narrate it; 0 if it held (``wired sim scenario NAME``).
+
+    ``keep_running``: leave cell and daemon up afterwards (until cancelled, e.g. Ctrl-C).
+    """
+    stream = out or sys.stdout
+    start = time.monotonic()
+
+    def say(text: str) -> None:
+        print(f"[{name} {time.monotonic() - start:5.1f}s] {text}", file=stream, flush=True)
+
+    async def forever(port: int) -> None:
+        say(f"Cell and daemon keep running (http://127.0.0.1:{port}/); Ctrl-C stops both.")
+        await asyncio.Event().wait()
+
+    measured = await measure(name, say=say, hold=forever if keep_running else None)
+    return 0 if measured.ok else 1
 
 
 def healthy(cell: Cell) -> bool:
@@ -266,16 +318,17 @@ def production(cell: Cell, say: Say, when: str) -> None:
     say(f"production {when}: {c.finished} finished ({per}), {c.in_flight} in flight")
 
 
-def report(cell: Cell, outcome: Outcome, *, calls: int | None) -> str:
+def report(measured: Measured) -> str:
     """The measured line: time to the first pallet, untouched paths, calls, conflicts, lost."""
+    outcome = measured.outcome
     seconds = f"{outcome.seconds:.1f} s" if outcome.seconds is not None else "never"
     meanwhile = sum(outcome.untouched.values())
-    lost = len(cell.unaccounted()) + len(cell.ghosts())
+    calls = measured.calls if measured.calls is not None else "?"
     return (
         f"first pallet through {', '.join(outcome.through)}: {seconds} after the last change;"
-        f" {meanwhile} pallets meanwhile on the untouched paths; wiring calls"
-        f" {calls if calls is not None else '?'}; conflicts {cell.conflicts}; lost {lost};"
-        f" scrapped {len(cell.scrapped)}"
+        f" {meanwhile} pallets meanwhile on the untouched paths; wiring calls for the change"
+        f" {calls}; conflicts {measured.conflicts}; lost {measured.lost};"
+        f" scrapped {measured.scrapped}"
     )
 
 
