@@ -31,6 +31,7 @@ from wired.controller.status import StatusBook
 from wired.controller.throttle import Throttle
 from wired.ha.coordinator import Coordinator
 from wired.ha.elector import HaSettings, Leadership
+from wired.ha.holds import SharedWorkQueue
 from wired.ha.memory import EtcdMemory
 from wired.model.actual import actual_from_cell
 from wired.model.addressing import normalise_endpoint
@@ -446,7 +447,10 @@ async def run_daemon(options: RunOptions) -> int:
     if options.state_dir is not None:
         memory = MemoryStore(options.state_dir, spec=spec_name, log=log)
     coordinator = None
+    # Alone, the work queue's holds live in this process; with others, in etcd as well.
+    queue = WorkQueue(clock=time.monotonic)
     if options.ha is not None:
+        queue = shared = SharedWorkQueue(clock=time.monotonic)
 
         def leadership(state: Leadership) -> None:
             events.emit(
@@ -464,7 +468,7 @@ async def run_daemon(options: RunOptions) -> int:
         coordinator = Coordinator(
             settings=options.ha, spec=spec_name, registry=registry, log=log, on_change=leadership
         )
-        memory = EtcdMemory(elector=coordinator.elector, spec=spec_name, log=log)
+        memory = EtcdMemory(elector=coordinator.elector, spec=spec_name, log=log, queue=shared)
     latest = LatestPlan()
 
     def planned(reconcile_id: str, the_plan: Plan) -> None:
@@ -474,7 +478,7 @@ async def run_daemon(options: RunOptions) -> int:
     reconciler = Reconciler(
         observer=edges,
         effector=edges,
-        queue=WorkQueue(clock=time.monotonic),
+        queue=queue,
         throttle=Throttle(clock=time.monotonic),
         on_step=reporter.step,
         on_plan=planned,

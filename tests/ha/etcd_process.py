@@ -4,7 +4,9 @@ sockets stay open and nothing answers."""
 
 from __future__ import annotations
 
+import base64
 import contextlib
+import json
 import shutil
 import signal
 import subprocess
@@ -85,3 +87,13 @@ def running_etcd(data: Path) -> Iterator[Etcd]:
             process.kill()
             process.wait()
         log.close()
+
+
+def read_key(url: str, key: str) -> bytes | None:
+    """The value of ``key`` in the etcd at ``url`` (None: no such key, or no answer)."""
+    body = json.dumps({"key": base64.b64encode(key.encode()).decode()}).encode()
+    request = urllib.request.Request(url + "/v3/kv/range", data=body, method="POST")
+    with contextlib.suppress(OSError), urllib.request.urlopen(request, timeout=2) as response:
+        kvs = json.loads(response.read()).get("kvs", [])
+        return base64.b64decode(kvs[0].get("value", "")) if kvs else None
+    return None

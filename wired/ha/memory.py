@@ -23,6 +23,7 @@ from structlog.typing import FilteringBoundLogger
 
 from wired.ha.elector import Elector
 from wired.ha.etcd import EtcdUnavailable, created_at, put
+from wired.ha.holds import SharedWorkQueue
 from wired.model.actual import Actual
 from wired.model.memory_codec import UnusableMemory, decode, down_part, encode
 
@@ -31,19 +32,46 @@ class EtcdMemory:
     """``load`` and ``save`` of the memory of down servers, in etcd, fenced by ``elector``."""
 
     def __init__(
-        self, *, elector: Elector, spec: Callable[[], str], log: FilteringBoundLogger
+        self,
+        *,
+        elector: Elector,
+        spec: Callable[[], str],
+        log: FilteringBoundLogger,
+        queue: SharedWorkQueue | None = None,
     ) -> None:
+        """``queue``: whose holds and backoffs are kept beside the memory (None: not kept)."""
         self._elector = elector
+        self._queue = queue
+        self._holds_written: tuple[str, bytes] | None = None
         self._spec = spec
         self._log = log
         self._written: tuple[str, bytes] | None = None
 
-    def key(self) -> str:
-        """Where the spec in force keeps its memory."""
-        return f"{self._elector.settings.prefix}/{self._spec()}/memory"
+    def key(self, name: str = "memory") -> str:
+        """Where the spec in force keeps its memory (or its ``holds``)."""
+        return f"{self._elector.settings.prefix}/{self._spec()}/{name}"
+
+    async def _load_holds(self) -> None:
+        if self._queue is None:
+            return
+        key = self.key("holds")
+        try:
+            found = await self._elector.client.get(key)
+        except EtcdUnavailable:
+            return
+        if found is None:
+            return
+        try:
+            adopted = self._queue.adopt(json.loads(found.value.decode("utf-8")))
+        except (UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+            self._log.warning("ha.holds_unusable", key="ha", etcd_key=key, reason=str(exc)[:300])
+            return
+        self._holds_written = (key, found.value)
+        self._log.info("ha.holds_adopted", key="ha", holds=adopted)
 
     async def load(self) -> Actual | None:
         """The memory the leader wrote; None when there is none that can be used."""
+        await self._load_holds()
         key, spec = self.key(), self._spec()
         try:
             found = await self._elector.client.get(key)
@@ -68,15 +96,23 @@ class EtcdMemory:
             return False
         key, spec = self.key(), self._spec()
         data = (json.dumps(encode(down_part(last_seen), spec=spec)) + "\n").encode("utf-8")
-        if self._written == (key, data):
+        writes = []
+        if self._written != (key, data):
+            writes.append(put(key, data))
+        holds: tuple[str, bytes] | None = None
+        if self._queue is not None:
+            holds = (self.key("holds"), json.dumps(self._queue.export()).encode("utf-8"))
+            if holds != self._holds_written:
+                writes.append(put(*holds))
+        if not writes:
             return False
         try:
             held, _ = await self._elector.client.txn(
-                [created_at(self._elector.key(), revision)], [put(key, data)]
+                [created_at(self._elector.key(), revision)], writes
             )
         except EtcdUnavailable as exc:
             self._log.warning("ha.memory_save_failed", key="ha", error=str(exc)[:300])
             return False
         if held:
-            self._written = (key, data)
+            self._written, self._holds_written = (key, data), holds
         return held
