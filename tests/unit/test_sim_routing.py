@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import pytest
 
+from wired.sim.incidents import IncidentLog
+from wired.sim.link import Link
+from wired.sim.physics import Physics
 from wired.sim.plan import PlannedWire, correct_wiring
 from wired.sim.protocol import Leg, Pallet, Side
 from wired.sim.routing import Layout, WiredSide, next_plotter, onward_route, route, wired_layout
 from wired.sim.scale import replicate
-from wired.sim.topology import default_topology_path, load_topology, pallet_routes_of
+from wired.sim.sides import Reservation
+from wired.sim.topology import Timing, default_topology_path, load_topology, pallet_routes_of
 from wired.sim.transport import Network, Transport
+from wired.sim.turntable import Turntable
 
 N, E, S, W = Side.NORTH, Side.EAST, Side.SOUTH, Side.WEST
 
@@ -184,3 +189,55 @@ def test_every_way_on_is_offered_the_preferred_first() -> None:
     assert [w.route[0].exit for w in ways] == [S, E, N]
     drawn = Pallet("input1-00002", "plotter2", (), drawn=True)
     assert len(list(transport.options("turntable1", S, drawn))) == 1
+
+
+def _deck_with_a_pallet_for_removed_plotter2(
+    accepting: set[Side],
+) -> tuple[Turntable, list[Side], Pallet]:
+    """turntable1 holding a pallet for plotter2 (unwired now), its exit SOUTH unreserved;
+    each other side's neighbour accepts a LOAD only if in ``accepting``."""
+    wires = [w for w in DEFAULT_WIRES if w.remote_machine != "plotter2"]
+    turntable = Turntable(
+        machine_id="turntable1",
+        timing=Timing(),
+        physics=Physics(Layout.of({})),
+        incidents=IncidentLog(),
+        transport=_transport(wires),
+    )
+    asked: list[Side] = []
+    for side in (N, E, S, W):
+
+        async def reserve(pallet: Pallet, side: Side = side) -> Reservation | None:
+            asked.append(side)
+            if side not in accepting:
+                return None
+            link = Link(endpoint="opc.tcp://127.0.0.1:1", members={}, timeout=1.0)
+            return Reservation(link, f"token-{side.value}", f"turntable1/{side.value}", 0.0)
+
+        turntable.sides[side].reserve = reserve  # type: ignore[method-assign]
+    route = (Leg("turntable1", W, S), Leg("turntable1", S, E), Leg("turntable2", W, E))
+    pallet = Pallet("input1-00001", "plotter2", route, leg=1)
+    turntable.platform.load(pallet, S, None)
+    return turntable, asked, pallet
+
+
+async def test_a_rerouted_pallet_takes_only_a_way_that_accepts_it_now() -> None:
+    """The first way on (plotter3, EAST) refuses, so the deck reserves the next (plotter1)."""
+    turntable, asked, _ = _deck_with_a_pallet_for_removed_plotter2({N})
+    assert await turntable.reroute_deck()
+    assert asked == [E, N]
+    assert turntable.platform.exit is N
+    assert turntable.platform.pallet is not None
+    assert turntable.platform.pallet.plotter == "plotter1"
+    assert turntable.platform.reservation is not None
+    assert turntable.platform.reservation.token == "token-NORTH"
+
+
+async def test_a_pallet_no_way_accepts_stays_where_it_was_going() -> None:
+    """No neighbour accepts it now: the deck keeps its pallet and exit, holds no reservation."""
+    turntable, asked, pallet = _deck_with_a_pallet_for_removed_plotter2(set())
+    assert not await turntable.reroute_deck()
+    assert asked == [E, N]
+    assert turntable.platform.pallet is pallet
+    assert turntable.platform.exit is S
+    assert turntable.platform.reservation is None
