@@ -66,6 +66,12 @@ services:
       - --state-dir
       - /var/lib/wired
     network_mode: "service:sim"
+    # Active/standby (docs/operations.md, "High availability"): set WIRED_HA_ETCD to the etcd
+    # members' client URLs; empty, the daemon runs alone and needs no etcd.
+    environment:
+      WIRED_HA_ETCD: ${WIRED_HA_ETCD:-}
+      WIRED_HA_ID: ${WIRED_HA_ID:-}
+      WIRED_HA_LEASE: ${WIRED_HA_LEASE:-5s}
     depends_on:
       sim:
         condition: service_healthy

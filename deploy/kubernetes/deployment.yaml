@@ -1,6 +1,8 @@
 # One daemon per cell. replicas: 1 and the Recreate strategy: the old Pod is gone before the
 # new one starts, so two daemons never wire the same cell at once (a RollingUpdate would run
-# both for a while, each undoing the other's calls).
+# both for a while, each undoing the other's calls). Active/standby with leader election
+# (WIRED_HA_ETCD, docs/operations.md "High availability") needs an etcd for wired: the
+# cluster's own is not for applications, and a restarted Pod is repair enough here.
 apiVersion: apps/v1
 kind: Deployment
 metadata:
