@@ -103,6 +103,7 @@ async def test_one_leader_repairs_and_the_standby_calls_nothing(
         assert calls(standby) == 0
         state = await leadership(standby)
         assert state["leader"] == ("box-a" if leader is daemons[0] else "box-b")
+        assert state["standby"] == ["box-b" if leader is daemons[0] else "box-a"]
         conditions = {c["type"]: c for c in (await standby.status())["conditions"]}
         assert conditions["Leader"]["status"] == "False"
         assert conditions["Leader"]["reason"] == "Standby"

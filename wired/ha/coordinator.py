@@ -121,6 +121,7 @@ class Coordinator:
             "member": self.elector.settings.member,
             "leading": state.leading,
             "leader": state.leader,
+            "standby": [m for m in self.elector.members if m != state.leader],
             "coordinationUp": state.coordination_up,
             "reason": state.reason,
             "lease": self.elector.ttl,

@@ -101,6 +101,10 @@ class Elector:
         """The create revision of our key while we lead (0: not leading)."""
         self._key = ""
         self.state = Leadership(False, None, False, "Starting")
+        self.members: tuple[str, ...] = ()
+        """Every member campaigning for the spec, as last read (each on its own lease)."""
+        self._registered: int | None = None
+        """The lease our member key is on."""
         self._stop = asyncio.Event()
 
     @property
@@ -164,6 +168,7 @@ class Elector:
             self._step_down("LeaseLost", "no renewal for half the lease")
         try:
             await self._renew()
+            await self._roll_call()
             if not self._revision:
                 await self._campaign()
             else:
@@ -196,6 +201,19 @@ class Elector:
             await self._renew()
             return
         self._renewed_at = sent
+
+    async def _roll_call(self) -> None:
+        """Keep our member key on our lease, and read everyone's (``/status`` lists them)."""
+        assert self._lease is not None
+        members = f"{self.settings.prefix}/{self._spec()}/members/"
+        if self._registered != self._lease:
+            await self.client.put(
+                members + self.settings.member, self.settings.member, lease=self._lease
+            )
+            self._registered = self._lease
+        self.members = tuple(
+            sorted(kv.key.removeprefix(members) for kv in await self.client.prefixed(members))
+        )
 
     async def _campaign(self) -> None:
         assert self._lease is not None

@@ -132,6 +132,17 @@ class EtcdClient:
         kvs = answer.get("kvs", [])
         return _kv(kvs[0]) if kvs else None
 
+    async def prefixed(self, prefix: str) -> list[KeyValue]:
+        """Every key starting with ``prefix``."""
+        answer = await self.request(
+            "kv/range", {"key": b64(prefix), "range_end": prefix_end(prefix)}
+        )
+        return [_kv(raw) for raw in answer.get("kvs", [])]
+
+    async def put(self, key: str, value: str, *, lease: int = 0) -> None:
+        """Set ``key`` (on ``lease``: it goes when the lease ends)."""
+        await self.request("kv/put", put(key, value, lease=lease)["request_put"])
+
     async def txn(
         self,
         compare: list[dict[str, Any]],
