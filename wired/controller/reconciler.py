@@ -135,6 +135,8 @@ class Reconciler:
     _last_seen: Actual | None = None
     """The previous pass's wiring: what a server that went down had (``remember``)."""
     _memory_loaded: bool = False
+    _saved_first: bool = False
+    """The next load of the memory wins over ``_last_seen`` (``reload_memory``)."""
     _streaks: dict[tuple[object, ...], int] = field(default_factory=dict)
     """How many passes in a row an action answered Good and was planned again."""
     workers: int = 8
@@ -150,7 +152,7 @@ class Reconciler:
         """Start the next pass from the saved memory, not from what this process saw (a
         new leader takes what the previous one wrote: they watched the same cell)."""
         self._memory_loaded = False
-        self._last_seen = None
+        self._saved_first = True
 
     def next_wakeup(self) -> float | None:
         """When a held action may be tried again: a backoff ends or a call token is due."""
@@ -169,7 +171,9 @@ class Reconciler:
         started, wall = self.clock(), self.wall()
         if self.memory is not None and not self._memory_loaded:
             self._memory_loaded = True  # what is saved from the first pass on is newer
-            self._last_seen = self._last_seen or await self.memory.load()
+            fresh = self._saved_first or self._last_seen is None
+            self._last_seen = (await self.memory.load() if fresh else None) or self._last_seen
+            self._saved_first = False
         cell = await self.observer.observe(desired)
         discovered = self.clock()
         actual = remember(actual_from_cell(cell, desired), self._last_seen, desired)
