@@ -106,7 +106,11 @@ async def test_clearing_one_plotters_wire_stops_only_its_path(cell: Cell) -> Non
         await wire_all(cell)
         assert await cell.wait_until(lambda: finished(cell, "plotter1") >= 1, within=10)
         assert await clear_wiring(cell, "turntable1", "NORTH_CLIENT") == "Good"
-        assert cell.side("turntable1", "NORTH").condition is SideCondition.UNWIRED
+        # The side sees its wire gone at its next step (at once, or after a handover).
+        assert await cell.wait_until(
+            lambda: cell.side("turntable1", "NORTH").condition is SideCondition.UNWIRED,
+            within=5,
+        )
         await settled_count(cell, "plotter1")
         before = cell.counters().finished_per_plotter
         others = sum(n for p, n in before.items() if p != "plotter1")
