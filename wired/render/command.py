@@ -19,11 +19,12 @@ import asyncio
 import os
 import sys
 from collections.abc import Callable, Mapping, Sequence
-from typing import NoReturn, TextIO
+from typing import TextIO
 
 from wired.model.cell import Cell, CompatibleProviders, FindingKind
 from wired.opcua.discovery import discover
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
+from wired.render.arguments import Parser, UsageError
 from wired.render.cell_advice import compatible_providers
 from wired.render.dot import render_dot
 from wired.render.json_document import render_json
@@ -48,18 +49,9 @@ SpecDocument = Callable[[str], WiringSpec]
 """Hook for ``--spec SPEC``: the spec itself, for its server names and compatibility."""
 
 
-class _UsageError(Exception):
-    """Bad arguments; argparse's own exit code (2) would read as 'findings'."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        raise _UsageError(message)
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``wired discover``."""
-    parser = _Parser(
+    parser = Parser(
         prog="wired discover",
         description="Recover the actors, capabilities and wires of a cell from its OPC UA"
         " servers, and say what is wrong.",
@@ -138,23 +130,23 @@ def discover_main(
     try:
         args = parser.parse_args(argv)
         if args.json and args.format not in (None, "json"):
-            raise _UsageError("--json and --format are exclusive")
+            raise UsageError("--json and --format are exclusive")
         if args.timeout <= 0 or args.concurrency < 1 or args.max_nodes < 1:
-            raise _UsageError("--timeout, --concurrency and --max-nodes must be positive")
+            raise UsageError("--timeout, --concurrency and --max-nodes must be positive")
         endpoints = list(args.endpoints)
         settings: dict[str, ConnectionSettings] = {}
         base: WiringSpec | None = None
         if args.spec is not None:
             if spec_endpoints is None:
-                raise _UsageError("--spec is not available yet: list the endpoints instead")
+                raise UsageError("--spec is not available yet: list the endpoints instead")
             endpoints += list(spec_endpoints(args.spec))
             if spec_settings is not None:
                 settings.update(spec_settings(args.spec))
             if spec_document is not None:
                 base = spec_document(args.spec)
         if not endpoints:
-            raise _UsageError("name at least one ENDPOINT (or --spec SPEC)")
-    except _UsageError as exc:
+            raise UsageError("name at least one ENDPOINT (or --spec SPEC)")
+    except UsageError as exc:
         print(f"{parser.prog}: error: {exc}", file=err)
         return EXIT_ERROR
     except SystemExit as exc:  # --help

@@ -16,9 +16,10 @@ import argparse
 import asyncio
 import sys
 from pathlib import Path
-from typing import NoReturn, TextIO
+from typing import TextIO
 
 from wired.conformance import Report, Restart, RunOptions, run_conformance
+from wired.render.arguments import Parser, UsageError
 from wired.render.conformance_report import render_json, render_junit, render_table
 
 EXIT_OK = 0
@@ -28,18 +29,9 @@ EXIT_UNREACHABLE = 3
 EXIT_NOT_RESTORED = 4
 
 
-class _UsageError(Exception):
-    """Bad arguments; argparse's own exit code (2) would read as 'a case failed'."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        raise _UsageError(message)
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``wired conformance``."""
-    parser = _Parser(
+    parser = Parser(
         prog="wired conformance",
         description="Check that an OPC UA server implements the wiring model"
         " (docs/conformance.md lists every case).",
@@ -121,10 +113,10 @@ def conformance_main(
     try:
         args = parser.parse_args(argv)
         if args.timeout <= 0 or args.restart_wait <= 0:
-            raise _UsageError("--timeout and --restart-wait must be positive")
+            raise UsageError("--timeout and --restart-wait must be positive")
         if args.restart_cmd and not args.write:
-            raise _UsageError("--restart-cmd needs --write")
-    except _UsageError as exc:
+            raise UsageError("--restart-cmd needs --write")
+    except UsageError as exc:
         print(f"{parser.prog}: error: {exc}", file=err)
         return EXIT_ERROR
     except SystemExit as exc:  # --help

@@ -20,11 +20,12 @@ import re
 import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import NoReturn, TextIO
+from typing import TextIO
 
 from wired.model.cell import Cell
 from wired.opcua.discovery import discover
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
+from wired.render.arguments import Parser, UsageError
 from wired.render.spec_export import render_spec_export
 from wired.spec import SpecRejected, WiringSpec, load_spec, load_spec_bytes
 from wired.spec.document import MAX_BYTES
@@ -40,18 +41,9 @@ SpecSettings = Callable[[str], Mapping[str, ConnectionSettings]]
 """Hook for ``--spec SPEC``: each listed endpoint's security and user settings."""
 
 
-class _UsageError(Exception):
-    """Bad arguments; argparse's own exit code (2) means nothing here."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        raise _UsageError(message)
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``wired export``."""
-    parser = _Parser(
+    parser = Parser(
         prog="wired export",
         description="Discover a running cell and write a spec of its wiring as it is"
         " (prune off; unwired required capabilities listed with compatible providers).",
@@ -93,7 +85,7 @@ def export_main(
     try:
         args = parser.parse_args(argv)
         if args.timeout <= 0 or args.max_nodes < 1:
-            raise _UsageError("--timeout and --max-nodes must be positive")
+            raise UsageError("--timeout and --max-nodes must be positive")
         base = load_spec(Path(args.spec)).spec if args.spec is not None else None
         endpoints = list(args.endpoints)
         settings: dict[str, ConnectionSettings] = {}
@@ -102,11 +94,11 @@ def export_main(
             if spec_settings is not None:
                 settings.update(spec_settings(args.spec))
         if not endpoints:
-            raise _UsageError("name at least one ENDPOINT (or --spec SPEC)")
+            raise UsageError("name at least one ENDPOINT (or --spec SPEC)")
         name = args.name or (base.metadata.name if base else DEFAULT_NAME)
         if not _NAME.fullmatch(name):
-            raise _UsageError(f"--name {name!r} is not a valid name (letters, digits, _ . -)")
-    except _UsageError as exc:
+            raise UsageError(f"--name {name!r} is not a valid name (letters, digits, _ . -)")
+    except UsageError as exc:
         print(f"{parser.prog}: error: {exc}", file=err)
         return EXIT_ERROR
     except SpecRejected as rejection:
