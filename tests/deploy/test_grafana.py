@@ -147,7 +147,24 @@ def test_every_metric_the_dashboard_and_alerts_name_is_exported(live: Scrape) ->
     used = {m for text in texts for m in METRIC.findall(text)}
     assert len(used) >= 15, used  # the extraction works at all
     missing = used - set(_names(texts, live))
+    # The HA metrics exist only with --ha-etcd (the live daemon here runs without): they
+    # must be the ones HaMetrics registers.
+    missing -= {m for m in missing if m in ha_exported()}
     assert not missing, f"named in {DASHBOARD.name} or {RULES.name}, not exported: {missing}"
+
+
+def ha_exported() -> set[str]:
+    """The names HaMetrics puts on a registry (samples, as a scrape would show them)."""
+    from prometheus_client import CollectorRegistry, generate_latest
+
+    from wired.ha.coordinator import HaMetrics
+
+    registry = CollectorRegistry()
+    HaMetrics(registry=registry)
+    text = generate_latest(registry).decode()
+    return {line.split("{")[0].split(" ")[0] for line in text.splitlines() if line[:1] != "#"} | {
+        line.split()[2] for line in text.splitlines() if line.startswith("# TYPE")
+    }
 
 
 def test_a_renamed_metric_would_be_caught(live: Scrape) -> None:

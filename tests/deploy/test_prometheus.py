@@ -31,6 +31,7 @@ ALERTS = {
     "WiredNotReady",
     "WiredLastReconcileTooOld",
     "WiredEventLoopBlocked",
+    "WiredNoLeader",
 }
 
 

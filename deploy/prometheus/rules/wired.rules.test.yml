@@ -372,3 +372,30 @@ tests:
               summary: "wired's event loop lags 2s on edge1"
               description: "The event loop of the wired daemon edge1 (cell c1) was delayed by more than 1 s in every 10 s window for 5 minutes. Repairs are slow and the systemd watchdog may restart the daemon. Check its CPU and the cell's size."
               runbook_url: "file:///usr/share/doc/wired/operations.md#wiredeventloopblocked"
+
+  # ------------------------------------------------------------ WiredNoLeader
+  - name: no member leading for 30 s is critical; a short handover is not
+    interval: 1m
+    input_series:
+      - series: 'wired_leader{job="wired",instance="edge1",cell="c1"}'
+        values: "1 0 0 0 0"
+      - series: 'wired_leader{job="wired",instance="edge2",cell="c1"}'
+        values: "0 0 0 0 0"
+      - series: 'wired_leader{job="wired",instance="edge3",cell="c2"}'
+        values: "1 0 1 1 1"
+      - series: 'wired_leader{job="wired",instance="edge4",cell="c2"}'
+        values: "0 0 0 0 0"
+    alert_rule_test:
+      - eval_time: 1m
+        alertname: WiredNoLeader
+        exp_alerts: []
+      - eval_time: 3m
+        alertname: WiredNoLeader
+        exp_alerts:
+          - exp_labels:
+              severity: critical
+              cell: c1
+            exp_annotations:
+              summary: "no wired daemon leads cell c1"
+              description: "The wired daemons of cell c1 run with high availability, and none of them has led for 30 seconds: nobody repairs drift. Check etcd (the Leader condition of /status says EtcdUnreachable or LeaseLost) and the daemons."
+              runbook_url: "file:///usr/share/doc/wired/operations.md#wirednoleader"

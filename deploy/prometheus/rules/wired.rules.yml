@@ -161,3 +161,18 @@ groups:
             was delayed by more than 1 s in every 10 s window for 5 minutes. Repairs are slow
             and the systemd watchdog may restart the daemon. Check its CPU and the cell's size.
           runbook_url: "file:///usr/share/doc/wired/operations.md#wiredeventloopblocked"
+
+      - alert: WiredNoLeader
+        # Daemons run with --ha-etcd for this cell, and none leads: nobody repairs the
+        # wiring (the cell keeps its wires). Only such daemons export wired_leader.
+        expr: sum by (cell) (wired_leader) == 0
+        for: 30s
+        labels:
+          severity: critical
+        annotations:
+          summary: "no wired daemon leads cell {{ $labels.cell }}"
+          description: >-
+            The wired daemons of cell {{ $labels.cell }} run with high availability, and
+            none of them has led for 30 seconds: nobody repairs drift. Check etcd (the
+            Leader condition of /status says EtcdUnreachable or LeaseLost) and the daemons.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wirednoleader"
