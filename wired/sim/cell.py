@@ -250,6 +250,7 @@ class Cell:
                 machine.sync_type = sync_type_uri(new.machine(machine_id).sync)
                 if machine_id in found.moved and isinstance(machine, Plotter):
                     machine.handover.held_by = None  # the turntable it was engaged with is not here
+                    await machine.handover.reset()  # a READY that came in as it was switched off
             for machine_id in found.added:
                 self._install(new.machine(machine_id))
             for machine in self.machines.values():

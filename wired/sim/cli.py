@@ -261,6 +261,7 @@ async def _serve(
     out: TextIO,
 ) -> None:
     began = time.monotonic()
+    loaded = _read(options.topology)  # what the cell starts from: a save during start-up counts
     async with start_cell(
         topology,
         ports=ports_of(options, topology),
@@ -276,7 +277,9 @@ async def _serve(
             for line in wiring_report(wires, listings):
                 print(line, file=out)
         started = time.monotonic()
-        watcher = asyncio.create_task(watch_topology(cell, options.topology, stop, out))
+        watcher = asyncio.create_task(
+            watch_topology(cell, options.topology, stop, out, seen=loaded)
+        )
         try:
             await _print_status(cell, options, stop, out, started)
         finally:
@@ -288,15 +291,22 @@ async def _serve(
 
 
 async def watch_topology(
-    cell: Cell, path: Path, stop: asyncio.Event, out: TextIO, *, every: float = 0.5
+    cell: Cell,
+    path: Path,
+    stop: asyncio.Event,
+    out: TextIO,
+    *,
+    every: float = 0.5,
+    seen: str | None = None,
 ) -> None:
     """Apply each saved change of the topology file to the running cell (``Cell.change``).
 
     Polled (``every`` seconds, by content): the file is small and a missed inotify event
     would leave the cell behind its file. A file that does not load is said in one line
-    and ignored until the next save; timing changes wait for the next start.
+    and ignored until the next save; timing changes wait for the next start. ``seen``: the
+    text the cell was started from (default: the file as it is when the watch begins).
     """
-    seen = _read(path)
+    seen = _read(path) if seen is None else seen
     while not stop.is_set():
         await asyncio.sleep(every)
         text = _read(path)

@@ -257,6 +257,15 @@ class HandoverServer:
         return Reply(Outcome.ABORTED, token=token)
 
     def _check_consumer(self, consumer: str) -> Reply | None:
+        if (
+            self.active is None
+            and self.held_by is not None
+            and self.held_by != self.physics.facing(self.position)
+        ):
+            # The consumer it kept no longer faces it: the machine was carried away. A Start
+            # that completed while it was being switched off for the move set it afterwards.
+            log.info("%s: %s no longer faces it, released", self.machine, self.held_by)
+            self.held_by = None
         engaged = self.engaged
         if engaged is not None and engaged != consumer:
             return self._conflict(consumer, engaged)

@@ -91,6 +91,12 @@ class Plotter(Machine):
         await nodes.write(self.server, self._nodes.get("Job"), job)
         await nodes.write(self.server, self._nodes.get("Drawn"), self.drawn)
 
+    async def switched_off(self) -> None:
+        # A READY handover does not outlive the power (the turntables' sides do the same):
+        # kept, it blocked the consumer facing the plotter after a move until it expired.
+        await self.handover.reset()
+        await super().switched_off()
+
     def pallets_on_record(self) -> set[str]:
         return {self.pallet.id} if self.pallet is not None else set()
 
