@@ -11,6 +11,8 @@ import logging
 import os
 import pty
 import re
+import select
+import time
 from collections.abc import Iterator
 from datetime import datetime, timedelta
 from pathlib import Path
@@ -385,7 +387,12 @@ def test_default_format_on_a_real_pty_is_coloured_console(monkeypatch: pytest.Mo
         configure_logging(stream=tty)
         get_logger("wired").info("spec.loaded", servers=1, wires=2, generation=3)
         tty.flush()
-        out = os.read(leader, 4096).decode()
+        out = ""
+        deadline = time.monotonic() + 5
+        while out.count("\n") < 2 and time.monotonic() < deadline:
+            ready, _, _ = select.select([leader], [], [], 0.1)
+            if ready:  # a pty hands over what it has: one line, or both
+                out += os.read(leader, 4096).decode()
     os.close(leader)
     first, second = out.splitlines()
     sentence = "spec loaded: 1 servers, 2 wires (generation 3)"

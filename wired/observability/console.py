@@ -135,6 +135,19 @@ SENTENCES: Mapping[str, Sentence] = {
 """The sentence of each of the daemon's events; each takes the fields it names."""
 
 
+def sentence_of(event: Mapping[str, Any]) -> str:
+    """The sentence a person reads for one event (as on the console), with its message or
+    reason when it has one: for the page's lists."""
+    fields = dict(event)
+    name = str(fields.pop("event", ""))
+    make = SENTENCES.get(name)
+    text = make(fields) if make is not None else name
+    detail = fields.get("message") or fields.get("reason")
+    if isinstance(detail, str) and detail and detail != "Good" and detail not in text:
+        text = f"{text}: {detail}"
+    return text
+
+
 def _empty(value: object) -> bool:
     return value is None or (isinstance(value, str | list | tuple | dict | set) and not value)
 

@@ -24,6 +24,7 @@ from typing import Any
 from wired.controller.reconciler import PassReport
 from wired.model.actual import Actual
 from wired.model.desired import Desired, Ref
+from wired.observability.console import sentence_of
 from wired.spec import LoadedSpec
 from wired.web.recent import LatestPlan, RecentEvents
 
@@ -172,7 +173,7 @@ def cell_document(source: CellSource, *, edit: Mapping[str, object]) -> dict[str
         for name in names
     ]
     plan = report.plan if report is not None else None
-    events = source.recent.newest_first()
+    events = [{**e, "text": sentence_of(e)} for e in source.recent.newest_first()]
     ready = next((c for c in status.get("conditions", []) if c.get("type") == "Ready"), None)
     return {
         "spec": {

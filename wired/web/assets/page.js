@@ -124,11 +124,10 @@
     cell.plan.forEach((a) => li(plan, a));
     if (!cell.plan.length) li(plan, "no calls planned");
     const calls = $("calls"); calls.textContent = "";
-    cell.calls.slice(0, 10).forEach((e) => li(calls, `${e.time.slice(11, 19)} ${e.event} ${e.key || ""} ${e.status || ""}`, e.event === "wire.failed" ? "drift" : "ok"));
+    cell.calls.slice(0, 10).forEach((e) => li(calls, `${e.time.slice(11, 19)} ${e.text}`, e.event === "wire.failed" ? "drift" : "ok"));
     const events = $("events"); events.textContent = "";
     cell.events.slice(0, 40).forEach((e) => {
-      const extra = ["server", "capability", "kind", "by", "required", "provided", "message", "reason"].filter((k) => e[k] !== undefined).map((k) => `${k}=${e[k]}`).join(" ");
-      li(events, `${e.time.slice(11, 23)} ${e.event} ${extra}`, e.level === "warning" ? "drift" : "");
+      li(events, `${e.time.slice(11, 19)} ${e.text}`, e.level === "warning" ? "drift" : "");
     });
   }
 
