@@ -112,6 +112,7 @@ def _daemon_started(fields: MutableMapping[str, Any]) -> str:
 SENTENCES: Mapping[str, Sentence] = {
     "daemon.started": _daemon_started,
     "daemon.stopping": lambda f: "stopping: no new calls, closing the sessions",
+    "daemon.stopped": lambda f: "stopped",
     "spec.loaded": _spec_loaded,
     "spec.rejected": lambda f: f"spec rejected: keeping generation {_pop(f, 'kept_generation')}",
     "spec.unresolved": _spec_unresolved,
