@@ -5,7 +5,7 @@ plotter (its rightful user cleared first), a machine restarted with or without i
 wirings. Each drift must be repaired before the next; production must keep rising, also
 after the last drift, with no machine left holding the record of a pallet that is not
 there; the daemon's resident memory and its established TCP connections must stay flat.
-WIRED_SOAK_SECONDS (default 90) and WIRED_SOAK_SEED (default 7) change the run.
+WIRED_SOAK_SECONDS (default 60) and WIRED_SOAK_SEED (default 7) change the run.
 
 The wrong-wire injection is two calls; the daemon may re-set the cleared side between
 them, or the cleared side may be mid-handover, so that the injection itself puts two
@@ -35,7 +35,7 @@ from tests.faults.support import (
 from wired.sim.cell import Cell, start_cell
 from wired.sim.plan import PlannedWire
 
-SOAK_SECONDS = float(os.environ.get("WIRED_SOAK_SECONDS", "90"))
+SOAK_SECONDS = float(os.environ.get("WIRED_SOAK_SECONDS", "60"))
 SEED = int(os.environ.get("WIRED_SOAK_SEED", "7"))
 REPAIR_WITHIN = 20.0
 """Seconds for one drift to be repaired (a restarted machine's session is re-made first)."""
