@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 from hypothesis import given, settings
@@ -190,8 +189,9 @@ def test_one_index_answers_for_many_consumers() -> None:
     assert refs(index.candidates(T1S.ref)) == ["p1/SyncServer", "p2/SyncServer"]
 
 
-def test_two_thousand_servers_are_answered_in_well_under_a_second_each() -> None:
-    """A cell of 2,000 servers: the index answers every unwired consumer in bounded time."""
+def test_two_thousand_servers_are_answered_by_one_index() -> None:
+    """A cell of 2,000 servers: one index answers every unwired consumer with every other
+    turntable's free side and every plotter (its speed is measured in bench/planner.py)."""
     items: list[Facts] = []
     for i in range(1000):
         items.append(facts(f"t{i}", "EAST_CLIENT", provided=False, actor="ns=3;s=Controller"))
@@ -199,12 +199,9 @@ def test_two_thousand_servers_are_answered_in_well_under_a_second_each() -> None
         items.append(facts(f"p{i}", "SyncServer", provided=True, max_wirings=1))
     a = cell(*items)
     d = spec(*{f.ref.server for f in items})
-    started = time.perf_counter()
     index = candidate_index(d, a)
     answers = [index.candidates(f.ref) for f in items if not f.provided]
-    elapsed = time.perf_counter() - started
     assert all(len(found) == 1999 for found in answers)
-    assert elapsed < 10.0, elapsed
 
 
 # ------------------------------------------------------------------------- properties
