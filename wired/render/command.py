@@ -24,7 +24,7 @@ from typing import TextIO
 from wired.model.cell import Cell, CompatibleProviders, FindingKind
 from wired.opcua.discovery import discover
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
-from wired.render.arguments import Parser, UsageError
+from wired.render.arguments import Parser, UsageError, add_discovery_limits
 from wired.render.cell_advice import compatible_providers
 from wired.render.dot import render_dot
 from wired.render.json_document import render_json
@@ -61,26 +61,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--spec", metavar="SPEC", help="discover the servers a spec lists")
     parser.add_argument("--json", action="store_true", help="same as --format json")
     parser.add_argument("--format", choices=FORMATS, default=None, help="output (default: tree)")
-    parser.add_argument(
-        "--timeout",
-        type=float,
-        default=_DEFAULTS.timeout,
-        metavar="S",
-        help="seconds per server for connecting, browsing and reading (default: %(default)s)",
-    )
+    add_discovery_limits(parser)
     parser.add_argument(
         "--concurrency",
         type=int,
         default=_DEFAULTS.concurrency,
         metavar="N",
         help="servers scanned at once (default: %(default)s)",
-    )
-    parser.add_argument(
-        "--max-nodes",
-        type=int,
-        default=_DEFAULTS.max_nodes,
-        metavar="N",
-        help="nodes browsed per server at most (default: %(default)s)",
     )
     return parser
 

@@ -25,7 +25,7 @@ from typing import TextIO
 from wired.model.cell import Cell
 from wired.opcua.discovery import discover
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
-from wired.render.arguments import Parser, UsageError
+from wired.render.arguments import Parser, UsageError, add_discovery_limits
 from wired.render.spec_export import render_spec_export
 from wired.spec import SpecRejected, WiringSpec, load_spec, load_spec_bytes
 from wired.spec.document import MAX_BYTES
@@ -55,20 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("-o", "--output", metavar="FILE", help="write here (default: stdout)")
     parser.add_argument("--name", metavar="NAME", help="metadata.name (default: SPEC's, or cell)")
-    parser.add_argument(
-        "--timeout",
-        type=float,
-        default=_DEFAULTS.timeout,
-        metavar="S",
-        help="seconds per server for connecting, browsing and reading (default: %(default)s)",
-    )
-    parser.add_argument(
-        "--max-nodes",
-        type=int,
-        default=_DEFAULTS.max_nodes,
-        metavar="N",
-        help="nodes browsed per server at most (default: %(default)s)",
-    )
+    add_discovery_limits(parser)
     return parser
 
 
