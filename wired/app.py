@@ -11,6 +11,7 @@ import asyncio
 import contextlib
 import json
 import signal
+import socket
 import sys
 import time
 import urllib.request
@@ -357,7 +358,9 @@ def _approved(approval: Approval, name: str, out: TextIO) -> bool:
 OnChange = Callable[[str], None]
 
 
-def _edges(spec: WiringSpec, *, on_change: OnChange, subscribe: bool = True) -> OpcuaEdges:
+def _edges(
+    spec: WiringSpec, *, on_change: OnChange, subscribe: bool = True, client_name: str = "wired"
+) -> OpcuaEdges:
     settings = {name: connection_settings(s) for name, s in spec.servers.items()}
     timeouts = {name: parse_duration(s.timeout) for name, s in spec.servers.items()}
     pool = SessionPool(
@@ -365,6 +368,7 @@ def _edges(spec: WiringSpec, *, on_change: OnChange, subscribe: bool = True) -> 
         timeout=lambda name: timeouts.get(name, 5.0),
         on_change=on_change,
         subscribe=subscribe,
+        client_name=client_name,
     )
     return OpcuaEdges(pool=pool, discoverer=_discoverer(spec), actuator=Actuator())
 
@@ -442,7 +446,11 @@ async def run_daemon(options: RunOptions) -> int:
         spec = current_spec()
         return spec.metadata.name if spec is not None else status.name
 
-    edges = _LazyEdges(changed, current_spec, subscribe=options.subscribe)
+    # Servers see who is connected: "wired box-a" when one of several, else "wired <host>".
+    member = options.ha.member if options.ha is not None else socket.gethostname()
+    edges = _LazyEdges(
+        changed, current_spec, subscribe=options.subscribe, client_name=f"wired {member}"
+    )
     memory: Memory | None = None
     if options.state_dir is not None:
         memory = MemoryStore(options.state_dir, spec=spec_name, log=log)
@@ -506,7 +514,7 @@ async def run_daemon(options: RunOptions) -> int:
         log=log,
         routes=page_routes(
             source=CellSource(
-                status=status.document,
+                status=lambda: _with_leadership(status.document(), coordinator),
                 report=lambda: daemon.last_report,
                 desired=lambda: daemon.desired,
                 loaded=lambda: daemon.loaded,
@@ -581,10 +589,16 @@ class _LazyEdges:
     """Edges rebuilt whenever the spec's servers or their settings change."""
 
     def __init__(
-        self, on_change: OnChange, spec: Callable[[], WiringSpec | None], *, subscribe: bool
+        self,
+        on_change: OnChange,
+        spec: Callable[[], WiringSpec | None],
+        *,
+        subscribe: bool,
+        client_name: str,
     ) -> None:
         self.on_change = on_change
         self.subscribe = subscribe
+        self.client_name = client_name
         self.spec = spec
         self._edges: OpcuaEdges | None = None
         self._servers: object = None
@@ -599,7 +613,12 @@ class _LazyEdges:
             if self._edges is None or servers != self._servers:
                 if self._edges is not None:
                     await self._edges.close()
-                self._edges = _edges(spec, on_change=self.on_change, subscribe=self.subscribe)
+                self._edges = _edges(
+                    spec,
+                    on_change=self.on_change,
+                    subscribe=self.subscribe,
+                    client_name=self.client_name,
+                )
                 self._servers = servers
         assert self._edges is not None
         return self._edges

@@ -74,10 +74,19 @@ class Daemon:
     port: int
     events: list[dict[str, Any]] = field(default_factory=list)
     lines: list[str] = field(default_factory=list)
+    args: tuple[str, ...] = ()
+    """What followed ``wired run SPEC`` on its command line."""
 
     @property
     def url(self) -> str:
         return f"http://127.0.0.1:{self.port}"
+
+    @property
+    def member(self) -> str | None:
+        """Its ``--ha-id``, if it was given one."""
+        if "--ha-id" not in self.args:
+            return None
+        return self.args[self.args.index("--ha-id") + 1]
 
     async def get(self, path: str) -> tuple[int, str]:
         """GET a control endpoint: status code and body."""
@@ -135,7 +144,7 @@ async def running_daemon(
         stderr=asyncio.subprocess.PIPE,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
-    daemon = Daemon(process, port)
+    daemon = Daemon(process, port, args=args)
     reader = asyncio.create_task(_collect(process, daemon))
     try:
         deadline = asyncio.get_running_loop().time() + ready_within

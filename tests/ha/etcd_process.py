@@ -1,6 +1,6 @@
-"""A real single-member etcd on loopback for the HA tests: free ports, a tmp data dir, stopped
-at the end. ``Etcd.freeze``/``thaw`` (SIGSTOP/SIGCONT) cut it off as a partition would: its
-sockets stay open and nothing answers."""
+"""Real etcd on loopback for the HA tests, one member or a three-member cluster: free ports,
+a tmp data dir, stopped at the end. ``freeze``/``thaw`` (SIGSTOP/SIGCONT) cut it off as a
+partition would: its sockets stay open and nothing answers."""
 
 from __future__ import annotations
 
@@ -97,3 +97,133 @@ def read_key(url: str, key: str) -> bytes | None:
         kvs = json.loads(response.read()).get("kvs", [])
         return base64.b64decode(kvs[0].get("value", "")) if kvs else None
     return None
+
+
+@dataclass
+class Cluster:
+    """Three (or ``size``) etcd members on loopback, each on its own free client and peer port."""
+
+    members: list[Etcd]
+
+    @property
+    def url(self) -> str:
+        """The first member's client URL (for ``read_key``)."""
+        return self.members[0].url
+
+    @property
+    def endpoints(self) -> str:
+        """Every member's client URL, comma-separated, as ``--ha-etcd`` takes them."""
+        return ",".join(m.url for m in self.members)
+
+    def freeze(self) -> None:
+        """Every member stops answering (SIGSTOP), sockets left open."""
+        for member in self.members:
+            member.freeze()
+
+    def thaw(self) -> None:
+        """Every member answers again."""
+        for member in self.members:
+            member.thaw()
+
+    def stop(self, member: Etcd) -> None:
+        """Stop ``member`` for good (SIGTERM, then SIGKILL)."""
+        member.process.terminate()
+        try:
+            member.process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            member.process.kill()
+            member.process.wait()
+
+    def raft_leader(self) -> Etcd | None:
+        """The member that leads the raft group now (None: no answer, or no leader)."""
+        ids = {}
+        leader = None
+        for member in self.members:
+            if member.process.poll() is not None:
+                continue
+            request = urllib.request.Request(
+                member.url + "/v3/maintenance/status", data=b"{}", method="POST"
+            )
+            with (
+                contextlib.suppress(OSError, ValueError),
+                urllib.request.urlopen(request, timeout=2) as response,
+            ):
+                answer = json.loads(response.read())
+                ids[answer["header"]["member_id"]] = member
+                leader = answer.get("leader", leader)
+        return ids.get(leader) if leader else None
+
+
+@contextlib.contextmanager
+def running_cluster(data: Path, size: int = 3) -> Iterator[Cluster]:
+    """``size`` etcd members forming one cluster (``--initial-cluster``), all healthy; every
+    member stopped (and thawed) however it ends."""
+    assert ETCD is not None
+    names = [f"m{i}" for i in range(size)]
+    ports = {name: (free_port(), free_port()) for name in names}
+    initial = ",".join(f"{n}=http://127.0.0.1:{ports[n][1]}" for n in names)
+    logs, processes = [], []
+    try:
+        for name in names:
+            url, peer_url = (f"http://127.0.0.1:{p}" for p in ports[name])
+            log = (data / f"etcd-{name}.log").open("wb")
+            logs.append(log)
+            processes.append(
+                subprocess.Popen(
+                    [
+                        ETCD,
+                        "--name",
+                        name,
+                        "--data-dir",
+                        str(data / f"etcd-{name}"),
+                        "--listen-client-urls",
+                        url,
+                        "--advertise-client-urls",
+                        url,
+                        "--listen-peer-urls",
+                        peer_url,
+                        "--initial-advertise-peer-urls",
+                        peer_url,
+                        "--initial-cluster",
+                        initial,
+                        "--initial-cluster-state",
+                        "new",
+                        "--initial-cluster-token",
+                        f"wired-test-{ports[names[0]][0]}",
+                        # Quick elections on loopback: a member lost is replaced in ~0.5 s.
+                        "--heartbeat-interval",
+                        "50",
+                        "--election-timeout",
+                        "500",
+                    ],
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                )
+            )
+        cluster = Cluster(
+            [
+                Etcd(p, f"http://127.0.0.1:{ports[n][0]}")
+                for p, n in zip(processes, names, strict=True)
+            ]
+        )
+        deadline = time.monotonic() + 20
+        for member, name in zip(cluster.members, names, strict=True):
+            while not _healthy(member.url):
+                assert member.process.poll() is None, (data / f"etcd-{name}.log").read_text()[
+                    -2000:
+                ]
+                assert time.monotonic() < deadline, "etcd cluster not healthy within 20 s"
+                time.sleep(0.05)
+        yield cluster
+    finally:
+        for process in processes:
+            process.send_signal(signal.SIGCONT)
+            process.terminate()
+        for process in processes:
+            try:
+                process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+        for log in logs:
+            log.close()

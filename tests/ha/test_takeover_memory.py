@@ -11,34 +11,22 @@ it on its return: two consumers. With it, box-b waits for turntable1, breaks, th
 from __future__ import annotations
 
 import json
-from collections.abc import AsyncIterator, Iterator
 from pathlib import Path
 
 import pytest
 
 from tests.e2e.harness import running_daemon, spec_text, wires_of
 from tests.faults.support import converged, sdk_listing, watching
-from tests.ha.etcd_process import ETCD, Etcd, read_key, running_etcd
-from wired.sim.cell import Cell, start_cell
+from tests.ha.etcd_process import ETCD, Cluster, read_key
+from wired.sim.cell import Cell
 
 pytestmark = pytest.mark.skipif(ETCD is None, reason="no etcd binary (Debian: etcd-server)")
+
 
 SWAP = {"plotter1": "plotter3", "plotter3": "plotter1"}
 
 
-@pytest.fixture
-def etcd(tmp_path: Path) -> Iterator[Etcd]:
-    with running_etcd(tmp_path) as running:
-        yield running
-
-
-@pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
-    async with start_cell() as running:
-        yield running
-
-
-def remembered(etcd: Etcd) -> list[str]:
+def remembered(etcd: Cluster) -> list[str]:
     """The down servers the leader's memory in etcd lists."""
     raw = read_key(etcd.url, "/wired/e2e-cell/memory")
     return sorted(json.loads(raw)["servers"]) if raw else []
@@ -52,12 +40,12 @@ def swapped(cell: Cell) -> bool:
 
 
 async def test_new_leader_keeps_a_down_turntables_plotter(
-    cell: Cell, etcd: Etcd, tmp_path: Path
+    cell: Cell, etcd: Cluster, tmp_path: Path
 ) -> None:
     """After a takeover while turntable1 is down, plotter1 never has two consumers."""
     spec = tmp_path / "spec.yaml"
     spec.write_text(spec_text(cell, wires_of(cell), resync="5s"))
-    ha = ("--ha-etcd", etcd.url, "--ha-lease", "2s")
+    ha = ("--ha-etcd", etcd.endpoints, "--ha-lease", "2s")
     async with running_daemon(spec, *ha, "--ha-id", "box-a") as first:
         assert await cell.wait_until(lambda: converged(cell), within=30)
         await cell.stop_machine("turntable1")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import random
 import shlex
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +19,7 @@ from wired.contract import Dialect
 from wired.controller.memory import MemoryStore
 from wired.controller.queue import WorkQueue
 from wired.controller.reconciler import Reconciler
-from wired.model.actual import Actual, Facts, Remote, Rewire, remember
+from wired.model.actual import Actual, Facts, Remote, Rewire, recall, remember
 from wired.model.desired import Desired, Ref
 from wired.model.memory_codec import SCHEMA, UnusableMemory, decode, down_part, encode
 from wired.observability.logging import get_logger
@@ -120,6 +121,31 @@ def test_a_remembered_server_whose_endpoint_changed_is_not_used() -> None:
     now = Actual(capabilities={SYNC.ref: SYNC}, wires={SYNC.ref: ()}, down=frozenset({"t1"}))
     assert remember(now, loaded, spec()).remembered == {"t1"}
     assert remember(now, loaded, spec(t1="opc.tcp://t1-new:4840")).remembered == frozenset()
+
+
+def test_recall_keeps_this_process_view_of_servers_the_saved_memory_does_not_list() -> None:
+    """Loading a memory that lists no server (all were up) keeps what this process saw of
+    t1; once t1 goes down, its wire to p1 is still remembered."""
+    own = seen(down=frozenset())
+    empty = decode(encode(down_part(own), spec="cell"), spec="cell")
+    merged = recall(own, empty)
+    assert merged is not None
+    assert merged.listed(NORTH.ref) == (TO_P1,)
+    now = Actual(capabilities={SYNC.ref: SYNC}, wires={SYNC.ref: ()}, down=frozenset({"t1"}))
+    assert remember(now, merged, spec()).listed(NORTH.ref) == (TO_P1,)
+
+
+def test_recall_takes_the_saved_memory_for_the_servers_it_lists() -> None:
+    """For t1, listed by the saved memory (the leader's), the saved wires win over ours."""
+    own = replace(seen(down=frozenset()), wires={NORTH.ref: (), WEST.ref: (), SYNC.ref: ()})
+    saved = decode(encode(down_part(seen()), spec="cell"), spec="cell")
+    merged = recall(own, saved)
+    assert merged is not None
+    assert merged.listed(NORTH.ref) == (TO_P1,)
+    assert merged.down == merged.remembered == frozenset({"t1"})
+    assert merged.capabilities[SYNC.ref] == SYNC  # p1: ours, the saved memory has none
+    assert recall(None, saved) is saved
+    assert recall(own, None) is own
 
 
 # ------------------------------------------------------------------------- the store

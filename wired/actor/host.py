@@ -23,6 +23,7 @@ from asyncua import Node, Server, ua
 
 from wired.actor import markup, methods, restore
 from wired.actor.access import UserDirectory, WiringAccessRule
+from wired.actor.calls import CallLog
 from wired.actor.definitions import CapabilityDefinition, DefinitionRegistry
 from wired.actor.remote import (
     ActiveWire,
@@ -185,6 +186,8 @@ class ActorHost:
         self.capabilities: dict[str, Capability] = {}
         self.actors: list[Actor] = []
         self.issues: list[StoreIssue] = []
+        self.calls = CallLog(server)
+        """The last Wiring calls this server received, with the calling session."""
         self._persist_lock = asyncio.Lock()
         self._revalidation: asyncio.Task[None] | None = None
         self._model_change: Any = None

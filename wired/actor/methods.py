@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from asyncua import ua
 
+from wired.actor.calls import CallLog
 from wired.actor.wire import Refused, check_wire_arguments
 from wired.contract import (
     CLEAR_WIRING_INPUTS,
@@ -32,18 +33,24 @@ log = logging.getLogger(__name__)
 Handler = Callable[..., Awaitable[Any]]
 
 
-def _native(name: str, count: int, operation: Callable[[list[str]], Awaitable[None]]) -> Handler:
-    """A native method: Good with no outputs, or the refusal's status code."""
+def _native(
+    name: str, count: int, operation: Callable[[list[str]], Awaitable[None]], calls: CallLog
+) -> Handler:
+    """A native method: Good with no outputs, or the refusal's status code; each call recorded."""
 
     async def handler(parent: ua.NodeId, *args: ua.Variant) -> Any:
+        local_id = first_string(args)
         try:
             await operation(strings(args, count))
         except Refused as refused:
             log.warning("%s refused: %s", name, refused)
+            calls.record(name, local_id, refused.refusal.value)
             return refusal_result(refused, count)
         except Exception:  # a bug must be logged here, not hidden as BadUnexpectedError
             log.exception("%s failed", name)
+            calls.record(name, local_id, "BadInternalError")
             return ua.StatusCode(ua.StatusCodes.BadInternalError)
+        calls.record(name, local_id, "Good")
         return []
 
     return handler
@@ -56,7 +63,7 @@ def set_wiring(host: ActorHost, actor: Actor) -> Handler:
         local_id, *remote = args
         await host.set_wiring(local_id, check_wire_arguments(*remote), scope=actor)
 
-    return _native("SetWiring", len(SET_WIRING_INPUTS), operation)
+    return _native("SetWiring", len(SET_WIRING_INPUTS), operation, host.calls)
 
 
 def clear_wiring(host: ActorHost, actor: Actor) -> Handler:
@@ -66,7 +73,7 @@ def clear_wiring(host: ActorHost, actor: Actor) -> Handler:
         local_id, endpoint, node_id = args
         await host.clear_wiring(local_id, endpoint, node_id, scope=actor)
 
-    return _native("ClearWiring", len(CLEAR_WIRING_INPUTS), operation)
+    return _native("ClearWiring", len(CLEAR_WIRING_INPUTS), operation, host.calls)
 
 
 def prototype_set_wiring(host: ActorHost, capability: Capability) -> Handler:
@@ -85,13 +92,22 @@ def prototype_set_wiring(host: ActorHost, capability: Capability) -> Handler:
                 await host.set_wiring(capability.id, check_wire_arguments(*remote))
         except Refused as refused:
             log.warning("SET_WIRING refused: %s", refused)
+            host.calls.record("SET_WIRING", first_string(args), refused.refusal.value)
             return [ua.Variant(str(refused), ua.VariantType.String)]
         except Exception as exc:  # the prototype reports every failure as text
             log.exception("SET_WIRING failed")
+            host.calls.record("SET_WIRING", first_string(args), "BadInternalError")
             return [ua.Variant(f"BadInternalError: {exc}", ua.VariantType.String)]
+        host.calls.record("SET_WIRING", first_string(args), "Good")
         return [ua.Variant(Prototype.WIRING_COMPLETED, ua.VariantType.String)]
 
     return handler
+
+
+def first_string(args: Sequence[Any]) -> str:
+    """The first argument if it is a String (the LocalCapabilityId), else ""."""
+    value = args[0].Value if args and isinstance(args[0], ua.Variant) else None
+    return value if isinstance(value, str) else ""
 
 
 def strings(args: Sequence[Any], count: int) -> list[str]:

@@ -22,7 +22,7 @@ import structlog
 from wired.controller.queue import Hold, WorkQueue
 from wired.controller.throttle import Throttle
 from wired.model.actions import room_for
-from wired.model.actual import Actual, actual_from_cell, remember
+from wired.model.actual import Actual, actual_from_cell, recall, remember
 from wired.model.batches import batches
 from wired.model.cell import Cell
 from wired.model.desired import Desired
@@ -136,7 +136,7 @@ class Reconciler:
     """The previous pass's wiring: what a server that went down had (``remember``)."""
     _memory_loaded: bool = False
     _saved_first: bool = False
-    """The next load of the memory wins over ``_last_seen`` (``reload_memory``)."""
+    """The next pass loads the saved memory although ``_last_seen`` exists (``reload_memory``)."""
     _streaks: dict[tuple[object, ...], int] = field(default_factory=dict)
     """How many passes in a row an action answered Good and was planned again."""
     workers: int = 8
@@ -149,8 +149,8 @@ class Reconciler:
     it does not lead); None, no gate."""
 
     def reload_memory(self) -> None:
-        """Start the next pass from the saved memory, not from what this process saw (a
-        new leader takes what the previous one wrote: they watched the same cell)."""
+        """Start the next pass from the saved memory as well as what this process saw (a
+        new leader takes what the previous one wrote of the down servers: ``recall``)."""
         self._memory_loaded = False
         self._saved_first = True
 
@@ -172,7 +172,8 @@ class Reconciler:
         if self.memory is not None and not self._memory_loaded:
             self._memory_loaded = True  # what is saved from the first pass on is newer
             fresh = self._saved_first or self._last_seen is None
-            self._last_seen = (await self.memory.load() if fresh else None) or self._last_seen
+            if fresh:  # merged: the saved memory holds only the servers that were down
+                self._last_seen = recall(self._last_seen, await self.memory.load())
             self._saved_first = False
         cell = await self.observer.observe(desired)
         discovered = self.clock()

@@ -391,6 +391,34 @@ def remember(actual: Actual, previous: Actual | None, desired: Desired) -> Actua
     )
 
 
+def recall(own: Actual | None, saved: Actual | None) -> Actual | None:
+    """What to remember after loading a saved memory: ``saved`` for the servers it lists,
+    ``own`` (this process's last view) for every other server.
+
+    The saved memory holds only the servers that were down when it was written (by the
+    previous leader, or by this process before a restart). Loading it must not drop what
+    this process saw of the servers that were up: one of them may go down next, and its
+    last-seen wires are then all that keeps its exclusive providers from a second consumer.
+    For a server the saved memory lists, it wins: it was written by the member that made
+    the calls (a call with no answer counted as maybe made).
+    """
+    if saved is None:
+        return own
+    if own is None:
+        return saved
+    listed = {ref.server for ref in saved.capabilities} | saved.down
+    capabilities = {r: f for r, f in own.capabilities.items() if r.server not in listed}
+    wires = {r: own.listed(r) for r in capabilities}
+    capabilities.update(saved.capabilities)
+    wires.update({r: saved.listed(r) for r in saved.capabilities})
+    return Actual(
+        capabilities=capabilities,
+        wires=wires,
+        down=frozenset(s for s in own.down if s not in listed) | saved.down,
+        remembered=frozenset(s for s in own.remembered if s not in listed) | saved.remembered,
+    )
+
+
 def _address(endpoint: str, node_id: str, canonical: str) -> tuple[str, str]:
     return (normalise_endpoint(endpoint), canonical or normalise_node_id(node_id))
 

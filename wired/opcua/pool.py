@@ -68,8 +68,11 @@ class SessionPool:
         clock: Callable[[], float] = time.monotonic,
         rng: random.Random | None = None,
         subscribe: bool = True,
+        client_name: str = "wired",
     ) -> None:
+        """``client_name``: the application and session name servers see (``wired box-a``)."""
         self.subscribe = subscribe
+        self.client_name = client_name
         self.settings = settings
         self.timeout = timeout
         self.on_change = on_change
@@ -134,6 +137,8 @@ class SessionPool:
             link.endpoint, timeout=self.timeout(name), watchdog_intervall=WATCHDOG_INTERVAL
         )
         client.session_timeout = SESSION_TIMEOUT_MS
+        # What a server's session list (and an actor's call record) shows: who is connected.
+        client.name = client.description = self.client_name
         try:
             await configure(client, self.settings(name))
             async with asyncio.timeout(self.timeout(name)):

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Literal
 
 from wired.actor import Wire
+from wired.actor.calls import CallRecord
 from wired.sim import changes, faults
 from wired.sim.incidents import Incident, IncidentKind, IncidentLog
 from wired.sim.machine import Machine
@@ -468,6 +469,11 @@ class Cell:
     def conflicts(self) -> int:
         """How many times two consumers met in one exclusive handover."""
         return self.incident_log.total[IncidentKind.CONFLICT]
+
+    def calls(self) -> list[tuple[str, CallRecord]]:
+        """Every Wiring call the machines received (machine id, record), in time order."""
+        found = [(m, record) for m, runner in self.runners.items() for record in runner.calls]
+        return sorted(found, key=lambda item: item[1].at)
 
     def side(self, turntable_id: str, side: Side | str) -> SideWorker:
         """One turntable side (its ``condition``, ``detail``, ``status``, ``wire``)."""

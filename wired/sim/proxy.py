@@ -13,8 +13,9 @@ them on stop (they end quietly), and each connection's two directions run in one
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
+
+from wired.sim.tasks import cancel_and_wait
 
 log = logging.getLogger(__name__)
 
@@ -48,10 +49,7 @@ class LatencyProxy:
             listener.close()
         tasks = list(self._connections)
         for task in tasks:
-            task.cancel()
-        for task in tasks:
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+            await cancel_and_wait(task)
         if listener is not None:
             await listener.wait_closed()
 

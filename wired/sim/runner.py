@@ -9,7 +9,6 @@ process (per event loop) is the workaround.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -17,11 +16,13 @@ from urllib.parse import urlsplit
 from asyncua import Server
 
 from wired.actor import ActorHost, StoreIssue, endpoint_url, new_server, stop_server
+from wired.actor.calls import CallRecord
 from wired.actor.host import STORE_FILE
 from wired.sim.machine import Machine
 from wired.sim.protocol import SYNC, SYNC_V2
 from wired.sim.proxy import LatencyProxy
 from wired.sim.security import MachineSecurity
+from wired.sim.tasks import cancel_and_wait
 
 log = logging.getLogger(__name__)
 
@@ -77,11 +78,17 @@ class Runner:
         self.sdk: ActorHost | None = None
         self.issues: tuple[StoreIssue, ...] = ()
         self._task: asyncio.Task[None] | None = None
+        self._past_calls: list[CallRecord] = []
 
     @property
     def running(self) -> bool:
         """Whether the machine is switched on."""
         return self.server is not None
+
+    @property
+    def calls(self) -> list[CallRecord]:
+        """Every Wiring call this machine received, across its restarts, oldest first."""
+        return [*self._past_calls, *(self.sdk.calls if self.sdk is not None else ())]
 
     @property
     def endpoint(self) -> str:
@@ -123,12 +130,11 @@ class Runner:
         """Switch the machine off (its pallets stay); optionally delete its stored wirings."""
         task, self._task = self._task, None
         if task is not None:
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+            await cancel_and_wait(task)
         server, sdk = self.server, self.sdk
         self.server, self.sdk = None, None
         if server is not None and sdk is not None:
+            self._past_calls.extend(sdk.calls)
             await self.machine.switched_off()
             await self._shutdown(server, sdk)
         if forget_wirings:

@@ -162,10 +162,17 @@ class SideWorker:
 
     async def run(self) -> None:
         """Drive this side until cancelled (the turntable is switched off)."""
+        task = asyncio.current_task()
         try:
             while True:
                 self._wake.clear()
                 pause = await self._step()
+                if task is not None and task.cancelling():
+                    # Cancelled during the step, and the cancellation lost on the way
+                    # (asyncua's client awaits with asyncio.wait_for, which on Python 3.11
+                    # drops one that arrives as its call completes): end now, not at a
+                    # wake-up that may never come.
+                    raise asyncio.CancelledError
                 with contextlib.suppress(TimeoutError):
                     async with asyncio.timeout(pause):
                         await self._wake.wait()

@@ -191,6 +191,7 @@ def cell_document(source: CellSource, *, edit: Mapping[str, object]) -> dict[str
             "id": report.reconcile_id,
             "duration": round(report.duration, 4),
         },
+        "leadership": status.get("leadership"),
         "lastSuccessTime": status.get("lastSuccessTime"),
         "lastError": status.get("lastError"),
         "edit": dict(edit),

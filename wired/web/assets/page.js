@@ -116,6 +116,7 @@
     $("spec").title = `${s.source || ""}\n${s.digest || ""}`;
     const ready = cell.ready && cell.ready.status === "True" ? "Ready" : `not ready${cell.ready ? ": " + cell.ready.reason : ""}`;
     $("pass").textContent = cell.lastPass ? `last pass ${cell.lastPass.time} · ${ready}` : "no pass yet";
+    drawLeadership(cell.leadership);
     const drift = $("drift"); drift.textContent = "";
     $("drift-count").textContent = `(${cell.drift.length})`;
     cell.drift.forEach((d) => li(drift, `${d.ref}: ${d.kind}: ${d.message}`));
@@ -129,6 +130,25 @@
     cell.events.slice(0, 40).forEach((e) => {
       li(events, `${e.time.slice(11, 19)} ${e.text}`, e.level === "warning" ? "drift" : "");
     });
+  }
+
+  // Active/standby (wired run --ha-etcd): who calls, and who watches. Hidden when alone.
+  function drawLeadership(l) {
+    const badge = $("leader");
+    badge.hidden = !l;
+    if (!l) return;
+    const standby = (l.standby || []).join(", ") || "none";
+    let text, state;
+    if (!l.coordinationUp) {
+      text = `etcd unreachable: no member calls (${l.member})`; state = "drift";
+    } else if (l.leading) {
+      text = `leader: ${l.member} (this member) · standby: ${standby}`; state = "ok";
+    } else {
+      text = `standby: ${l.member} · leader: ${l.leader || "none"}`; state = l.leader ? "standby" : "drift";
+    }
+    badge.textContent = text;
+    badge.className = `leader ${state}`;
+    badge.title = `reason ${l.reason}; lease ${l.lease} s; etcd ${(l.endpoints || []).join(", ")}`;
   }
 
   function render(next) { cell = next; drawGraph(); drawSide(); }
