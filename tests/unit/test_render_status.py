@@ -89,3 +89,25 @@ def test_no_daemon_is_one_clear_line(capsys: pytest.CaptureFixture[str]) -> None
     assert out.count("\n") == 0
     assert out.startswith(f"no wired daemon answers at {url} (connection refused)")
     assert "urlopen" not in out
+
+
+@pytest.mark.parametrize(
+    ("leadership", "line"),
+    [
+        (
+            {"member": "box-b", "leader": "box-a", "standby": ["box-b"], "coordinationUp": True},
+            "  Members: box-a leads, standby box-b (this daemon: box-b)",
+        ),
+        (
+            {"member": "box-a", "leader": None, "standby": [], "coordinationUp": False},
+            "  Members: etcd does not answer box-a: no member calls",
+        ),
+    ],
+    ids=["standby", "etcd-down"],
+)
+def test_an_active_standby_member_says_who_leads(leadership: dict[str, object], line: str) -> None:
+    """A member of an active/standby pair names the leader and the standby members; alone,
+    no such line."""
+    document = {"metadata": {"name": "lab"}, "observedGeneration": 1, "conditions": []}
+    assert "Members:" not in status_text(document)
+    assert line in status_text({**document, "leadership": leadership}).splitlines()

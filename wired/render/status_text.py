@@ -16,6 +16,9 @@ def status_text(document: Mapping[str, Any]) -> str:
         lines.append(f"{head} {condition['message']}")
     if document.get("specError"):
         lines.append(f"  spec rejected (the last good spec is in force): {document['specError']}")
+    leadership = document.get("leadership")
+    if leadership:
+        lines.append(f"  {_leadership(leadership)}")
     servers = document.get("servers", {})
     if servers:
         lines += ["", "Servers:"]
@@ -42,6 +45,16 @@ def status_text(document: Mapping[str, Any]) -> str:
     if document.get("lastError"):
         lines += ["", f"Last error ({document.get('lastErrorTime')}): {document['lastError']}"]
     return "\n".join(lines)
+
+
+def _leadership(leadership: Mapping[str, Any]) -> str:
+    """One line: who leads, who stands by, and which one this daemon is."""
+    standby = ", ".join(leadership.get("standby", [])) or "none"
+    member = leadership.get("member")
+    if not leadership.get("coordinationUp"):
+        return f"Members: etcd does not answer {member}: no member calls"
+    leader = leadership.get("leader") or "none"
+    return f"Members: {leader} leads, standby {standby} (this daemon: {member})"
 
 
 def no_daemon(url: str, reason: str) -> str:
