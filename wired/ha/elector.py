@@ -5,7 +5,7 @@ its member name and attached to its own lease (``--ha-lease``, 5 s by default). 
 to create the key (a transaction: "if the key's create revision is 0, put it") leads; the
 others keep their lease alive and try again every tick (a fifth of the lease). When the
 leader dies its lease expires and the key goes with it: a standby takes over within the
-lease plus one tick.
+lease plus one tick, plus up to half a second (etcd looks for expired leases every 500 ms).
 
 Fencing, in three layers, so that two daemons never call at once:
 
