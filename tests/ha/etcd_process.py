@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import base64
 import contextlib
+import ctypes
 import json
 import shutil
 import signal
@@ -19,6 +20,15 @@ from pathlib import Path
 from tests.e2e.harness import free_port
 
 ETCD = shutil.which("etcd")
+
+PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: SIGKILL when the test process dies, even by SIGKILL (a
+    killed test run must not leave etcd members running and taking the CPU)."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 @dataclass
@@ -70,6 +80,7 @@ def running_etcd(data: Path) -> Iterator[Etcd]:
         ],
         stdout=log,
         stderr=subprocess.STDOUT,
+        preexec_fn=_die_with_parent,
     )
     try:
         deadline = time.monotonic() + 15
@@ -198,6 +209,7 @@ def running_cluster(data: Path, size: int = 3) -> Iterator[Cluster]:
                     ],
                     stdout=log,
                     stderr=subprocess.STDOUT,
+                    preexec_fn=_die_with_parent,
                 )
             )
         cluster = Cluster(
