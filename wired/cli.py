@@ -20,6 +20,7 @@ import asyncio
 import os
 import socket
 import sys
+import urllib.parse
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -34,6 +35,12 @@ STATE_DIR_ENV = "WIRED_STATE_DIR"
 HA_ETCD_ENV = "WIRED_HA_ETCD"
 HA_ID_ENV = "WIRED_HA_ID"
 HA_LEASE_ENV = "WIRED_HA_LEASE"
+HA_TLS_ENV = {
+    "ca": "WIRED_HA_ETCD_CA",
+    "cert": "WIRED_HA_ETCD_CERT",
+    "key": "WIRED_HA_ETCD_KEY",
+}
+"""The files of TLS to etcd, by option (``--ha-etcd-ca`` and so on)."""
 
 
 def parser() -> argparse.ArgumentParser:
@@ -139,6 +146,29 @@ def parser() -> argparse.ArgumentParser:
         default=None,
         help=f"the leader's lease, e.g. 5s (default: ${HA_LEASE_ENV}, else 5s)",
     )
+    run.add_argument(
+        "--ha-etcd-ca",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the CA of the etcd members' certificates, for https:// endpoints "
+        f"(default: ${HA_TLS_ENV['ca']}, else the system's CA store)",
+    )
+    run.add_argument(
+        "--ha-etcd-cert",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="this member's client certificate for etcd's --client-cert-auth "
+        f"(default: ${HA_TLS_ENV['cert']}, else none); needs --ha-etcd-key",
+    )
+    run.add_argument(
+        "--ha-etcd-key",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help=f"the private key of --ha-etcd-cert (default: ${HA_TLS_ENV['key']}, else none)",
+    )
 
     status = commands.add_parser("status", help="ask a running daemon for its status")
     status.add_argument(
@@ -230,7 +260,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             state_dir=args.state_dir or _env_path(STATE_DIR_ENV),
             allow_edit=args.allow_edit,
             edit_token_file=args.edit_token_file,
-            ha=ha_settings(args.ha_etcd, args.ha_id, args.ha_lease),
+            ha=ha_settings(
+                args.ha_etcd,
+                args.ha_id,
+                args.ha_lease,
+                tls={"ca": args.ha_etcd_ca, "cert": args.ha_etcd_cert, "key": args.ha_etcd_key},
+            ),
         )
         return asyncio.run(app.run_daemon(options))
     if args.command == "status":
@@ -247,15 +282,30 @@ def ha_settings(
     member: str | None,
     lease: str | None,
     *,
+    tls: Mapping[str, Path | None] | None = None,
     environ: Mapping[str, str] = os.environ,
 ) -> HaSettings | None:
     """The ``--ha-*`` options, each falling back to its environment variable; None (no
-    coordination) when no etcd endpoint is given."""
+    coordination) when no etcd endpoint is given. ``tls``: ``--ha-etcd-ca``, ``-cert`` and
+    ``-key`` by ``HA_TLS_ENV``'s keys. A bad value exits with one line naming the option."""
     urls = [u.strip() for u in (etcd or environ.get(HA_ETCD_ENV, "")).split(",") if u.strip()]
     if not urls:
         return None
     from wired.ha.elector import HaSettings
     from wired.spec import parse_duration
+
+    for url in urls:
+        parts = urllib.parse.urlsplit(url)
+        if parts.scheme not in ("http", "https") or not parts.hostname or parts.port is None:
+            raise SystemExit(
+                f"wired run: --ha-etcd: {url!r} is not an etcd client URL"
+                " (http://host:2379 or https://host:2379)"
+            )
+    files = {
+        option: (tls or {}).get(option) or _env_path(variable, environ)
+        for option, variable in HA_TLS_ENV.items()
+    }
+    _check_tls(files)
 
     name = member or environ.get(HA_ID_ENV, "") or socket.gethostname()
     try:
@@ -264,12 +314,37 @@ def ha_settings(
         raise SystemExit(f"wired run: --ha-lease: {exc}") from None
     if seconds < 2:
         raise SystemExit("wired run: --ha-lease must be at least 2s (etcd's shortest lease)")
-    return HaSettings(endpoints=tuple(urls), member=name, lease=seconds)
+    return HaSettings(
+        endpoints=tuple(urls),
+        member=name,
+        lease=seconds,
+        ca_file=files["ca"],
+        cert_file=files["cert"],
+        key_file=files["key"],
+    )
 
 
-def _env_path(name: str) -> Path | None:
+def _check_tls(files: Mapping[str, Path | None]) -> None:
+    """Exit with one line when the TLS files to etcd cannot make a client's TLS settings."""
+    if not any(files.values()):
+        return
+    import ssl
+
+    from wired.ha.etcd import tls_context
+
+    try:
+        tls_context(ca_file=files["ca"], cert_file=files["cert"], key_file=files["key"])
+    except ValueError:
+        given, missing = ("cert", "key") if files["cert"] else ("key", "cert")
+        raise SystemExit(f"wired run: --ha-etcd-{given} needs --ha-etcd-{missing}") from None
+    except (OSError, ssl.SSLError) as exc:
+        named = ", ".join(f"--ha-etcd-{o} {p}" for o, p in files.items() if p is not None)
+        raise SystemExit(f"wired run: TLS to etcd ({named}): {exc}") from None
+
+
+def _env_path(name: str, environ: Mapping[str, str] = os.environ) -> Path | None:
     """The path in environment variable ``name``; None when unset or empty."""
-    value = os.environ.get(name, "")
+    value = environ.get(name, "")
     return Path(value) if value else None
 
 

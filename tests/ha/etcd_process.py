@@ -10,6 +10,7 @@ import ctypes
 import json
 import shutil
 import signal
+import ssl
 import subprocess
 import time
 import urllib.request
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tests.e2e.harness import free_port
+from tests.ha.etcd_tls import EtcdPki
 
 ETCD = shutil.which("etcd")
 
@@ -47,18 +49,38 @@ class Etcd:
         self.process.send_signal(signal.SIGCONT)
 
 
-def _healthy(url: str) -> bool:
-    with contextlib.suppress(OSError), urllib.request.urlopen(url + "/health", timeout=1) as r:
+def _healthy(url: str, context: ssl.SSLContext | None = None) -> bool:
+    with (
+        contextlib.suppress(OSError),
+        urllib.request.urlopen(url + "/health", timeout=1, context=context) as r,
+    ):
         return b"true" in r.read()
     return False
 
 
 @contextlib.contextmanager
-def running_etcd(data: Path) -> Iterator[Etcd]:
-    """etcd on two free loopback ports, healthy, and stopped (and thawed) however it ends."""
+def running_etcd(data: Path, *, tls: EtcdPki | None = None) -> Iterator[Etcd]:
+    """etcd on two free loopback ports, healthy, and stopped (and thawed) however it ends.
+    With ``tls``: its client port on https, with client certificates required
+    (``--client-cert-auth``, trusting ``tls.ca``)."""
     assert ETCD is not None
     client, peer = free_port(), free_port()
-    url, peer_url = f"http://127.0.0.1:{client}", f"http://127.0.0.1:{peer}"
+    scheme = "https" if tls is not None else "http"
+    url, peer_url = f"{scheme}://127.0.0.1:{client}", f"http://127.0.0.1:{peer}"
+    secured: list[str] = []
+    context = None
+    if tls is not None:
+        secured = [
+            "--cert-file",
+            str(tls.server_cert),
+            "--key-file",
+            str(tls.server_key),
+            "--trusted-ca-file",
+            str(tls.ca),
+            "--client-cert-auth",
+        ]
+        context = ssl.create_default_context(cafile=str(tls.ca))
+        context.load_cert_chain(str(tls.client_cert), str(tls.client_key))
     log = (data / "etcd.log").open("wb")
     process = subprocess.Popen(
         [
@@ -77,6 +99,7 @@ def running_etcd(data: Path) -> Iterator[Etcd]:
             peer_url,
             "--initial-cluster",
             f"t={peer_url}",
+            *secured,
         ],
         stdout=log,
         stderr=subprocess.STDOUT,
@@ -84,7 +107,7 @@ def running_etcd(data: Path) -> Iterator[Etcd]:
     )
     try:
         deadline = time.monotonic() + 15
-        while not _healthy(url):
+        while not _healthy(url, context):
             assert process.poll() is None, (data / "etcd.log").read_text()[-2000:]
             assert time.monotonic() < deadline, "etcd not healthy within 15 s"
             time.sleep(0.05)

@@ -10,6 +10,7 @@ import pytest
 from prometheus_client import CollectorRegistry
 
 from tests.ha.etcd_process import ETCD, Etcd, running_etcd
+from tests.ha.etcd_tls import create_etcd_pki
 from wired.cli import ha_settings
 from wired.ha.coordinator import HA_METRICS, HaMetrics
 from wired.ha.elector import Elector, HaSettings
@@ -75,6 +76,35 @@ def test_options_fall_back_to_the_environment_and_default_to_alone() -> None:
     assert settings == HaSettings(("http://a:2379", "http://b:2379"), "box-1", 3.0)
     with pytest.raises(SystemExit, match="at least 2s"):
         ha_settings("http://a:2379", None, "500ms", environ={})
+
+
+def test_tls_files_fall_back_to_the_environment_and_a_bad_url_is_refused(tmp_path: Path) -> None:
+    """WIRED_HA_ETCD_CA/_CERT/_KEY stand in for the options (checked: the files must make TLS
+    settings); an endpoint that is not http(s)://host:port exits naming it."""
+    pki = create_etcd_pki(tmp_path)
+    env = {
+        "WIRED_HA_ETCD": "https://127.0.0.1:2379",
+        "WIRED_HA_ETCD_CA": str(pki.ca),
+        "WIRED_HA_ETCD_CERT": str(pki.client_cert),
+        "WIRED_HA_ETCD_KEY": str(pki.client_key),
+    }
+    settings = ha_settings(None, "box-1", None, environ=env)
+    assert settings is not None
+    assert settings.tls
+    assert (settings.ca_file, settings.cert_file, settings.key_file) == (
+        pki.ca,
+        pki.client_cert,
+        pki.client_key,
+    )
+    given = ha_settings(None, "box-1", None, tls={"ca": pki.stranger_cert}, environ=env)
+    assert given is not None
+    assert given.ca_file == pki.stranger_cert
+    plain = ha_settings("http://a:2379", "box-1", None, environ={})
+    assert plain is not None
+    assert not plain.tls
+    for url in ("a:2379", "http://a", "ftp://a:2379"):
+        with pytest.raises(SystemExit, match="is not an etcd client URL"):
+            ha_settings(url, None, None, environ={})
 
 
 def test_the_ha_metrics_table_names_exactly_what_is_exported() -> None:

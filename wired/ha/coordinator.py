@@ -21,7 +21,7 @@ from structlog.typing import FilteringBoundLogger
 from wired.controller.queue import Hold
 from wired.controller.status import Condition
 from wired.ha.elector import Elector, HaSettings, Leadership
-from wired.ha.etcd import EtcdClient
+from wired.ha.etcd import EtcdClient, tls_context
 
 HA_METRICS = (
     "wired_leader",
@@ -75,7 +75,12 @@ class Coordinator:
             "Leader", "Unknown", "Starting", "not campaigned yet", time.time(), 0
         )
         # A request must end well within the half lease the leader may call for.
-        client = EtcdClient(settings.endpoints, timeout=max(0.2, settings.lease / 5))
+        tls = None
+        if settings.tls:  # checked by the command line already: readable, matching
+            tls = tls_context(
+                ca_file=settings.ca_file, cert_file=settings.cert_file, key_file=settings.key_file
+            )
+        client = EtcdClient(settings.endpoints, timeout=max(0.2, settings.lease / 5), tls=tls)
         self.elector = Elector(
             client=client, settings=settings, spec=spec, log=log, on_change=self._changed
         )

@@ -36,6 +36,7 @@ import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 from structlog.typing import FilteringBoundLogger
 
@@ -61,6 +62,18 @@ class HaSettings:
     more frequent."""
     prefix: str = "/wired"
     """Every key of wired in etcd starts with this, then the spec's ``metadata.name``."""
+    ca_file: Path | None = None
+    """``--ha-etcd-ca``: the CA that signed the etcd members' certificates (None: the
+    system's CA store)."""
+    cert_file: Path | None = None
+    """``--ha-etcd-cert``: this member's client certificate for etcd (``--client-cert-auth``)."""
+    key_file: Path | None = None
+    """``--ha-etcd-key``: the private key of ``cert_file``."""
+
+    @property
+    def tls(self) -> bool:
+        """Whether any TLS setting is given (``https://`` endpoints work without one too)."""
+        return any(f is not None for f in (self.ca_file, self.cert_file, self.key_file))
 
 
 @dataclass(frozen=True, slots=True)

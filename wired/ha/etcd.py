@@ -13,13 +13,19 @@ a protocol is written by hand: the gateway does the encoding. We use four calls:
 Several endpoints may be given (the members of the cluster): a request that fails on one
 (refused, timed out, a 5xx) is tried on the next, once round, then ``EtcdUnavailable`` is
 raised. Nothing is retried beyond that: the elector's own loop is the retry.
+
+``https://`` endpoints are verified against the system's CA store, or against ``ca_file``
+alone when one is given; with ``cert_file`` and ``key_file`` the client presents its own
+certificate (etcd's ``--client-cert-auth``). See ``tls_context``.
 """
 
 from __future__ import annotations
 
 import base64
+import ssl
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import aiohttp
@@ -71,12 +77,17 @@ def _kv(raw: dict[str, Any]) -> KeyValue:
 class EtcdClient:
     """JSON requests to the members at ``endpoints`` (``http://host:2379``)."""
 
-    def __init__(self, endpoints: Sequence[str], *, timeout: float) -> None:
-        """``timeout``: seconds for one request on one member (a fraction of the lease)."""
+    def __init__(
+        self, endpoints: Sequence[str], *, timeout: float, tls: ssl.SSLContext | None = None
+    ) -> None:
+        """``timeout``: seconds for one request on one member (a fraction of the lease).
+        ``tls``: for ``https://`` endpoints (None: the system's CA store, no client
+        certificate)."""
         if not endpoints:
             raise ValueError("at least one etcd endpoint is needed")
         self.endpoints = [e.rstrip("/") for e in endpoints]
         self.timeout = timeout
+        self.tls = tls
         self._session: aiohttp.ClientSession | None = None
         self._first = 0
         """The member that answered last: asked first next time."""
@@ -90,7 +101,10 @@ class EtcdClient:
     async def request(self, path: str, body: dict[str, Any]) -> dict[str, Any]:
         """POST ``body`` to ``/v3/<path>`` on the first member that answers."""
         if self._session is None:
-            self._session = aiohttp.ClientSession(timeout=aiohttp.ClientTimeout(total=self.timeout))
+            self._session = aiohttp.ClientSession(
+                timeout=aiohttp.ClientTimeout(total=self.timeout),
+                connector=aiohttp.TCPConnector(ssl=self.tls if self.tls is not None else True),
+            )
         errors = []
         count = len(self.endpoints)
         for turn in range(count):
@@ -155,6 +169,21 @@ class EtcdClient:
             body["failure"] = failure
         answer = await self.request("kv/txn", body)
         return bool(answer.get("succeeded", False)), list(answer.get("responses", []))
+
+
+def tls_context(
+    *, ca_file: Path | None, cert_file: Path | None, key_file: Path | None
+) -> ssl.SSLContext:
+    """The TLS settings of a client of etcd: the server verified (against ``ca_file`` alone
+    when given, else the system's CA store), and this client's certificate presented when
+    ``cert_file`` and ``key_file`` are given. OSError or ssl.SSLError when a file cannot be
+    read or does not hold what it should; ValueError when only one of cert and key is given."""
+    if (cert_file is None) != (key_file is None):
+        raise ValueError("a client certificate needs both its certificate and its key file")
+    context = ssl.create_default_context(cafile=str(ca_file) if ca_file is not None else None)
+    if cert_file is not None and key_file is not None:
+        context.load_cert_chain(certfile=str(cert_file), keyfile=str(key_file))
+    return context
 
 
 def created_at(key: str, revision: int) -> dict[str, Any]:
