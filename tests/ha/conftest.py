@@ -1,4 +1,5 @@
-"""Fixtures of the HA tests: a three-member etcd cluster and the simulated cell."""
+"""Fixtures of the HA tests: a three-member etcd cluster, the simulated cell, and the
+headless browser of tests/web (for the page's leadership badge)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from tests.ha.etcd_process import Cluster, running_cluster
+from tests.web.conftest import browser  # noqa: F401  (a fixture: registered by importing it)
 from wired.sim.cell import Cell, start_cell
 
 

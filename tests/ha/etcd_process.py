@@ -49,6 +49,28 @@ class Etcd:
         self.process.send_signal(signal.SIGCONT)
 
 
+def _member(name: str, data_dir: Path, url: str, peer_url: str, initial: str) -> list[str]:
+    """The command line of one etcd member: its name, data, client and peer URLs, cluster."""
+    assert ETCD is not None
+    return [
+        ETCD,
+        "--name",
+        name,
+        "--data-dir",
+        str(data_dir),
+        "--listen-client-urls",
+        url,
+        "--advertise-client-urls",
+        url,
+        "--listen-peer-urls",
+        peer_url,
+        "--initial-advertise-peer-urls",
+        peer_url,
+        "--initial-cluster",
+        initial,
+    ]
+
+
 def _healthy(url: str, context: ssl.SSLContext | None = None) -> bool:
     with (
         contextlib.suppress(OSError),
@@ -83,24 +105,7 @@ def running_etcd(data: Path, *, tls: EtcdPki | None = None) -> Iterator[Etcd]:
         context.load_cert_chain(str(tls.client_cert), str(tls.client_key))
     log = (data / "etcd.log").open("wb")
     process = subprocess.Popen(
-        [
-            ETCD,
-            "--name",
-            "t",
-            "--data-dir",
-            str(data / "etcd"),
-            "--listen-client-urls",
-            url,
-            "--advertise-client-urls",
-            url,
-            "--listen-peer-urls",
-            peer_url,
-            "--initial-advertise-peer-urls",
-            peer_url,
-            "--initial-cluster",
-            f"t={peer_url}",
-            *secured,
-        ],
+        [*_member("t", data / "etcd", url, peer_url, f"t={peer_url}"), *secured],
         stdout=log,
         stderr=subprocess.STDOUT,
         preexec_fn=_die_with_parent,
@@ -205,21 +210,7 @@ def running_cluster(data: Path, size: int = 3) -> Iterator[Cluster]:
             processes.append(
                 subprocess.Popen(
                     [
-                        ETCD,
-                        "--name",
-                        name,
-                        "--data-dir",
-                        str(data / f"etcd-{name}"),
-                        "--listen-client-urls",
-                        url,
-                        "--advertise-client-urls",
-                        url,
-                        "--listen-peer-urls",
-                        peer_url,
-                        "--initial-advertise-peer-urls",
-                        peer_url,
-                        "--initial-cluster",
-                        initial,
+                        *_member(name, data / f"etcd-{name}", url, peer_url, initial),
                         "--initial-cluster-state",
                         "new",
                         "--initial-cluster-token",

@@ -28,10 +28,14 @@ async def cell() -> AsyncIterator[Cell]:
         yield started
 
 
-def healthy(cell: Cell) -> None:
-    """No pallet lost, no ghost, no conflict."""
-    assert cell.unaccounted() == {}
-    assert cell.ghosts() == {}
+async def healthy(cell: Cell) -> None:
+    """No pallet lost, no ghost, no conflict. A pallet in a handover's last moment (moved,
+    its consumer not yet answered) is unaccounted for an instant: waited for, 2 s at most;
+    one truly lost stays so."""
+    settled = await cell.wait_until(
+        lambda: cell.unaccounted() == {} and cell.ghosts() == {}, within=2.0, interval=0.01
+    )
+    assert settled, (cell.unaccounted(), cell.ghosts())
     assert cell.conflicts == 0
 
 
@@ -51,7 +55,7 @@ async def test_an_unwired_side_gets_no_work_and_a_rewire_brings_it_back(cell: Ce
     assert cell.incidents(IncidentKind.NO_ROUTE) == []
     await cell.set_wire(PlannedWire("turntable1", "SOUTH_CLIENT", "plotter2", "SyncServer"))
     assert await cell.wait_until(lambda: finished(cell, "plotter2") > before, within=10)
-    healthy(cell)
+    await healthy(cell)
 
 
 async def test_a_replaced_plotter_works_once_wired_and_its_pallet_is_accounted(cell: Cell) -> None:
@@ -64,7 +68,7 @@ async def test_a_replaced_plotter_works_once_wired_and_its_pallet_is_accounted(c
     assert all(s.machine == "plotter2" for s in cell.scrapped)
     await cell.set_wire(PlannedWire("turntable1", "SOUTH_CLIENT", "plotter5", "SyncServer"))
     assert await cell.wait_until(lambda: finished(cell, "plotter5") >= 2, within=15)
-    healthy(cell)
+    await healthy(cell)
 
 
 async def test_a_new_turntable_with_two_plotters_where_a_plotter_stood(cell: Cell) -> None:
@@ -80,7 +84,7 @@ async def test_a_new_turntable_with_two_plotters_where_a_plotter_stood(cell: Cel
     assert await cell.wait_until(
         lambda: finished(cell, "plotter5") >= 2 and finished(cell, "plotter6") >= 2, within=20
     )
-    healthy(cell)
+    await healthy(cell)
 
 
 async def test_a_moved_plotter_keeps_its_pallet_and_works_where_it_now_stands() -> None:
@@ -96,7 +100,7 @@ async def test_a_moved_plotter_keeps_its_pallet_and_works_where_it_now_stands() 
         before = finished(cell, "plotter2")
         assert await cell.wait_until(lambda: finished(cell, "plotter2") >= before + 2, within=15)
         assert cell.scrapped == []
-        healthy(cell)
+        await healthy(cell)
 
 
 async def test_a_plotter_of_a_newer_variant_is_used_by_declaration(cell: Cell) -> None:
@@ -106,4 +110,4 @@ async def test_a_plotter_of_a_newer_variant_is_used_by_declaration(cell: Cell) -
     before = finished(cell, "plotter3")
     await cell.set_wire(PlannedWire("turntable2", "NORTH_CLIENT", "plotter3", "SyncServer"))
     assert await cell.wait_until(lambda: finished(cell, "plotter3") > before, within=15)
-    healthy(cell)
+    await healthy(cell)

@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import contextlib
-from collections.abc import AsyncIterator, Iterator
 from pathlib import Path
 
 import pytest
 
 from tests.e2e.harness import Daemon, running_daemon, spec_text, wires_of
-from tests.ha.etcd_process import ETCD, Cluster, running_cluster
+from tests.ha.etcd_process import ETCD, Cluster
 from tests.web.conftest import Browser
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import Cell
 
 pytestmark = [
     pytest.mark.slow,
@@ -19,20 +18,6 @@ pytestmark = [
 ]
 
 BADGE = "const b = document.getElementById('leader'); return b.hidden ? null : b.textContent"
-
-
-@pytest.fixture
-def etcd(tmp_path: Path) -> Iterator[Cluster]:
-    """A three-member etcd cluster on loopback."""
-    with running_cluster(tmp_path) as running:
-        yield running
-
-
-@pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
-    """The lab cell on free ports."""
-    async with start_cell() as running:
-        yield running
 
 
 async def shows(browser: Browser, daemon: Daemon, text: str) -> str:
