@@ -54,6 +54,10 @@ async def run_demo(
     out = out or sys.stdout
     if scenario is not None:
         return await _run_scenario(scenario, keep_running=keep_running, out=out)
+    # The simulated machines' own OPC UA clients (turntable links) say nothing the narration
+    # and the sim's incidents do not; a link to the replaced plotter2 would print asyncua's
+    # teardown tracebacks. As in `wired sim` and the scenarios.
+    logging.getLogger("asyncua").setLevel(logging.CRITICAL)
     say = _Narrator(out)
     workdir = Path(tempfile.mkdtemp(prefix="wired-demo-"))
     spec = workdir / "factory-in-a-box.yaml"
@@ -168,7 +172,7 @@ async def _run_scenario(name: str, *, keep_running: bool, out: TextIO) -> int:
             file=sys.stderr,
         )
         return 1
-    logging.getLogger("asyncua").setLevel(logging.CRITICAL)
+    logging.getLogger("asyncua").setLevel(logging.CRITICAL)  # as in the demo itself
     return await run_scenario(name, keep_running=keep_running, out=out)
 
 

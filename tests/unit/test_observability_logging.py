@@ -441,6 +441,12 @@ def _lose_sessions(times: int) -> None:
         logging.getLogger("asyncua.client.ua_client.UaClient").warning(
             "close_secure_channel was called but connection is closed"
         )
+        try:  # asyncua 2.1's Client.disconnect of a client whose server is gone
+            raise ConnectionError("Connection is closed")
+        except ConnectionError:
+            logging.getLogger("asyncua.client.client").exception(
+                "close_session raised during disconnect; continuing teardown"
+            )
 
 
 def test_asyncua_reconnect_noise_is_one_line_of_ours(capsys: pytest.CaptureFixture[str]) -> None:
@@ -464,7 +470,7 @@ def test_asyncua_reconnect_noise_is_kept_at_debug_level(capsys: pytest.CaptureFi
     lines = json_lines(capsys.readouterr().err)
     assert lines[0]["event"] == "opcua.session_lost"
     assert {line["level"] for line in lines[1:]} == {"debug"}
-    assert len(lines) == 7
+    assert len(lines) == 9
     assert "ConnectionError" in str(lines[1]["exception"])
 
 

@@ -58,6 +58,9 @@ RECONNECT_NOISE = (
     "Reconnect attempt failed",
     "close_session was called but connection is closed",
     "close_secure_channel was called but connection is closed",
+    # asyncua 2.1 goes on closing a client whose server is gone, with a traceback each:
+    "close_session raised during disconnect",
+    "close_secure_channel raised during disconnect",
 )
 
 # A burst of reconnect noise (many servers lost at once, a session retrying) gets one summary
