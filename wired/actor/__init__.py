@@ -16,6 +16,7 @@ See docs/sdk.md for the whole API.
 from wired.actor.access import Account, UserDirectory, hash_password
 from wired.actor.bootstrap import endpoint_url, new_server, stop_server
 from wired.actor.definitions import CapabilityDefinition, DefinitionRegistry, Member, MemberKind
+from wired.actor.delay import WiringDelay
 from wired.actor.host import Actor, ActorHost, Capability, OnChange, WiringChange
 from wired.actor.pki import create_pki
 from wired.actor.remote import ActiveWire, RemoteCapability
@@ -41,6 +42,7 @@ __all__ = [
     "UserDirectory",
     "Wire",
     "WiringChange",
+    "WiringDelay",
     "create_pki",
     "endpoint_url",
     "hash_password",

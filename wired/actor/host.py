@@ -25,6 +25,7 @@ from wired.actor import markup, methods, restore
 from wired.actor.access import UserDirectory, WiringAccessRule
 from wired.actor.calls import CallLog
 from wired.actor.definitions import CapabilityDefinition, DefinitionRegistry
+from wired.actor.delay import WiringDelay
 from wired.actor.remote import (
     ActiveWire,
     ClientSetup,
@@ -177,6 +178,7 @@ class ActorHost:
         checker: RemoteChecker,
         store: WiringStore | None,
         access: WiringAccessRule | None,
+        wiring_delay: WiringDelay | None = None,
     ) -> None:
         self.server = server
         self.ns = ns
@@ -188,6 +190,8 @@ class ActorHost:
         self.issues: list[StoreIssue] = []
         self.calls = CallLog(server)
         """The last Wiring calls this server received, with the calling session."""
+        self.wiring_delay = wiring_delay or WiringDelay()
+        """A fault: how long Wiring calls wait before they are handled (normally 0)."""
         self._persist_lock = asyncio.Lock()
         self._revalidation: asyncio.Task[None] | None = None
         self._model_change: Any = None
@@ -203,6 +207,7 @@ class ActorHost:
         allowed_endpoints: Collection[str] | None = None,
         client_setup: ClientSetup | None = None,
         users: UserDirectory | None = None,
+        wiring_delay: WiringDelay | None = None,
     ) -> ActorHost:
         """Prepare ``server`` (initialised, not yet started) for capabilities and wiring.
 
@@ -210,6 +215,8 @@ class ActorHost:
         ``allowed_endpoints``: the only endpoints the internal wiring client may contact.
         ``client_setup``: security and user for the internal wiring client's sessions.
         ``users``: enable user authentication; only the wiring role may rewire.
+        ``wiring_delay``: a fault for tests and simulators (wired/actor/delay.py), shared
+        by the hosts a restarted server gets; None: a new one, with no delay.
         """
         ns = await markup.types_namespace(server)
         access = None
@@ -229,7 +236,9 @@ class ActorHost:
             client_setup=client_setup,
         )
         store = WiringStore(state_dir / STORE_FILE) if state_dir is not None else None
-        host = cls(server, ns, checker=checker, store=store, access=access)
+        host = cls(
+            server, ns, checker=checker, store=store, access=access, wiring_delay=wiring_delay
+        )
         # Clients learn of rewiring from the standard event, emitted by the Server object.
         generator = await server.get_event_generator(ua.ObjectIds.GeneralModelChangeEventType)
         # asyncua 2.1 leaves these unset or typed by DataType NodeId, which makes every
@@ -558,7 +567,11 @@ class ActorHost:
         return self.store.path if self.store is not None else Path(STORE_FILE)
 
     async def stop(self) -> None:
-        """Stop background re-validation (the vendor stops its server itself)."""
+        """Stop background re-validation and answer held calls BadShutdown.
+
+        The vendor stops its server itself.
+        """
+        self.wiring_delay.abandon()
         task, self._revalidation = self._revalidation, None
         if task is not None:
             task.cancel()

@@ -4,7 +4,8 @@ asyncua calls a method handler as ``handler(parent_node_id, *variants)``. Each h
 here checks the arguments, calls the host's ``set_wiring`` or ``clear_wiring``, and turns
 a ``Refused`` into what the caller receives: a Bad status code with InputArgumentResults
 (native), or the refusal as text (the prototype's SET_WIRING). It never raises: asyncua
-would answer a raised exception with BadUnexpectedError and no reason.
+would answer a raised exception with BadUnexpectedError and no reason. Each call first
+waits out the host's ``wiring_delay`` (a fault, normally none; see wired/actor/delay.py).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 from asyncua import ua
 
 from wired.actor.calls import CallLog
+from wired.actor.delay import Abandoned, WiringDelay
 from wired.actor.wire import Refused, check_wire_arguments
 from wired.contract import (
     CLEAR_WIRING_INPUTS,
@@ -32,16 +34,27 @@ log = logging.getLogger(__name__)
 
 Handler = Callable[..., Awaitable[Any]]
 
+#: What a call held by the wiring delay answers when its server stops.
+SHUTDOWN = "BadShutdown"
+
 
 def _native(
-    name: str, count: int, operation: Callable[[list[str]], Awaitable[None]], calls: CallLog
+    name: str,
+    count: int,
+    operation: Callable[[list[str]], Awaitable[None]],
+    calls: CallLog,
+    delay: WiringDelay,
 ) -> Handler:
     """A native method: Good with no outputs, or the refusal's status code; each call recorded."""
 
     async def handler(parent: ua.NodeId, *args: ua.Variant) -> Any:
         local_id = first_string(args)
         try:
+            await delay.hold()
             await operation(strings(args, count))
+        except Abandoned:
+            calls.record(name, local_id, SHUTDOWN)
+            return ua.StatusCode(ua.StatusCodes.BadShutdown)
         except Refused as refused:
             log.warning("%s refused: %s", name, refused)
             calls.record(name, local_id, refused.refusal.value)
@@ -63,7 +76,7 @@ def set_wiring(host: ActorHost, actor: Actor) -> Handler:
         local_id, *remote = args
         await host.set_wiring(local_id, check_wire_arguments(*remote), scope=actor)
 
-    return _native("SetWiring", len(SET_WIRING_INPUTS), operation, host.calls)
+    return _native("SetWiring", len(SET_WIRING_INPUTS), operation, host.calls, host.wiring_delay)
 
 
 def clear_wiring(host: ActorHost, actor: Actor) -> Handler:
@@ -73,7 +86,9 @@ def clear_wiring(host: ActorHost, actor: Actor) -> Handler:
         local_id, endpoint, node_id = args
         await host.clear_wiring(local_id, endpoint, node_id, scope=actor)
 
-    return _native("ClearWiring", len(CLEAR_WIRING_INPUTS), operation, host.calls)
+    return _native(
+        "ClearWiring", len(CLEAR_WIRING_INPUTS), operation, host.calls, host.wiring_delay
+    )
 
 
 def prototype_set_wiring(host: ActorHost, capability: Capability) -> Handler:
@@ -81,6 +96,7 @@ def prototype_set_wiring(host: ActorHost, capability: Capability) -> Handler:
 
     async def handler(parent: ua.NodeId, *args: ua.Variant) -> Any:
         try:
+            await host.wiring_delay.hold()
             local_id, *remote = strings(args, len(SET_WIRING_PROTOTYPE_INPUTS))
             if local_id != capability.id:
                 raise Refused(
@@ -90,6 +106,9 @@ def prototype_set_wiring(host: ActorHost, capability: Capability) -> Handler:
                 await host.clear_wiring(capability.id, scope=capability.scope)
             else:
                 await host.set_wiring(capability.id, check_wire_arguments(*remote))
+        except Abandoned:
+            host.calls.record("SET_WIRING", first_string(args), SHUTDOWN)
+            return [ua.Variant(f"{SHUTDOWN}: the server is stopping", ua.VariantType.String)]
         except Refused as refused:
             log.warning("SET_WIRING refused: %s", refused)
             host.calls.record("SET_WIRING", first_string(args), refused.refusal.value)
