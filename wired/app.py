@@ -62,6 +62,7 @@ from wired.web import (
     LatestPlan,
     RecentEvents,
     edit_policy,
+    page_link,
     page_routes,
 )
 
@@ -393,7 +394,10 @@ class RunOptions:
     allow_edit: bool = False
     """The page may write the spec file (wiring by pick); off by default."""
     edit_token_file: Path | None = None
-    """A file holding the bearer token edits must carry (required off loopback)."""
+    """A file holding the bearer token edits must carry (required off loopback; without,
+    the daemon makes one at start and prints the page's link with it)."""
+    allowed_hosts: tuple[str, ...] = ()
+    """Names the page and API answer to beyond the listen address (``--allowed-host``)."""
     ha: HaSettings | None = None
     """Active/standby on etcd (``--ha-etcd``): only the leader calls (None: alone, no etcd)."""
 
@@ -512,6 +516,7 @@ async def run_daemon(options: RunOptions) -> int:
         host=options.host,
         port=options.port,
         log=log,
+        allowed_hosts=options.allowed_hosts,
         routes=page_routes(
             source=CellSource(
                 status=lambda: _with_leadership(status.document(), coordinator),
@@ -541,6 +546,9 @@ async def run_daemon(options: RunOptions) -> int:
         page=f"http://{options.host}:{control.port}/",
         edit="allowed" if policy.allowed else "off",
     )
+    if policy.generated:  # said once, on stderr only: never an event (the page lists those)
+        link = page_link(host=options.host, port=control.port, policy=policy)
+        print(f"The page, with the token its edits need: {link}", file=sys.stderr, flush=True)
     loop = asyncio.get_running_loop()
     signals = {"count": 0}
 

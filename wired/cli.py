@@ -3,7 +3,8 @@
 wired validate SPEC                 check a spec file (exit 0 valid, 1 errors)
 wired plan SPEC [--json] [--detailed-exitcode]
 wired apply SPEC [--dry-run] [--yes] [--daemon-url URL]
-wired run SPEC [--port N] [--host H] [--dry-run] [--state-dir DIR] [--allow-edit]
+wired run SPEC [--port N] [--host H] [--allowed-host NAME]... [--dry-run] [--state-dir DIR]
+              [--allow-edit [--edit-token-file F]]
               [--ha-etcd URL[,URL...] [--ha-id NAME] [--ha-lease 5s]]
 wired status [--url URL] [--json]
 wired discover ENDPOINT... | --spec SPEC
@@ -32,6 +33,7 @@ if TYPE_CHECKING:  # not a cycle: imported when used, so `wired --help` stays qu
 
 DEFAULT_PORT = 9464
 STATE_DIR_ENV = "WIRED_STATE_DIR"
+ALLOWED_HOSTS_ENV = "WIRED_ALLOWED_HOSTS"
 HA_ETCD_ENV = "WIRED_HA_ETCD"
 HA_ID_ENV = "WIRED_HA_ID"
 HA_LEASE_ENV = "WIRED_HA_LEASE"
@@ -92,6 +94,17 @@ def parser() -> argparse.ArgumentParser:
         default=DEFAULT_PORT,
         help="port of /metrics, /status, /healthz; 0: one the OS picks (default: %(default)s)",
     )
+    run.add_argument(
+        "--allowed-host",
+        dest="allowed_hosts",
+        action="append",
+        default=None,
+        metavar="NAME[:PORT]",
+        help="a name people and proxies reach the page and API by (repeatable; without a port,"
+        " any); other names are refused (default: "
+        f"${ALLOWED_HOSTS_ENV}, comma-separated, else the listen address and, on loopback,"
+        " localhost, 127.0.0.1 and [::1])",
+    )
     run.add_argument("--dry-run", action="store_true", help="observe and report; call nothing")
     run.add_argument(
         "--log-format",
@@ -126,7 +139,8 @@ def parser() -> argparse.ArgumentParser:
         type=Path,
         default=None,
         help="file with the bearer token page edits must carry; required with --allow-edit"
-        " when --host is not loopback (default: none)",
+        " when --host is not loopback (default: on loopback, a token made at start and"
+        " printed once in the page's link)",
     )
 
     run.add_argument(
@@ -260,6 +274,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             state_dir=args.state_dir or _env_path(STATE_DIR_ENV),
             allow_edit=args.allow_edit,
             edit_token_file=args.edit_token_file,
+            allowed_hosts=allowed_hosts(args.allowed_hosts),
             ha=ha_settings(
                 args.ha_etcd,
                 args.ha_id,
@@ -275,6 +290,24 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return asyncio.run(run_demo(keep_running=args.keep_running, scenario=args.scenario))
     raise AssertionError(f"unhandled command {args.command}")
+
+
+def allowed_hosts(
+    given: Sequence[str] | None, *, environ: Mapping[str, str] = os.environ
+) -> tuple[str, ...]:
+    """The ``--allowed-host`` names, else ``$WIRED_ALLOWED_HOSTS`` (comma-separated); one that
+    is not ``NAME`` or ``NAME:PORT`` exits with one line naming the option."""
+    names = list(given or [])
+    if not names:
+        names = [n.strip() for n in environ.get(ALLOWED_HOSTS_ENV, "").split(",") if n.strip()]
+    from wired.observability.guard import BadHost, allowed_host
+
+    for name in names:
+        try:
+            allowed_host(name)
+        except BadHost as exc:
+            raise SystemExit(f"wired run: --allowed-host: {exc}") from None
+    return tuple(names)
 
 
 def ha_settings(

@@ -91,7 +91,7 @@ async def exchange(port: int, raw: bytes, *, eof: bool = False) -> Reply:
 
 async def get(port: int, path: str, method: str = "GET") -> Reply:
     """One well-formed request for ``path``."""
-    head = f"{method} {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n"
+    head = f"{method} {path} HTTP/1.1\r\nHost: localhost:{port}\r\nConnection: close\r\n\r\n"
     return await exchange(port, head.encode())
 
 
@@ -152,7 +152,10 @@ async def test_unknown_path_is_404(server: ControlServer) -> None:
 
 async def test_other_methods_are_405_with_allow(server: ControlServer) -> None:
     """POST on a read-only route is 405 naming the allowed methods."""
-    raw = b"POST /metrics HTTP/1.1\r\nHost: x\r\nConnection: close\r\nContent-Length: 2\r\n\r\nhi"
+    raw = (
+        f"POST /metrics HTTP/1.1\r\nHost: 127.0.0.1:{server.port}\r\nConnection: close\r\n"
+        "Content-Length: 2\r\n\r\nhi"
+    ).encode()
     reply = await exchange(server.port, raw)
     assert reply.status == 405
     assert set(reply.headers["allow"].replace(" ", "").split(",")) == {"GET", "HEAD"}
@@ -185,7 +188,7 @@ async def test_oversized_request_head_is_refused(server: ControlServer) -> None:
 async def test_a_body_over_the_limit_is_413(server: ControlServer) -> None:
     """A request announcing a body over MAX_BODY_BYTES is refused before any handler runs."""
     raw = (
-        f"POST /status HTTP/1.1\r\nHost: x\r\nConnection: close\r\n"
+        f"POST /status HTTP/1.1\r\nHost: 127.0.0.1:{server.port}\r\nConnection: close\r\n"
         f"Content-Length: {MAX_BODY_BYTES + 1}\r\n\r\n"
     ).encode()
     reader, writer = await asyncio.open_connection("127.0.0.1", server.port)

@@ -39,7 +39,16 @@ TOKEN = "s3cret-token-of-the-cell"
 class Fixture:
     """A page over a fake lab cell after one pass, and what it emitted."""
 
-    def __init__(self, spec: Path, report: PassReport, policy: EditPolicy) -> None:
+    def __init__(
+        self,
+        spec: Path,
+        report: PassReport,
+        policy: EditPolicy,
+        *,
+        allowed_hosts: tuple[str, ...] = (),
+        **page: Any,
+    ) -> None:
+        """``page``: more options of ``page_routes`` (``max_streams``)."""
         self.spec = spec
         self.report = report
         self.emitted: list[dict[str, Any]] = []
@@ -62,7 +71,10 @@ class Fixture:
             health=lambda: True,
             ready=lambda: True,
             status=lambda: {},
-            routes=page_routes(source=source, policy=policy, spec_path=spec, emit=self.emit),
+            routes=page_routes(
+                source=source, policy=policy, spec_path=spec, emit=self.emit, **page
+            ),
+            allowed_hosts=allowed_hosts,
         )
 
     def emit(self, name: str, **fields: Any) -> None:
@@ -77,19 +89,24 @@ async def _report() -> PassReport:
     return await reconciler.reconcile(desired)
 
 
-async def _client(tmp_path: Path, policy: EditPolicy) -> tuple[Fixture, TestClient[Any, Any]]:
+async def _client(
+    tmp_path: Path, policy: EditPolicy, **session: Any
+) -> tuple[Fixture, TestClient[Any, Any]]:
     spec = tmp_path / "spec.yaml"
     spec.write_text(SPEC)
     page = Fixture(spec, await _report(), policy)
-    client: TestClient[Any, Any] = TestClient(TestServer(page.control.application()))
+    client: TestClient[Any, Any] = TestClient(TestServer(page.control.application()), **session)
     await client.start_server()
     return page, client
 
 
 @pytest.fixture
 async def editing(tmp_path: Path) -> AsyncIterator[tuple[Fixture, TestClient[Any, Any]]]:
-    """A page with --allow-edit on loopback (no token)."""
-    page, client = await _client(tmp_path, EditPolicy(allowed=True))
+    """A page with --allow-edit on loopback (the token made at start), and a client that
+    sends it as the page does."""
+    policy = edit_policy(host="127.0.0.1", allow_edit=True, token_file=None)
+    bearer = {"Authorization": f"Bearer {policy.token}"}
+    page, client = await _client(tmp_path, policy, headers=bearer)
     yield page, client
     await client.close()
 

@@ -6,10 +6,14 @@ the port runs on aiohttp (why aiohttp: ``docs/operations.md``, "The page"). This
 the server and the routes every daemon has; ``routes=`` adds others (the page's), each with a
 one-line summary that ``/api`` lists for machines.
 
-Rules it keeps: a failing callable is a 500 and serving goes on; a path outside the routes is
-404 ``no route PATH``; a request body over ``MAX_BODY_BYTES`` is 413 before a handler runs;
-a busy port is one ``CannotListen`` naming the address and the system's reason. Nothing here
-blocks the event loop: every handler computes from what the daemon already holds.
+Rules it keeps: a request that does not name the daemon as it is known (``Host``), or comes
+from another site's page (``Origin``, ``Sec-Fetch-Site``), is 403 before routing, on every
+route (``wired.observability.guard``); every answer carries the security headers and a
+``Server`` without versions; a failing callable is a 500 and serving goes on; a path outside
+the routes is 404 ``no route PATH``; a request body over ``MAX_BODY_BYTES`` is 413 before a
+handler runs; a busy port is one ``CannotListen`` naming the address and the system's
+reason. Nothing here blocks the event loop: every handler computes from what the daemon
+already holds.
 """
 
 from __future__ import annotations
@@ -25,6 +29,8 @@ from aiohttp import web
 from prometheus_client import CollectorRegistry
 from prometheus_client.exposition import CONTENT_TYPE_LATEST, choose_encoder, generate_latest
 from structlog.typing import FilteringBoundLogger
+
+from wired.observability.guard import SECURITY_HEADERS, SERVER, AllowedHosts, cross_site_refusal
 
 # A request body larger than this is refused (413): the only bodies are the page's edit
 # requests, a few hundred bytes of JSON.
@@ -98,7 +104,11 @@ class ControlServer:
         port: int = 9464,
         log: FilteringBoundLogger | None = None,
         routes: Sequence[Route] = (),
+        allowed_hosts: Sequence[str] = (),
     ) -> None:
+        """``allowed_hosts``: the names beyond the address (``--allowed-host``; BadHost if one
+        is not a host name)."""
+        self._allowed = AllowedHosts.of(allowed_hosts)
         self._registry = registry
         self._health = health
         self._ready = ready
@@ -131,8 +141,11 @@ class ControlServer:
 
     def application(self) -> web.Application:
         """The aiohttp application of these routes (tests drive it without a socket)."""
-        app = web.Application(client_max_size=MAX_BODY_BYTES, middlewares=[self._guard])
+        app = web.Application(
+            client_max_size=MAX_BODY_BYTES, middlewares=[self._refuse_other_sites, self._guard]
+        )
         app[STOPPING] = asyncio.Event()
+        app.on_response_prepare.append(_secure)
 
         async def stopping(app: web.Application) -> None:
             app[STOPPING].set()
@@ -172,6 +185,25 @@ class ControlServer:
         runner, self._runner = self._runner, None
         if runner is not None:
             await runner.cleanup()
+
+    @web.middleware
+    async def _refuse_other_sites(
+        self, request: web.Request, handler: Handler
+    ) -> web.StreamResponse:
+        """A foreign Host, a foreign Origin or another site's fetch is 403, on every path."""
+        sockname = request.transport.get_extra_info("sockname") if request.transport else None
+        if not sockname:
+            return text(403, "the connection is gone")
+        local = (str(sockname[0]), int(sockname[1]))
+        refusal = self._allowed.host_refusal(request.headers.get("Host"), local=local)
+        if refusal is None:
+            refusal = cross_site_refusal(request.method, request.headers)
+        origin = request.headers.get("Origin")
+        if refusal is None and origin is not None:
+            refusal = self._allowed.origin_refusal(origin, local=local)
+        if refusal is not None:
+            return text(403, refusal)
+        return await handler(request)
 
     @web.middleware
     async def _guard(self, request: web.Request, handler: Handler) -> web.StreamResponse:
@@ -227,3 +259,10 @@ class ControlServer:
                 ]
             }
         )
+
+
+async def _secure(request: web.Request, response: web.StreamResponse) -> None:
+    """The security headers on every answer; nothing an answer may cache unless it says so."""
+    response.headers.update(SECURITY_HEADERS)
+    response.headers["Server"] = SERVER
+    response.headers.setdefault("Cache-Control", "no-store")

@@ -7,7 +7,7 @@ no CDN, plant networks are offline), its data (``/api/cell``), its live stream
 which lends it the daemon's state as callables (``CellSource``).
 """
 
-from wired.web.auth import EditPolicy, EditSetupError, edit_policy
+from wired.web.auth import EditPolicy, EditSetupError, edit_policy, page_link
 from wired.web.cell import CellSource
 from wired.web.recent import LatestPlan, RecentEvents
 from wired.web.routes import page_routes
@@ -19,5 +19,6 @@ __all__ = [
     "LatestPlan",
     "RecentEvents",
     "edit_policy",
+    "page_link",
     "page_routes",
 ]

@@ -5,7 +5,10 @@ daemon holds; the only write is ``POST /api/edit``, guarded by ``EditPolicy`` (s
 ``wired.web.auth``) and made by ``wired.web.edit``. The live stream (``/api/stream``,
 Server-Sent Events) sends the cell document whenever it changes, checked every
 ``STREAM_TICK`` seconds, one JSON computation per tick however many pages are open; the
-browser's EventSource reconnects by itself after ``retry`` milliseconds.
+browser's EventSource reconnects by itself after ``retry`` milliseconds. At most
+``MAX_STREAMS`` streams are open at once (each holds a connection and a task): one more is
+429, so that a page opened in a loop cannot exhaust the daemon. Other sites' pages are
+refused before any of these routes run (``wired.observability.guard``).
 """
 
 from __future__ import annotations
@@ -32,6 +35,9 @@ STREAM_TICK = 0.2
 KEEPALIVE_SECONDS = 15.0
 """A comment line this often keeps proxies and the browser from closing an idle stream."""
 RETRY_MILLISECONDS = 1000
+MAX_STREAMS = 32
+"""Open streams at most: a control room's screens and a few laptops, with room to spare."""
+STREAM_RETRY_AFTER_SECONDS = 5
 ASSETS = {
     "page.js": "text/javascript",
     "page.css": "text/css",
@@ -52,16 +58,31 @@ def _ref(value: object, field: str) -> Ref:
     return Ref(server, capability)
 
 
+def _gone(request: web.Request) -> bool:
+    """Whether the client of ``request`` has closed its connection."""
+    transport = request.transport
+    return transport is None or transport.is_closing()
+
+
 class Page:
     """The handlers, over one daemon's source of data, edit policy and spec file."""
 
     def __init__(
-        self, *, source: CellSource, policy: EditPolicy, spec_path: Path, emit: Emit
+        self,
+        *,
+        source: CellSource,
+        policy: EditPolicy,
+        spec_path: Path,
+        emit: Emit,
+        max_streams: int = MAX_STREAMS,
     ) -> None:
         self.source = source
         self.policy = policy
         self.spec_path = spec_path
         self.emit = emit
+        self.max_streams = max_streams
+        self.streams = 0
+        """Streams open now."""
         self._lock = asyncio.Lock()
         self._cached: tuple[float, str] = (float("-inf"), "")
 
@@ -100,10 +121,24 @@ class Page:
 
     async def stream(self, request: web.Request) -> web.StreamResponse:
         """The cell document each time it changes, as Server-Sent Events."""
+        if self.streams >= self.max_streams:
+            return text(
+                429,
+                f"{self.max_streams} pages already follow the cell live, the most this daemon"
+                " serves at once: close one",
+                headers={"Retry-After": str(STREAM_RETRY_AFTER_SECONDS)},
+            )
+        self.streams += 1
+        try:
+            return await self._stream(request)
+        finally:
+            self.streams -= 1
+
+    async def _stream(self, request: web.Request) -> web.StreamResponse:
         response = web.StreamResponse(
             headers={
                 "Content-Type": "text/event-stream",
-                "Cache-Control": "no-cache",
+                "Cache-Control": "no-store",
                 "X-Accel-Buffering": "no",
             }
         )
@@ -111,7 +146,9 @@ class Page:
         await response.write(f"retry: {RETRY_MILLISECONDS}\n\n".encode())
         stopping = request.app[STOPPING]
         last, quiet_since = "", time.monotonic()
-        while not stopping.is_set():
+        # A closed tab ends its stream within a tick (not at the next write): it frees its
+        # place under MAX_STREAMS.
+        while not stopping.is_set() and not _gone(request):
             body = self._snapshot()
             if body != last:
                 await response.write(f"event: cell\ndata: {body}\n\n".encode())
@@ -204,7 +241,7 @@ class Page:
         )
 
     async def edit(self, request: web.Request) -> web.Response:
-        """Write a pick into the spec file (``--allow-edit``; the token when one is set)."""
+        """Write a pick into the spec file (``--allow-edit`` and the bearer token)."""
         if not self.policy.allowed:
             return text(
                 403,
@@ -214,12 +251,10 @@ class Page:
         if not self.policy.accepts(request.headers.get("Authorization")):
             return text(
                 401,
-                "a bearer token is required (Authorization: Bearer, see --edit-token-file)",
+                "an edit needs the token (Authorization: Bearer): the one in --edit-token-file,"
+                " or open the link with the token that wired run printed at start",
                 headers={"WWW-Authenticate": 'Bearer realm="wired"'},
             )
-        origin = request.headers.get("Origin")
-        if origin is not None and origin.split("://", 1)[-1] != request.host:
-            return text(403, f"an edit from {origin} is not from this page")
         required, provider, digest, body = await self._pick(request)
         by = str(body.get("by") or "anonymous")[:NAME_LIMIT]
         peer = request.remote or "unknown"
@@ -239,7 +274,7 @@ class Page:
             previous=edit.previous,
             by=by,
             peer=peer,
-            authenticated="token" if self.policy.token_required else "loopback",
+            authenticated="token",
             digest=edit.digest,
             path=str(self.spec_path),
         )
@@ -247,10 +282,17 @@ class Page:
 
 
 def page_routes(
-    *, source: CellSource, policy: EditPolicy, spec_path: Path, emit: Emit
+    *,
+    source: CellSource,
+    policy: EditPolicy,
+    spec_path: Path,
+    emit: Emit,
+    max_streams: int = MAX_STREAMS,
 ) -> list[Route]:
     """The page's routes, for ``ControlServer(routes=...)``."""
-    page = Page(source=source, policy=policy, spec_path=spec_path, emit=emit)
+    page = Page(
+        source=source, policy=policy, spec_path=spec_path, emit=emit, max_streams=max_streams
+    )
     return [
         Route("GET", "/", page.index, "the operator's page: the cell, live"),
         Route("GET", "/assets/{name}", page.asset, "the page's scripts and styles"),
@@ -267,6 +309,6 @@ def page_routes(
             "POST",
             "/api/edit",
             page.edit,
-            "write a pick into the spec (--allow-edit; token off loopback)",
+            "write a pick into the spec (--allow-edit; the bearer token)",
         ),
     ]

@@ -4,8 +4,20 @@
 (function () {
   const NS = "http://www.w3.org/2000/svg";
   const W = 230, HEAD = 24, ROW = 19, GAP_X = 70, GAP_Y = 36, PAD = 12;
+  const TOKEN_KEY = "wired.editToken";
   let cell = null, query = "", picked = null, preview = null;
   const $ = (id) => document.getElementById(id);
+
+  // The edit token of the link wired run printed (#token=...): kept for this tab only, and
+  // taken out of the address bar (and so out of bookmarks and screen shares). The fragment
+  // never reaches a server; the token goes to the daemon only as Authorization: Bearer.
+  function keepToken() {
+    const found = /(?:^#|&)token=([^&]*)/.exec(location.hash);
+    if (!found) return;
+    if (found[1]) sessionStorage.setItem(TOKEN_KEY, decodeURIComponent(found[1]));
+    history.replaceState(null, "", location.pathname + location.search);
+  }
+  function editToken() { return $("token").value.trim() || sessionStorage.getItem(TOKEN_KEY) || ""; }
 
   function el(tag, attrs, text) {
     const node = document.createElementNS(NS, tag);
@@ -187,7 +199,7 @@
     }
     $("pick-actions").hidden = false;
     $("apply").hidden = !preview.edit.allowed;
-    $("token-label").hidden = !preview.edit.tokenRequired;
+    $("token-label").hidden = !preview.edit.tokenRequired || Boolean(sessionStorage.getItem(TOKEN_KEY));
     const blob = new Blob([preview.yaml], { type: "application/yaml" });
     $("download").href = URL.createObjectURL(blob);
     $("pick-result").textContent = preview.edit.allowed ? "" : "Editing is off (wired run without --allow-edit): copy or download the YAML.";
@@ -196,11 +208,13 @@
   async function apply() {
     if (!preview) return;
     const headers = { "Content-Type": "application/json" };
-    const token = $("token").value.trim();
+    const token = editToken();
     if (token) headers.Authorization = `Bearer ${token}`;
     const reply = await fetch("/api/edit", { method: "POST", headers,
       body: JSON.stringify({ required: preview.ref, provider: preview.provider, digest: cell.spec.digest, by: $("by").value }) });
     const body = await reply.text();
+    if (reply.ok && token) sessionStorage.setItem(TOKEN_KEY, token);
+    if (reply.status === 401) { sessionStorage.removeItem(TOKEN_KEY); $("token-label").hidden = false; }
     $("pick-result").textContent = reply.ok ? `Written (digest ${JSON.parse(body).digest.slice(0, 12)}): the daemon applies it now.` : `Refused (${reply.status}): ${body}`;
   }
 
@@ -214,8 +228,15 @@
     const stream = new EventSource("/api/stream");
     stream.addEventListener("cell", (e) => render(JSON.parse(e.data)));
     stream.onopen = () => { $("live").textContent = "live"; $("live").className = "live on"; };
-    stream.onerror = () => { $("live").textContent = "reconnecting…"; $("live").className = "live off"; };
+    stream.onerror = () => {
+      $("live").className = "live off";
+      if (stream.readyState !== EventSource.CLOSED) { $("live").textContent = "reconnecting…"; return; }
+      // Refused (429: too many pages follow the cell): EventSource gives up; try again later.
+      $("live").textContent = "not live: the daemon refused the stream (too many pages open?)";
+      setTimeout(connect, 5000);
+    };
   }
+  keepToken();
   fetch("/api/cell").then((r) => r.json()).then(render).catch(() => {});
   connect();
 })();
