@@ -5,7 +5,9 @@ from __future__ import annotations
 import errno
 from pathlib import Path
 
-from wired.sim.cli import cannot_listen, parse, ports_of
+import pytest
+
+from wired.sim.cli import cannot_listen, fault_lines, parse, ports_of
 from wired.sim.topology import default_topology_path, load_topology, parse_topology
 
 WITHOUT_PORTS = """
@@ -49,3 +51,25 @@ def test_an_error_without_an_address_is_said_as_it_is() -> None:
     assert cannot_listen(group) == (
         "cannot listen on 127.0.0.1:4840: Address already in use; [Errno 13] no permission"
     )
+
+
+def test_slow_wiring_and_black_holes_are_parsed_and_told() -> None:
+    """--slow-wiring takes seconds or 'hang', --black-hole a port; each gets a status line."""
+    options = parse(
+        ["--slow-wiring", "turntable2=hang", "--slow-wiring", "turntable1=2.5", "--black-hole", "0"]
+    )
+    assert options.slow_wiring == (("turntable2", None), ("turntable1", 2.5))
+    assert options.black_holes == (0,)
+    assert fault_lines(options, ["opc.tcp://127.0.0.1:4848"]) == [
+        "  turntable2: Wiring calls hang (never answered)",
+        "  turntable1: Wiring calls answer 2.5s late",
+        "  black-hole1  opc.tcp://127.0.0.1:4848 (accepts connections, never answers)",
+    ]
+
+
+@pytest.mark.parametrize("value", ["turntable1", "=3", "turntable1=-1", "turntable1=soon", "t=inf"])
+def test_a_slow_wiring_that_is_not_machine_equals_seconds_is_a_usage_error(value: str) -> None:
+    """A --slow-wiring without a machine, or with a negative or unparsable delay, exits 2."""
+    with pytest.raises(SystemExit) as exited:
+        parse(["--slow-wiring", value])
+    assert exited.value.code == 2

@@ -19,6 +19,7 @@ BadShutdown, so that no call outlives its server.
 from __future__ import annotations
 
 import asyncio
+import math
 
 
 class Abandoned(Exception):
@@ -44,8 +45,8 @@ class WiringDelay:
 
     def set(self, seconds: float | None) -> None:
         """Delay calls by ``seconds`` from their arrival (None: hang; 0: none), held ones too."""
-        if seconds is not None and seconds < 0:
-            raise ValueError("a wiring delay cannot be negative")
+        if seconds is not None and not 0 <= seconds < math.inf:
+            raise ValueError(f"a wiring delay is 0 or more seconds, or None (hang), not {seconds}")
         self.seconds = seconds
         self._wake()
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from wired.actor import Wire
+from wired.actor import Wire, WiringDelay
 from wired.actor.calls import CallRecord
 from wired.sim import changes, faults
 from wired.sim.incidents import Incident, IncidentKind, IncidentLog
@@ -384,6 +384,17 @@ class Cell:
     def set_latency(self, machine_id: str, seconds: float) -> None:
         """Delay every response of one machine by ``seconds`` (0 to stop)."""
         self.runners[machine_id].set_latency(seconds)
+
+    def slow_wiring(self, machine_id: str, seconds: float | None) -> WiringDelay:
+        """Make the machine's Wiring calls answer ``seconds`` late (None: hang; 0: normal).
+
+        Only SetWiring and ClearWiring wait; the server answers everything else at once. The
+        setting lasts across restarts; a hung call answers BadShutdown when the machine
+        stops. Returns the delay, whose ``entered`` event is set when a call is held.
+        """
+        delay = self.runners[machine_id].wiring_delay
+        delay.set(seconds)
+        return delay
 
     async def malform(
         self,

@@ -1,11 +1,15 @@
 """``wired sim``: run a simulated cell and print its status every few seconds.
 
     python -m wired.sim [TOPOLOGY] [--ports fixed|ephemeral] [--wire] [--duration SECONDS]
+                        [--slow-wiring MACHINE=SECONDS|hang] [--black-hole PORT]
 
 Ports are the topology's own when it gives every machine one (the shipped cell: 4840-4847,
 the ports ``config/factory-in-a-box.yaml`` names), so ``wired run`` on the shipped spec
 finds the cell; ``--ports ephemeral`` lets the OS pick. ``--wire`` wires what the shipped
 spec says, providers' listings included, so that ``wired plan`` then has nothing to do.
+``--slow-wiring`` makes a machine's SetWiring and ClearWiring answer late or hang once
+``--wire`` is done (a slow PLC); ``--black-hole`` adds a port that accepts connections and
+never answers (a stalled box).
 
 The first Ctrl-C (or SIGTERM) stops the cell cleanly (all servers closed at once); a
 second one stops waiting for the goodbyes. ``main`` parses; ``run`` is the program.
@@ -19,6 +23,7 @@ import asyncio
 import contextlib
 import gc
 import logging
+import math
 import os
 import re
 import signal
@@ -32,6 +37,7 @@ from typing import TextIO
 from wired.actor import Account, UserDirectory, hash_password
 from wired.actor.pki import Pki
 from wired.contract import WIRING_ROLE
+from wired.sim.blackhole import black_hole
 from wired.sim.cell import Cell, PortMode, start_cell
 from wired.sim.plan import PlannedWire
 from wired.sim.security import CellSecurity
@@ -58,6 +64,10 @@ class Options:
     pki: Path | None = None
     wiring_user: str = "wired"
     password_file: Path | None = None
+    slow_wiring: tuple[tuple[str, float | None], ...] = ()
+    """Machines whose Wiring calls answer late: (machine id, seconds; None: hang)."""
+    black_holes: tuple[int, ...] = ()
+    """Ports of black-hole servers (0: the OS picks)."""
 
 
 def parser() -> argparse.ArgumentParser:
@@ -118,6 +128,24 @@ def parser() -> argparse.ArgumentParser:
         default=None,
         help="with --pki: the wiring user's password (first line); without, nobody may rewire",
     )
+    command.add_argument(
+        "--slow-wiring",
+        type=_slow_wiring,
+        action="append",
+        default=[],
+        metavar="MACHINE=SECONDS|hang",
+        help="the machine's SetWiring and ClearWiring answer SECONDS late, or never (hang);"
+        " everything else it answers at once (repeatable; default: none)",
+    )
+    command.add_argument(
+        "--black-hole",
+        type=int,
+        action="append",
+        default=[],
+        metavar="PORT",
+        help="also listen on PORT (0: the OS picks), accept connections and never answer,"
+        " like a stalled box (repeatable; default: none)",
+    )
     return command
 
 
@@ -135,6 +163,8 @@ def parse(argv: list[str] | None = None) -> Options:
         pki=args.pki,
         wiring_user=args.wiring_user,
         password_file=args.password_file,
+        slow_wiring=tuple(args.slow_wiring),
+        black_holes=tuple(args.black_hole),
     )
 
 
@@ -194,6 +224,14 @@ async def run(options: Options, *, out: TextIO = sys.stdout) -> int:
         topology = load_topology(options.topology)
     except TopologyError as exc:
         print(f"wired sim: {exc}", file=sys.stderr)
+        return 1
+    known = {machine.id for machine in topology.machines}
+    unknown = [machine_id for machine_id, _ in options.slow_wiring if machine_id not in known]
+    if unknown:
+        print(
+            f"wired sim: --slow-wiring names no machine of the cell: {', '.join(unknown)}",
+            file=sys.stderr,
+        )
         return 1
     try:
         security = _security(options)
@@ -262,20 +300,31 @@ async def _serve(
 ) -> None:
     began = time.monotonic()
     loaded = _read(options.topology)  # what the cell starts from: a save during start-up counts
-    async with start_cell(
-        topology,
-        ports=ports_of(options, topology),
-        state_dir=options.state_dir,
-        security=security,
-    ) as cell:
+    async with (
+        start_cell(
+            topology,
+            ports=ports_of(options, topology),
+            state_dir=options.state_dir,
+            security=security,
+        ) as cell,
+        contextlib.AsyncExitStack() as faults,
+    ):
+        holes = [
+            await faults.enter_async_context(black_hole(topology.host, port))
+            for port in options.black_holes
+        ]
         up = time.monotonic() - began
         print(f"{topology.name}: {len(cell.machines)} machines up in {up:.2f}s", file=out)
         for machine_id in cell.machines:
             print(f"  {machine_id:<12} {cell.endpoint(machine_id)}", file=out)
+        for line in fault_lines(options, [hole.url for hole in holes]):
+            print(line, file=out)
         if options.wire:
             wires, listings = await wire_as_specified(cell)
             for line in wiring_report(wires, listings):
                 print(line, file=out)
+        for machine_id, seconds in options.slow_wiring:  # after --wire: it would wait on them
+            cell.slow_wiring(machine_id, seconds)
         started = time.monotonic()
         watcher = asyncio.create_task(
             watch_topology(cell, options.topology, stop, out, seen=loaded)
@@ -288,6 +337,20 @@ async def _serve(
                 await watcher
         stopping = time.monotonic()
     print(f"stopped in {time.monotonic() - stopping:.2f}s", file=out)
+
+
+def fault_lines(options: Options, hole_urls: list[str]) -> list[str]:
+    """What the cell's operator is told of the faults asked for, one line each."""
+    lines = [
+        f"  {machine_id}: Wiring calls "
+        + ("hang (never answered)" if seconds is None else f"answer {seconds:g}s late")
+        for machine_id, seconds in options.slow_wiring
+    ]
+    lines += [
+        f"  {f'black-hole{index}':<12} {url} (accepts connections, never answers)"
+        for index, url in enumerate(hole_urls, 1)
+    ]
+    return lines
 
 
 async def watch_topology(
@@ -401,6 +464,21 @@ def _leaves(group: BaseExceptionGroup[OSError]) -> list[BaseException]:
     for error in group.exceptions:
         found.extend(_leaves(error) if isinstance(error, BaseExceptionGroup) else [error])
     return found
+
+
+def _slow_wiring(text: str) -> tuple[str, float | None]:
+    machine_id, equals, delay = text.partition("=")
+    if not machine_id or not equals:
+        raise argparse.ArgumentTypeError(f"{text!r} is not MACHINE=SECONDS or MACHINE=hang")
+    if delay == "hang":
+        return machine_id, None
+    try:
+        seconds = float(delay)
+    except ValueError:
+        seconds = -1.0
+    if not 0 <= seconds < math.inf:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"{delay!r} is not a number of seconds or 'hang'")
+    return machine_id, seconds
 
 
 def _positive(text: str) -> float:

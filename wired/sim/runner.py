@@ -15,7 +15,14 @@ from urllib.parse import urlsplit
 
 from asyncua import Server
 
-from wired.actor import ActorHost, StoreIssue, endpoint_url, new_server, stop_server
+from wired.actor import (
+    ActorHost,
+    StoreIssue,
+    WiringDelay,
+    endpoint_url,
+    new_server,
+    stop_server,
+)
 from wired.actor.calls import CallRecord
 from wired.actor.host import STORE_FILE
 from wired.sim.machine import Machine
@@ -74,6 +81,8 @@ class Runner:
         self.proxy = LatencyProxy(host=host, port=port) if proxy else None
         self.factory = factory
         self.check_timeout = check_timeout
+        self.wiring_delay = WiringDelay()
+        """How late the machine's Wiring calls answer: one setting across its restarts."""
         self.server: Server | None = None
         self.sdk: ActorHost | None = None
         self.issues: tuple[StoreIssue, ...] = ()
@@ -111,6 +120,7 @@ class Runner:
             check_timeout=self.check_timeout,
             users=secured.users if secured else None,
             client_setup=secured.client_setup(self.check_timeout) if secured else None,
+            wiring_delay=self.wiring_delay,
         )
         if secured is not None:
             self.machine.client_setup = secured.client_setup(self.check_timeout)
