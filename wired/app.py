@@ -15,7 +15,7 @@ import socket
 import sys
 import time
 import urllib.request
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -23,32 +23,38 @@ from typing import Any, TextIO
 from prometheus_client import CollectorRegistry, disable_created_metrics
 
 from wired import __version__
+from wired.controller.cache import CellCache
 from wired.controller.daemon import Daemon, DaemonSettings
 from wired.controller.memory import MemoryStore
-from wired.controller.queue import WorkQueue
+from wired.controller.publisher import StatusPublisher, View
 from wired.controller.reconciler import Memory, Reconciler, Step
 from wired.controller.report import Reporter
+from wired.controller.retries import RetryBook
 from wired.controller.status import StatusBook
 from wired.controller.throttle import Throttle
+from wired.controller.workers import Controller
+from wired.controller.workqueue import WorkQueue
 from wired.ha.coordinator import Coordinator
 from wired.ha.elector import HaSettings, Leadership
-from wired.ha.holds import SharedWorkQueue
+from wired.ha.holds import SharedRetryBook
 from wired.ha.memory import EtcdMemory
 from wired.model.actual import actual_from_cell
 from wired.model.addressing import normalise_endpoint
 from wired.model.advice import advise
 from wired.model.cell import Cell
+from wired.model.cell import Server as CellServer
 from wired.model.desired import Desired
-from wired.model.plan import Action, DriftKind, Plan, plan
+from wired.model.plan import DriftKind, Plan, plan
 from wired.model.verdict import judge
 from wired.observability.events import EventLog
 from wired.observability.http import CannotListen, ControlServer
 from wired.observability.logging import configure_logging, get_logger
 from wired.observability.metrics import Metrics
 from wired.observability.sdnotify import Notifier
-from wired.opcua.actuator import Actuator, Outcome
+from wired.opcua.actuator import Actuator
 from wired.opcua.discovery import Discoverer
 from wired.opcua.edges import OpcuaEdges
+from wired.opcua.informer import Informer
 from wired.opcua.pool import SessionPool
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
 from wired.render.plan_text import Silent, plan_json, plan_text
@@ -297,7 +303,7 @@ async def apply_once(
 
     edges = _edges(spec, on_change=lambda name: None)
     reconciler = Reconciler(
-        observer=edges, effector=edges, queue=WorkQueue(clock=time.monotonic), on_step=show
+        observer=edges, effector=edges, queue=RetryBook(clock=time.monotonic), on_step=show
     )
     failed = False
     try:
@@ -435,77 +441,80 @@ async def run_daemon(options: RunOptions) -> int:
     initial = _initial_spec(options.spec_path)
     status = StatusBook(name=initial.metadata.name if initial else "unknown")
     reporter = Reporter(metrics=metrics, events=events, status=status)
-    daemon_box: list[Daemon] = []
-
-    def changed(name: str) -> None:
-        edges.changed(name)
-        if daemon_box:
-            daemon_box[0].wake(f"event:{name}")
-
-    def current_spec() -> WiringSpec | None:
-        loaded = daemon_box[0].loaded if daemon_box else None
-        return loaded.spec if loaded else None
-
-    def spec_name() -> str:
-        spec = current_spec()
-        return spec.metadata.name if spec is not None else status.name
-
+    in_force = SpecInForce(initial, fallback=status.name)
     # Servers see who is connected: "wired box-a" when one of several, else "wired <host>".
     member = options.ha.member if options.ha is not None else socket.gethostname()
-    edges = _LazyEdges(
-        changed, current_spec, subscribe=options.subscribe, client_name=f"wired {member}"
-    )
+    informer = Informer(subscribe=options.subscribe, client_name=f"wired {member}")
     memory: Memory | None = None
     if options.state_dir is not None:
-        memory = MemoryStore(options.state_dir, spec=spec_name, log=log)
+        memory = MemoryStore(options.state_dir, spec=in_force.name, log=log)
+    # Alone, the retry book lives in this process; with others, in etcd as well.
+    retries = RetryBook(clock=time.monotonic)
     coordinator = None
-    # Alone, the work queue's holds live in this process; with others, in etcd as well.
-    queue = WorkQueue(clock=time.monotonic)
     if options.ha is not None:
-        queue = shared = SharedWorkQueue(clock=time.monotonic)
-
-        def leadership(state: Leadership) -> None:
-            events.emit(
-                "ha.leadership",
-                key="ha",
-                leading=state.leading,
-                leader=state.leader,
-                reason=state.reason,
-                etcd_up=state.coordination_up,
-            )
-            if state.leading and daemon_box:
-                reconciler.reload_memory()  # take what the previous leader wrote
-                daemon_box[0].wake("leader")
-
+        retries = shared = SharedRetryBook(clock=time.monotonic)
         coordinator = Coordinator(
-            settings=options.ha, spec=spec_name, registry=registry, log=log, on_change=leadership
+            settings=options.ha, spec=in_force.name, registry=registry, log=log
         )
-        memory = EtcdMemory(elector=coordinator.elector, spec=spec_name, log=log, queue=shared)
+        memory = EtcdMemory(elector=coordinator.elector, spec=in_force.name, log=log, queue=shared)
+    cache = CellCache()
+    controller = Controller(
+        cache=cache,
+        effector=informer,
+        retries=retries,
+        queue=WorkQueue(clock=time.monotonic, observer=reporter),
+        throttle=Throttle(clock=time.monotonic),
+        gate=coordinator.gate if coordinator is not None else None,
+        dry_run=options.dry_run,
+        on_step=reporter.step,
+        on_key=lambda result: reporter.key_done(
+            result=result.result, duration=result.duration, failed=result.result != "success"
+        ),
+    )
     latest = LatestPlan()
 
     def planned(reconcile_id: str, the_plan: Plan) -> None:
         reporter.planned(reconcile_id, the_plan)
-        latest.planned(reconcile_id, the_plan)  # the page shows a pass's drift before its calls
+        latest.planned(reconcile_id, the_plan)  # the page shows the drift of the cell
 
-    reconciler = Reconciler(
-        observer=edges,
-        effector=edges,
-        queue=queue,
-        throttle=Throttle(clock=time.monotonic),
-        on_step=reporter.step,
-        on_plan=planned,
-        memory=memory,
-        gate=coordinator.gate if coordinator is not None else None,
+    def viewed(view: View) -> None:
+        assert cache.desired is not None, "no view is made without a spec"
+        reporter.pass_done(
+            view.report,
+            cache.desired,
+            generation=controller.generation,
+            trigger="view",
+            working=view.working,
+        )
+
+    publisher = StatusPublisher(
+        cache=cache, controller=controller, on_view=viewed, on_plan=planned, memory=memory
     )
-    metrics.longest_running.set_function(reconciler.longest_running)
     daemon = Daemon(
         settings=DaemonSettings(spec_path=options.spec_path, dry_run=options.dry_run),
-        edges=edges,
-        reconciler=reconciler,
+        informer=informer,
+        controller=controller,
+        publisher=publisher,
         reporter=reporter,
         notifier=Notifier.from_environment(),
+        follow=lambda loaded: in_force.follow(loaded, informer),
+        memory=memory,
     )
-    daemon_box.append(daemon)
+    # The parts that answer each other, joined now that each exists.
+    controller.on_change = publisher.poke
+
+    def observed(name: str, server: CellServer, requests: int) -> None:
+        if requests:
+            reporter.scanned(name, requests)
+        controller.server_changed(name, server)
+
+    informer.on_server = observed
+    if coordinator is not None:
+        coordinator.on_change = lambda state: leadership(state, events=events, daemon=daemon)
+    metrics.longest_running.set_function(controller.queue.longest_running)
+    metrics.queue_depth.set_function(lambda: len(controller.queue))
+    metrics.queue_delayed.set_function(controller.queue.delayed)
+    metrics.unfinished_work.set_function(controller.queue.unfinished_work)
     control = ControlServer(
         registry=registry,
         health=daemon.healthy,
@@ -593,74 +602,41 @@ def _unreadable(path: Path) -> str | None:
         return f"cannot read the spec {path}: {exc.strerror or exc}"
 
 
-class _LazyEdges:
-    """Edges rebuilt whenever the spec's servers or their settings change."""
+class SpecInForce:
+    """The spec the daemon follows now: its name (the memory's file and etcd key are named
+    after it) and the connection settings the informer uses."""
 
-    def __init__(
-        self,
-        on_change: OnChange,
-        spec: Callable[[], WiringSpec | None],
-        *,
-        subscribe: bool,
-        client_name: str,
-    ) -> None:
-        self.on_change = on_change
-        self.subscribe = subscribe
-        self.client_name = client_name
-        self.spec = spec
-        self._edges: OpcuaEdges | None = None
-        self._servers: object = None
-        self._spec: WiringSpec | None = None
+    def __init__(self, initial: WiringSpec | None, *, fallback: str) -> None:
+        self.spec = initial
+        self.fallback = fallback
 
-    async def _current(self) -> OpcuaEdges:
-        spec = self.spec()
-        assert spec is not None, "the daemon passes no pass without a valid spec"
-        if spec is not self._spec:  # compared once per spec, not once per call
-            self._spec = spec
-            servers = dict(spec.servers)  # frozen models: equal when their settings are
-            if self._edges is None or servers != self._servers:
-                if self._edges is not None:
-                    await self._edges.close()
-                self._edges = _edges(
-                    spec,
-                    on_change=self.on_change,
-                    subscribe=self.subscribe,
-                    client_name=self.client_name,
-                )
-                self._servers = servers
-        assert self._edges is not None
-        return self._edges
+    def name(self) -> str:
+        """``metadata.name`` of the spec in force (the first readable one until then)."""
+        return self.spec.metadata.name if self.spec is not None else self.fallback
 
-    def scanned(self) -> Mapping[str, int]:
-        """The servers the last pass browsed, with their requests."""
-        return self._edges.scanned() if self._edges is not None else {}
+    def follow(self, loaded: LoadedSpec, informer: Informer) -> None:
+        """``loaded`` is in force: the informer governs its servers, with their settings."""
+        spec = self.spec = loaded.spec
+        informer.follow(
+            {name: normalise_endpoint(s.endpoint) for name, s in spec.servers.items()},
+            settings={name: connection_settings(s) for name, s in spec.servers.items()},
+            timeouts={name: parse_duration(s.timeout) for name, s in spec.servers.items()},
+        )
 
-    def changed(self, name: str) -> None:
-        """A server announced a change: scan it on the next pass."""
-        if self._edges is not None:
-            self._edges.changed(name)
 
-    def invalidate(self) -> None:
-        """Scan every server on the next pass."""
-        if self._edges is not None:
-            self._edges.invalidate()
-
-    async def observe(self, desired: Desired) -> Cell:
-        """Discover through the current edges."""
-        return await (await self._current()).observe(desired)
-
-    async def execute(self, action: Action) -> Outcome:
-        """Call through the current edges."""
-        return await (await self._current()).execute(action)
-
-    def next_attempt(self) -> float | None:
-        """When a server without a session is due for another connection attempt."""
-        return self._edges.next_attempt() if self._edges is not None else None
-
-    async def close(self) -> None:
-        """Close the current edges' sessions."""
-        if self._edges is not None:
-            await self._edges.close()
+def leadership(state: Leadership, *, events: EventLog, daemon: Daemon) -> None:
+    """A change of leadership: an event; a new leader takes the saved memory and looks at
+    every key."""
+    events.emit(
+        "ha.leadership",
+        key="ha",
+        leading=state.leading,
+        leader=state.leader,
+        reason=state.reason,
+        etcd_up=state.coordination_up,
+    )
+    if state.leading:
+        daemon.take_lead()
 
 
 def _initial_spec(path: Path) -> WiringSpec | None:

@@ -15,7 +15,7 @@ from wired.cli import ha_settings
 from wired.ha.coordinator import HA_METRICS, HaMetrics
 from wired.ha.elector import Elector, HaSettings
 from wired.ha.etcd import EtcdClient
-from wired.ha.holds import SharedWorkQueue
+from wired.ha.holds import SharedRetryBook
 from wired.model.desired import Ref
 from wired.observability.logging import get_logger
 
@@ -35,9 +35,9 @@ class Clock:
 
 def test_a_permanent_hold_is_adopted_by_the_next_leader() -> None:
     """A permanent failure exported by one member holds in the next while its fingerprint stays."""
-    first = SharedWorkQueue(clock=Clock(10.0), wall=Clock(1000.0))
+    first = SharedRetryBook(clock=Clock(10.0), wall=Clock(1000.0))
     first.failed(REF, fingerprint=FINGERPRINT, reason="Bad_TypeMismatch", permanent=True)
-    second = SharedWorkQueue(clock=Clock(500.0), wall=Clock(1001.0))
+    second = SharedRetryBook(clock=Clock(500.0), wall=Clock(1001.0))
     assert second.adopt(first.export()) == 1
     hold = second.hold(REF, FINGERPRINT)
     assert hold is not None
@@ -46,20 +46,20 @@ def test_a_permanent_hold_is_adopted_by_the_next_leader() -> None:
 
 def test_an_adopted_hold_whose_fingerprint_changed_is_dropped() -> None:
     """A hold adopted for another state of the capability is not applied: one more try."""
-    first = SharedWorkQueue(clock=Clock(10.0), wall=Clock(1000.0))
+    first = SharedRetryBook(clock=Clock(10.0), wall=Clock(1000.0))
     first.failed(REF, fingerprint=FINGERPRINT, reason="Bad_TypeMismatch", permanent=True)
-    second = SharedWorkQueue(clock=Clock(0.0), wall=Clock(1000.0))
+    second = SharedRetryBook(clock=Clock(0.0), wall=Clock(1000.0))
     second.adopt(first.export())
     assert second.hold(REF, (2, "SET", ("plotter1", "SyncServer"))) is None
 
 
 def test_a_backoff_deadline_crosses_members_in_wall_time() -> None:
     """A backoff ends at the same wall time in the next member, whatever its monotonic clock."""
-    first = SharedWorkQueue(clock=Clock(10.0), wall=Clock(1000.0))
+    first = SharedRetryBook(clock=Clock(10.0), wall=Clock(1000.0))
     until = first.failed(REF, fingerprint=FINGERPRINT, reason="timeout", permanent=False)
     assert until is not None
     clock = Clock(7000.0)
-    second = SharedWorkQueue(clock=clock, wall=Clock(1000.0))
+    second = SharedRetryBook(clock=clock, wall=Clock(1000.0))
     second.adopt(first.export())
     hold = second.hold(REF, FINGERPRINT)
     assert hold is not None

@@ -13,7 +13,7 @@ from prometheus_client import CollectorRegistry
 
 from tests.unit.fake_cell import FakeWorld, lab
 from wired.controller.daemon import Daemon, DaemonSettings
-from wired.controller.queue import WorkQueue
+from wired.controller.retries import RetryBook
 from wired.controller.reconciler import Reconciler
 from wired.controller.report import Reporter
 from wired.controller.status import StatusBook
@@ -59,7 +59,7 @@ def daemon_on(path: Path, world: Edges) -> Daemon:
     reporter = Reporter(
         metrics=Metrics(registry=registry), events=EventLog(log=get_logger("t")), status=status
     )
-    queue = WorkQueue(clock=time.monotonic, rng=random.Random(1))
+    queue = RetryBook(clock=time.monotonic, rng=random.Random(1))
     reconciler = Reconciler(observer=world, effector=world, queue=queue)
     return Daemon(
         settings=DaemonSettings(spec_path=path, spec_poll_interval=60.0),

@@ -17,7 +17,7 @@ from tests.unit.fake_cell import FakeCapability, FakeServer, FakeWorld, desired_
 from wired import cli
 from wired.contract import Dialect
 from wired.controller.memory import MemoryStore
-from wired.controller.queue import WorkQueue
+from wired.controller.retries import RetryBook
 from wired.controller.reconciler import Reconciler
 from wired.model.actual import Actual, Facts, Remote, Rewire, recall, remember
 from wired.model.desired import Desired, Ref
@@ -266,7 +266,7 @@ def _world() -> FakeWorld:
 
 
 def _reconciler(world: FakeWorld, memory: MemoryStore | None) -> Reconciler:
-    queue = WorkQueue(clock=lambda: 0.0, rng=random.Random(7))
+    queue = RetryBook(clock=lambda: 0.0, rng=random.Random(7))
     return Reconciler(observer=world, effector=world, queue=queue, clock=lambda: 0.0, memory=memory)
 
 

@@ -6,7 +6,7 @@ import asyncio
 import random
 
 from tests.unit.fake_cell import FakeCapability, FakeServer, FakeWorld, desired_of, lab
-from wired.controller.queue import WorkQueue
+from wired.controller.retries import RetryBook
 from wired.controller.reconciler import Reconciler
 from wired.controller.status import StatusBook
 from wired.model.desired import Ref
@@ -23,7 +23,7 @@ class Clock:
 
 
 def reconciler(world: FakeWorld, clock: Clock) -> Reconciler:
-    queue = WorkQueue(clock=clock, rng=random.Random(7))
+    queue = RetryBook(clock=clock, rng=random.Random(7))
     return Reconciler(observer=world, effector=world, queue=queue, clock=clock, wall=clock)
 
 
@@ -96,7 +96,7 @@ async def test_temporary_failure_backs_off_then_retries() -> None:
 async def test_backoff_grows_and_is_capped() -> None:
     """Consecutive failures wait longer each time, never beyond the cap."""
     clock = Clock()
-    queue = WorkQueue(clock=clock, rng=random.Random(1), base=0.5, cap=8.0)
+    queue = RetryBook(clock=clock, rng=random.Random(1), base=0.5, cap=8.0)
     ref = Ref("t1", "NORTH_CLIENT")
     delays = []
     for _ in range(8):
@@ -178,7 +178,7 @@ async def test_throttle_bounds_calls_per_server_per_minute() -> None:
     world, clock = lab(), Clock()
     d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
     world.fail["t1/NORTH_CLIENT"] = "BadCommunicationError"
-    queue = WorkQueue(clock=clock, rng=random.Random(3), base=0.0, cap=0.0)  # no backoff
+    queue = RetryBook(clock=clock, rng=random.Random(3), base=0.0, cap=0.0)  # no backoff
     throttle = Throttle(clock=clock, per_minute=6, burst=2)
     r = Reconciler(observer=world, effector=world, queue=queue, throttle=throttle, clock=clock)
     held = []
@@ -235,7 +235,7 @@ async def test_events_say_drift_before_its_repair_and_metrics_count_calls() -> N
             status=StatusBook(name="cell"),
             wall=clock,
         )
-        queue = WorkQueue(clock=clock, rng=random.Random(7))
+        queue = RetryBook(clock=clock, rng=random.Random(7))
         r = Reconciler(
             observer=world,
             effector=world,
@@ -283,7 +283,7 @@ async def test_retryable_failures_are_counted_as_workqueue_retries() -> None:
     r = Reconciler(
         observer=world,
         effector=world,
-        queue=WorkQueue(clock=clock, rng=random.Random(7)),
+        queue=RetryBook(clock=clock, rng=random.Random(7)),
         clock=clock,
         on_step=reporter.step,
     )
@@ -405,7 +405,7 @@ async def test_concurrent_workers_never_give_an_exclusive_provider_two_consumers
     r = Reconciler(
         observer=world,
         effector=Jittery(),
-        queue=WorkQueue(clock=clock, rng=random.Random(7)),
+        queue=RetryBook(clock=clock, rng=random.Random(7)),
         clock=clock,
         wall=clock,
         workers=8,
@@ -441,7 +441,7 @@ async def test_each_repair_of_the_same_wire_is_its_own_event() -> None:
         r = Reconciler(
             observer=world,
             effector=world,
-            queue=WorkQueue(clock=clock, rng=random.Random(7)),
+            queue=RetryBook(clock=clock, rng=random.Random(7)),
             clock=clock,
             on_step=reporter.step,
             on_plan=reporter.planned,

@@ -16,7 +16,7 @@ from structlog.testing import capture_logs
 
 from tests.unit.fake_cell import desired_of, endpoint, lab
 from wired.contract import Dialect
-from wired.controller.queue import WorkQueue
+from wired.controller.retries import RetryBook
 from wired.controller.reconciler import Reconciler, Step
 from wired.controller.report import Reporter
 from wired.controller.status import StatusBook
@@ -330,7 +330,7 @@ async def test_a_ten_second_outage_is_one_down_and_one_up_event(
     reconciler = Reconciler(
         observer=world,
         effector=world,
-        queue=WorkQueue(clock=clock, rng=random.Random(7)),
+        queue=RetryBook(clock=clock, rng=random.Random(7)),
         clock=clock,
         wall=clock,
         on_step=reporter.step,
@@ -375,7 +375,7 @@ async def test_a_pass_binds_its_reconcile_id_for_every_line() -> None:
     world.observe = observing  # type: ignore[method-assign]
     clock = Clock()
     reconciler = Reconciler(
-        observer=world, effector=world, queue=WorkQueue(clock=clock), clock=clock, wall=clock
+        observer=world, effector=world, queue=RetryBook(clock=clock), clock=clock, wall=clock
     )
     report = await reconciler.reconcile(desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer")))
     assert seen == [report.reconcile_id]

@@ -9,7 +9,7 @@ import pytest
 
 from tests.unit.fake_cell import desired_of, lab
 from wired.app import status_command
-from wired.controller.queue import WorkQueue
+from wired.controller.retries import RetryBook
 from wired.controller.reconciler import Reconciler
 from wired.controller.status import StatusBook
 from wired.render.status_text import status_text
@@ -20,7 +20,7 @@ async def test_status_shows_providers_servers_and_a_wire_taken_out_of_the_spec()
     taken out of the spec stays listed as NotInSpec with what it still uses, and Ready holds."""
     world = lab()
     r = Reconciler(
-        observer=world, effector=world, queue=WorkQueue(clock=lambda: 0.0, rng=random.Random(1))
+        observer=world, effector=world, queue=RetryBook(clock=lambda: 0.0, rng=random.Random(1))
     )
     both = desired_of(
         world, ("t1/NORTH_CLIENT", "p1/SyncServer"), ("t1/SOUTH_CLIENT", "p2/SyncServer")

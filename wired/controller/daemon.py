@@ -1,11 +1,14 @@
-"""The run loop of ``wired run``: triggers, reconcile passes, spec reloads, shutdown.
+"""The run loop of ``wired run``: the spec, the informer, the keyed workers, the view, shutdown.
 
-Level-triggered: any trigger (spec changed, SIGHUP, a model-change event from a server,
-the end of a backoff, the periodic resync with jitter) only sets one wake event, so a
-burst of triggers costs one pass. A spec that does not validate, or a spec file that
-vanished, is rejected with an event and a metric and the daemon goes on with the last
-good one. Stopping is graceful: no new calls, the call in flight finishes or times out,
-sessions are closed.
+The daemon holds the desired state (the spec file, watched) and runs its parts side by
+side: the informer keeps each server's state fresh on its own (``wired.opcua.informer``),
+the controller turns changes into keys and reconciles them (``wired.controller.workers``),
+and the publisher makes the whole-cell view beside the work
+(``wired.controller.publisher``). A spec that does not validate, or a spec file that
+vanished, is rejected with an event and a metric and the daemon goes on with the last good
+one. The periodic resync (jittered) rescans every server and queues every key. Stopping is
+graceful: no new key is taken, the calls in flight finish or time out, then the sessions
+are closed.
 """
 
 from __future__ import annotations
@@ -20,26 +23,28 @@ from typing import Any, Protocol
 
 import watchfiles
 
-from wired.controller.reconciler import Effector, Observer, PassReport, Reconciler
+from wired.controller.publisher import StatusPublisher
+from wired.controller.reconciler import Memory, PassReport
 from wired.controller.report import Reporter
+from wired.controller.workers import Controller
 from wired.model.desired import Desired
 from wired.spec import LoadedSpec, SpecRejected, load_spec, parse_duration
 from wired.spec.desired import desired_from_loaded
 
 
-class Edges(Observer, Effector, Protocol):
-    """What the daemon needs of the network."""
-
-    def next_attempt(self) -> float | None:
-        """When a server without a session is due for a reconnect (monotonic time)."""
-        ...
+class Informer(Protocol):
+    """What the daemon needs of the network side: scans kept fresh, run until stopped."""
 
     def invalidate(self) -> None:
-        """Browse every server again on the next pass (the resync)."""
+        """Scan every server again (the resync)."""
         ...
 
-    async def close(self) -> None:
-        """Close every session."""
+    async def run(self) -> None:
+        """Connect and scan until ``stop``; then close every session."""
+        ...
+
+    def stop(self) -> None:
+        """End ``run``."""
         ...
 
 
@@ -66,8 +71,6 @@ class DaemonSettings:
     debounce: float = 0.2
     """Wait after a polled change of the file before reading it: editors write in steps
     (an inotify change is debounced by watchfiles, 50 ms)."""
-    coalesce: float = 0.01
-    """Pause after a wake before the pass, so that a burst of triggers is one pass."""
     resync_jitter: float = 0.1
     """Each resync interval varies by this fraction, so many daemons do not beat together."""
     lag_interval: float = 0.1
@@ -77,134 +80,149 @@ class DaemonSettings:
 
 
 class Daemon:
-    """Holds the desired state and runs passes until told to stop."""
+    """Holds the desired state and runs the parts of the daemon until told to stop."""
 
     def __init__(
         self,
         *,
         settings: DaemonSettings,
-        edges: Edges,
-        reconciler: Reconciler,
+        informer: Informer,
+        controller: Controller,
+        publisher: StatusPublisher,
         reporter: Reporter,
         notifier: Notifier,
+        follow: Callable[[LoadedSpec], None] = lambda loaded: None,
+        memory: Memory | None = None,
         clock: Callable[[], float] = time.monotonic,
         rng: random.Random | None = None,
     ) -> None:
+        """``follow``: told of each spec taken into force before its keys are queued (the
+        informer follows its servers and their connection settings)."""
         self.settings = settings
-        self.edges = edges
-        self.reconciler = reconciler
+        self.informer = informer
+        self.controller = controller
+        self.publisher = publisher
         self.reporter = reporter
         self.notifier = notifier
+        self.follow = follow
+        self.memory = memory
         self.clock = clock
         self.rng = rng or random.Random()
         self.loaded: LoadedSpec | None = None
         self.desired: Desired | None = None
         self.generation = 0
-        self.passes = 0
-        self.last_report: PassReport | None = None
         self.last_loop = clock()
-        self._wake = asyncio.Event()
         self._stop = asyncio.Event()
         self._reload = asyncio.Event()
         self._changed = asyncio.Event()
+        self._lead = asyncio.Event()
+        self._resync_now = asyncio.Event()
         self._spec_stamp: Any = None
-        self._ready_sent = False
-        self.woken_by: str = "start"
 
     # ------------------------------------------------------------------ control
 
-    def wake(self, why: str) -> None:
-        """Ask for a pass as soon as possible (collapses with other requests)."""
-        if not self._wake.is_set():
-            self.woken_by = why
-        self._wake.set()
+    def resync(self) -> None:
+        """Rescan every server and queue every key now (as the periodic resync does)."""
+        self._resync_now.set()
+
+    def take_lead(self) -> None:
+        """This member became the leader: take the memory the previous one saved, then
+        look at every key."""
+        self._lead.set()
 
     def request_reload(self) -> None:
         """SIGHUP: read the spec file now."""
         self._reload.set()
 
     def request_stop(self) -> None:
-        """SIGTERM/SIGINT: finish the call in flight, close, return."""
+        """SIGTERM/SIGINT: take no new key, let the calls in flight end, close, return."""
         self._stop.set()
-        self._wake.set()
         self._reload.set()
+        self._resync_now.set()
+        self._lead.set()
 
     @property
     def stopping(self) -> bool:
         """Whether a stop was requested."""
         return self._stop.is_set()
 
+    @property
+    def last_report(self) -> PassReport | None:
+        """The latest whole-cell view (the page and the status read it)."""
+        view = self.publisher.last
+        return view.report if view is not None else None
+
     def healthy(self, *, stale_after: float = 60.0) -> bool:
-        """The loop is alive: it went round recently."""
-        return self.clock() - self.last_loop < stale_after + self._resync_interval()
+        """The loop is alive: its lag probe went round recently."""
+        return self.clock() - self.last_loop < stale_after
 
     def ready(self) -> bool:
-        """A valid spec is held and a first discovery has been done."""
-        return self.desired is not None and self.passes > 0
+        """A valid spec is held and every server of it has been seen once (a first view)."""
+        return self.desired is not None and self.publisher.views > 0
 
     # ------------------------------------------------------------------ running
 
     async def run(self) -> None:
         """Run until ``request_stop``; then close the sessions."""
+        if self.memory is not None:
+            self.controller.cache.recall(await self.memory.load())
         await self._read_spec()
         try:
             async with asyncio.TaskGroup() as group:
                 group.create_task(self._watch_spec())
                 group.create_task(self._watchdog())
                 group.create_task(self._probe_lag())
-                group.create_task(self._loop())
+                group.create_task(self._resync_loop())
+                group.create_task(self._leadership())
+                group.create_task(self._announce_ready())
+                group.create_task(self.publisher.run())
+                informer = group.create_task(self.informer.run())
+                workers = group.create_task(self.controller.run())
+                await self._stop.wait()
+                self.controller.stop()
+                await asyncio.wait({workers})  # the calls in flight end or time out
+                self.publisher.stop()
+                self.informer.stop()
+                await asyncio.wait({informer})
         finally:
             self.notifier.notify("STOPPING=1")
             self.reporter.stopping()
-            await self.edges.close()
 
-    async def _loop(self) -> None:
-        next_resync = self.clock()
+    async def _resync_loop(self) -> None:
+        """Every ``policy.resync`` (jittered): rescan every server and queue every key."""
         while not self.stopping:
-            self.last_loop = self.clock()
-            # Wake for the resync, a backoff's end, a call token, or a server's reconnect:
-            # each lost server has its own jittered time, so recovery is spread out.
-            due = [self.reconciler.next_wakeup(), self.edges.next_attempt()]
-            deadline = min([next_resync, *(t for t in due if t is not None)])
-            timeout = max(0.0, deadline - self.clock())
+            interval = self._resync_interval() * (
+                1 + self.settings.resync_jitter * (2 * self.rng.random() - 1)
+            )
             try:
-                async with asyncio.timeout(timeout):
-                    await self._wake.wait()
+                async with asyncio.timeout(interval):
+                    await self._resync_now.wait()
             except TimeoutError:
-                self.woken_by = "resync" if self.clock() >= next_resync else "retry"
+                pass
             if self._stop.is_set():
                 return
-            if self.woken_by == "resync":
-                self.edges.invalidate()
-            await asyncio.sleep(self.settings.coalesce)
-            self._wake.clear()
-            why = self.woken_by
-            if await self._pass(why):
-                next_resync = self.clock() + self._resync_interval() * (
-                    1 + self.settings.resync_jitter * (2 * self.rng.random() - 1)
-                )
+            self._resync_now.clear()
+            self.informer.invalidate()
+            self.controller.resync()
 
-    async def _pass(self, why: str) -> bool:
-        """One reconcile pass; False when there is no valid spec to work on."""
-        desired = self.desired
-        if desired is None:
-            return False
-        try:
-            report = await self.reconciler.reconcile(
-                desired, generation=self.generation, dry_run=self.settings.dry_run
-            )
-        except Exception as exc:  # a bug in one pass must not end the daemon; it is reported
-            self.reporter.pass_failed(exc)
-            return True
-        self.passes += 1
-        self.last_report = report
-        self.reporter.pass_done(report, desired, generation=self.generation, trigger=why)
-        if report.applied:
-            self.wake("confirm")  # see the calls' effect in the cell, and go on with the plan
-        if not self._ready_sent:
-            self._ready_sent = True
-            self.notifier.notify("READY=1", "STATUS=first reconcile done")
-        return True
+    async def _leadership(self) -> None:
+        while not self.stopping:
+            await self._lead.wait()
+            self._lead.clear()
+            if self._stop.is_set():
+                return
+            saved = await self.memory.load() if self.memory is not None else None
+            self.controller.recall(saved)
+
+    async def _announce_ready(self) -> None:
+        while not self.stopping and not self.ready():
+            try:
+                async with asyncio.timeout(0.05):
+                    await self._stop.wait()
+            except TimeoutError:
+                pass
+        if not self.stopping:
+            self.notifier.notify("READY=1", "STATUS=every server seen, keys at work")
 
     def _resync_interval(self) -> float:
         if self.loaded is None:
@@ -305,7 +323,8 @@ class Daemon:
         self.desired = desired_from_loaded(loaded)
         self.generation += 1
         self.reporter.spec_loaded(loaded, self.desired, generation=self.generation)
-        self.wake("spec")
+        self.follow(loaded)
+        self.controller.set_desired(self.desired, generation=self.generation)
 
     async def _probe_lag(self) -> None:
         """Measure how late the event loop wakes a short sleep; report the worst of a window.
@@ -322,7 +341,7 @@ class Daemon:
                     await self._stop.wait()
             except TimeoutError:
                 pass
-            now = self.clock()
+            now = self.last_loop = self.clock()
             worst = max(worst, now - before - interval)
             if now - since >= window:
                 self.reporter.loop_lag(worst)

@@ -19,7 +19,7 @@ from typing import Protocol
 
 import structlog
 
-from wired.controller.queue import Hold, WorkQueue
+from wired.controller.retries import Hold, RetryBook
 from wired.controller.throttle import Throttle
 from wired.model.actions import room_for
 from wired.model.actual import Actual, actual_from_cell, recall, remember
@@ -122,7 +122,7 @@ class Reconciler:
 
     observer: Observer
     effector: Effector
-    queue: WorkQueue
+    queue: RetryBook
     throttle: Throttle | None = None
     clock: Callable[[], float] = time.monotonic
     wall: Callable[[], float] = time.time
@@ -258,32 +258,62 @@ class Reconciler:
     async def _step(
         self, desired: Desired, model: Actual, action: Action, *, generation: int, dry_run: bool
     ) -> Step:
-        fingerprint = _fingerprint(generation, model, action)
-        hold = self.queue.hold(action.target, fingerprint)
-        if hold is not None:
-            return Step(action, hold=hold)
-        if dry_run:
-            return Step(action, hold=Hold("DryRun", "dry run: nothing is called"))
-        if not room_for(desired, model, action):
-            return Step(action, hold=Hold("WaitingForRoom", "its provider is not free yet"))
-        if self.gate is not None and (fenced := await self.gate()) is not None:
-            return Step(action, hold=fenced)
-        if self.throttle is not None and not self.throttle.take(action.target.server):
-            message = f"server {action.target.server} had its share of calls this minute"
-            return Step(action, hold=Hold("RateLimited", message))
-        began = self.clock()
-        outcome = await self.effector.execute(action)
-        took = self.clock() - began
-        if outcome.ok:
-            self.queue.succeeded(action.target)
-        else:
-            self.queue.failed(
-                action.target,
-                fingerprint=fingerprint,
-                reason=f"{outcome.method} {outcome.status}: {outcome.message}".strip(": "),
-                permanent=outcome.permanent,
-            )
-        return Step(action, outcome=outcome, duration=took)
+        return await take_step(
+            desired,
+            model,
+            action,
+            generation=generation,
+            dry_run=dry_run,
+            retries=self.queue,
+            effector=self.effector,
+            throttle=self.throttle,
+            gate=self.gate,
+            clock=self.clock,
+        )
+
+
+async def take_step(
+    desired: Desired,
+    model: Actual,
+    action: Action,
+    *,
+    generation: int,
+    dry_run: bool,
+    retries: RetryBook,
+    effector: Effector,
+    throttle: Throttle | None,
+    gate: Callable[[], Awaitable[Hold | None]] | None,
+    clock: Callable[[], float],
+) -> Step:
+    """Call ``action`` unless something holds it (in this order: a backoff or permanent
+    failure of its capability, a dry run, no room at its provider, the HA gate, the
+    server's call throttle); record the outcome in ``retries``."""
+    fingerprint = _fingerprint(generation, model, action)
+    hold = retries.hold(action.target, fingerprint)
+    if hold is not None:
+        return Step(action, hold=hold)
+    if dry_run:
+        return Step(action, hold=Hold("DryRun", "dry run: nothing is called"))
+    if not room_for(desired, model, action):
+        return Step(action, hold=Hold("WaitingForRoom", "its provider is not free yet"))
+    if gate is not None and (fenced := await gate()) is not None:
+        return Step(action, hold=fenced)
+    if throttle is not None and not throttle.take(action.target.server):
+        message = f"server {action.target.server} had its share of calls this minute"
+        return Step(action, hold=Hold("RateLimited", message, throttle.next_token()))
+    began = clock()
+    outcome = await effector.execute(action)
+    took = clock() - began
+    if outcome.ok:
+        retries.succeeded(action.target)
+    else:
+        retries.failed(
+            action.target,
+            fingerprint=fingerprint,
+            reason=f"{outcome.method} {outcome.status}: {outcome.message}".strip(": "),
+            permanent=outcome.permanent,
+        )
+    return Step(action, outcome=outcome, duration=took)
 
 
 def _memory(model: Actual, steps: list[Step]) -> Actual:

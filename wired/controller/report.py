@@ -88,30 +88,67 @@ class Reporter:
     # ------------------------------------------------------------------ passes
 
     def pass_done(
-        self, report: PassReport, desired: Desired, *, generation: int, trigger: str
+        self,
+        report: PassReport,
+        desired: Desired,
+        *,
+        generation: int,
+        trigger: str,
+        working: int | None = None,
     ) -> None:
-        """Fold one pass into events, metrics and status."""
+        """Fold one pass (or one view of the cell, ``working`` keys of work queued or
+        worked on: the keyed daemon's) into events, metrics and status."""
         failed = report.failed
-        result = "success" if not failed else ("partial" if report.applied else "error")
-        self.metrics.reconciles.labels(result=result).inc()
-        self.metrics.reconcile_duration.observe(report.duration)
-        self.metrics.discovery_duration.observe(report.discovery_duration)
-        for server, requests in report.scanned.items():
-            self.metrics.discovery_scans.labels(server).inc()
-            self.metrics.discovery_requests.labels(server).inc(requests)
-        for batch in report.batches:
-            self.metrics.queue_adds.inc()
-            self.metrics.queue_duration.observe(batch.queued)
-            self.metrics.work_duration.observe(batch.took)
+        if working is None:  # a pass of its own: count it as a reconcile
+            result = "success" if not failed else ("partial" if report.applied else "error")
+            self.metrics.reconciles.labels(result=result).inc()
+            self.metrics.reconcile_duration.observe(report.duration)
+            self.metrics.discovery_duration.observe(report.discovery_duration)
+            for server, requests in report.scanned.items():
+                self.scanned(server, requests)
+            for batch in report.batches:
+                self.metrics.queue_adds.inc()
+                self.metrics.queue_duration.observe(batch.queued)
+                self.metrics.work_duration.observe(batch.took)
         if not failed:
             self.metrics.last_success.set(self.wall())
         self._server_events(report, desired)
         verdict = judge(desired, report.actual, report.plan)
         self._unresolved_events(report)
-        self.status.record(report, desired, now=self.wall(), verdict=verdict)
-        self.metrics.queue_depth.set(self._queue_depth(report))
+        self.status.record(report, desired, now=self.wall(), verdict=verdict, working=working or 0)
+        self.metrics.holds.set(self._queue_depth(report))
         self.metrics.observe_state(self._snapshot(report, desired))
         self.metrics.ready.set(1)
+
+    def scanned(self, server: str, requests: int) -> None:
+        """One server was browsed, with ``requests`` requests."""
+        self.metrics.discovery_scans.labels(server).inc()
+        self.metrics.discovery_requests.labels(server).inc(requests)
+
+    # ------------------------------------------------------------------ the work queue
+
+    def added(self) -> None:
+        """A key was added to the work queue."""
+        self.metrics.queue_adds.inc()
+
+    def waited(self, seconds: float) -> None:
+        """A key waited this long for a worker."""
+        self.metrics.queue_duration.observe(seconds)
+
+    def worked(self, seconds: float) -> None:
+        """A worker spent this long on a key."""
+        self.metrics.work_duration.observe(seconds)
+
+    def retried(self) -> None:
+        """A key was put back to be retried after a backoff."""
+        self.metrics.queue_retries.inc()
+
+    def key_done(self, *, result: str, duration: float, failed: bool) -> None:
+        """One key was reconciled (``result``: success, partial or error)."""
+        self.metrics.reconciles.labels(result=result).inc()
+        self.metrics.reconcile_duration.observe(duration)
+        if not failed:
+            self.metrics.last_success.set(self.wall())
 
     def planned(self, reconcile_id: str, plan: Plan) -> None:
         """A pass has planned: report drift as found and drift that is gone (before calls)."""
@@ -151,8 +188,6 @@ class Reporter:
         kind = "ok" if outcome.ok else ("permanent" if outcome.permanent else "retryable")
         self.metrics.wiring_calls.labels(method=outcome.method, result=kind).inc()
         self.metrics.wiring_call_duration.labels(method=outcome.method).observe(step.duration)
-        if not outcome.ok and not outcome.permanent:
-            self.metrics.queue_retries.inc()  # the work queue will try it again after backoff
         target, remote = step.action.target, self._name_of(step.action.remote)
         key = f"call:{target}:{step.action.op}:{remote or '*'}"
         self.events.emit(

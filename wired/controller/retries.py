@@ -1,11 +1,12 @@
-"""The work queue's memory per capability: backoff after failures, and permanent failures.
+"""The retry book: each capability's backoff after a failed call, and its permanent failures.
 
-A reconcile pass asks ``ready(ref)`` before it calls anything on a capability. After a
-failed call the capability waits an exponentially growing, jittered delay (base 0.5 s,
-cap 5 min) before it is tried again; a permanent failure (type mismatch, unknown node,
-access denied) is not tried again until the spec or the capability's actual state
-changes (its fingerprint). Triggers themselves are collapsed by the daemon's wake event,
-so repeated triggers cost one pass.
+Before anything is called on a capability, ``hold(ref, fingerprint)`` says whether it must
+wait. After a failed call the capability waits an exponentially growing, jittered delay
+(base 0.5 s, cap 5 min) before it is tried again; a permanent failure (type mismatch,
+unknown node, access denied) is not tried again until the spec or the capability's actual
+state changes (its fingerprint). The work queue (``wired.controller.workqueue``) puts the
+capability's key back when its hold ends; with ``--ha-etcd`` the book is shared by the
+members (``wired.ha.holds``).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ class Hold:
     until: float | None = None
 
 
-class WorkQueue:
+class RetryBook:
     """Per-capability retry state; time and randomness are injected for tests."""
 
     def __init__(
@@ -100,6 +101,13 @@ class WorkQueue:
     def succeeded(self, ref: Ref) -> None:
         """Forget the failures of ``ref``."""
         self._entries.pop(ref, None)
+
+    def until(self, ref: Ref) -> float | None:
+        """When ``ref``'s backoff ends (None: it has none, or it failed permanently)."""
+        entry = self._entries.get(ref)
+        if entry is None or entry.permanent is not None:
+            return None
+        return entry.not_before
 
     def next_wakeup(self) -> float | None:
         """The earliest time a backing-off capability may be retried."""

@@ -93,9 +93,16 @@ class StatusBook:
         target[kind] = Condition(kind, status, reason, message, since, self.generation)
 
     def record(
-        self, report: PassReport, desired: Desired, *, now: float, verdict: Verdict | None = None
+        self,
+        report: PassReport,
+        desired: Desired,
+        *,
+        now: float,
+        verdict: Verdict | None = None,
+        working: int = 0,
     ) -> None:
-        """Fold one pass into the status (``verdict``: the plan's, else judged here)."""
+        """Fold one view of the cell into the status (``verdict``: the plan's, else judged
+        here; ``working``: keys queued or worked on, which keep ``Ready`` False)."""
         verdict = verdict or judge(desired, report.actual, report.plan)
         self._records += 1
         by_ref: dict[Ref, list[tuple[DriftKind, str]]] = {}
@@ -149,7 +156,7 @@ class StatusBook:
             )
             self.last_error_time = now
         governed = [self.wires[ref]["Wired"] for ref in present]
-        ready = verdict.matches and all(c.status == "True" for c in governed)
+        ready = verdict.matches and all(c.status == "True" for c in governed) and not working
         if not failed:
             self.last_success_time = now
         pending = sum(1 for c in governed if c.status != "True")
@@ -160,6 +167,15 @@ class StatusBook:
                 "False",
                 str(verdict.reason),
                 verdict.summary(),
+                now,
+            )
+        elif verdict.matches and not pending and working:
+            self.set(
+                self.conditions,
+                "Ready",
+                "False",
+                "Reconciling",
+                f"{working} key(s) of work queued or being worked on",
                 now,
             )
         elif ready:

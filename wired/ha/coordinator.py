@@ -18,7 +18,7 @@ from typing import Any
 from prometheus_client import CollectorRegistry, Counter, Gauge
 from structlog.typing import FilteringBoundLogger
 
-from wired.controller.queue import Hold
+from wired.controller.retries import Hold
 from wired.controller.status import Condition
 from wired.ha.elector import Elector, HaSettings, Leadership
 from wired.ha.etcd import EtcdClient, tls_context
@@ -69,7 +69,8 @@ class Coordinator:
         on_change: Callable[[Leadership], None] = lambda leadership: None,
     ) -> None:
         self.metrics = HaMetrics(registry=registry)
-        self._on_change = on_change
+        self.on_change = on_change
+        """Told of each change of leadership."""
         self._leader: str | None = None
         self.condition = Condition(
             "Leader", "Unknown", "Starting", "not campaigned yet", time.time(), 0
@@ -97,7 +98,7 @@ class Coordinator:
             self.condition = Condition(
                 "Leader", status, leadership.reason, _message(leadership), time.time(), 0
             )
-        self._on_change(leadership)
+        self.on_change(leadership)
 
     async def gate(self) -> Hold | None:
         """Why this member may not call now (a ``Hold``), or None: it leads, etcd says so."""

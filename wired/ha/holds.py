@@ -1,9 +1,9 @@
 """Permanent holds and backoff deadlines that survive a failover.
 
-The work queue (``wired.controller.queue``) remembers, per capability, a failure: how many in
+The work queue (``wired.controller.retries``) remembers, per capability, a failure: how many in
 a row, until when it backs off, and a permanent failure held until its fingerprint changes.
 Kept only in the leader's process, a takeover would forget them and the new leader would
-call a permanently failing method again at once. ``SharedWorkQueue`` is that queue, able to:
+call a permanently failing method again at once. ``SharedRetryBook`` is that queue, able to:
 
 * ``export`` its entries as JSON (schema ``wired.holds/v1``): the backoff deadline in wall
   time (the members' monotonic clocks do not agree), the fingerprint as a digest of its
@@ -27,7 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Final
 
-from wired.controller.queue import Hold, WorkQueue, _Entry
+from wired.controller.retries import Hold, RetryBook, _Entry
 from wired.model.desired import Ref
 
 SCHEMA: Final = "wired.holds/v1"
@@ -48,7 +48,7 @@ class _Adopted:
     fingerprint: str
 
 
-class SharedWorkQueue(WorkQueue):
+class SharedRetryBook(RetryBook):
     """A work queue whose entries can be exported and adopted by the next leader."""
 
     def __init__(
@@ -63,7 +63,7 @@ class SharedWorkQueue(WorkQueue):
         self._adopted: dict[Ref, _Adopted] = {}
 
     def hold(self, ref: Ref, fingerprint: object) -> Hold | None:
-        """As ``WorkQueue.hold``, with an adopted entry installed first if it still applies."""
+        """As ``RetryBook.hold``, with an adopted entry installed first if it still applies."""
         adopted = self._adopted.pop(ref, None)
         fresh = adopted is not None and ref not in self._entries
         if fresh and adopted is not None and adopted.fingerprint == digest(fingerprint):

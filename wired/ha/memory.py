@@ -23,7 +23,7 @@ from structlog.typing import FilteringBoundLogger
 
 from wired.ha.elector import Elector
 from wired.ha.etcd import EtcdUnavailable, created_at, put
-from wired.ha.holds import SharedWorkQueue
+from wired.ha.holds import SharedRetryBook
 from wired.model.actual import Actual
 from wired.model.memory_codec import UnusableMemory, decode, down_part, encode
 
@@ -37,7 +37,7 @@ class EtcdMemory:
         elector: Elector,
         spec: Callable[[], str],
         log: FilteringBoundLogger,
-        queue: SharedWorkQueue | None = None,
+        queue: SharedRetryBook | None = None,
     ) -> None:
         """``queue``: whose holds and backoffs are kept beside the memory (None: not kept)."""
         self._elector = elector

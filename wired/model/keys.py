@@ -35,6 +35,7 @@ __all__ = [
     "plan_component",
     "plan_context",
     "restrict",
+    "spec_changes",
 ]
 
 
@@ -142,3 +143,22 @@ class _Joined:
         for ref in self._parent:
             groups.setdefault(self.root(ref), []).append(ref)
         return [frozenset(group) for group in groups.values()]
+
+
+def spec_changes(before: Desired | None, after: Desired) -> frozenset[Ref] | None:
+    """The capabilities whose desired wires differ between two specs; None: all of them
+    (no spec before, or a change that concerns every wire: endpoints, prune, suspended
+    servers, capacities, compatibility). It costs the wires of the two specs."""
+    if before is None:
+        return None
+    same = (
+        before.endpoints == after.endpoints
+        and before.prune == after.prune
+        and before.suspended_servers == after.suspended_servers
+        and before.max_consumers == after.max_consumers
+        and before.compatible == after.compatible
+    )
+    if not same:
+        return None
+    old, new = set(before.wires), set(after.wires)
+    return frozenset(ref for w in old ^ new for ref in (w.consumer, w.provider))

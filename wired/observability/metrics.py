@@ -147,19 +147,19 @@ class Metrics:
     ) -> None:
         self.reconciles = Counter(
             "wired_reconciles_total",
-            "Reconcile passes, by result.",
+            "Reconciles of a key (one component of the cell), by result.",
             ["result"],
             registry=registry,
         )
         self.reconcile_duration = Histogram(
             "wired_reconcile_duration_seconds",
-            "Time of one reconcile pass (discovery, diff, plan, actions).",
+            "Time of one reconcile of a key (plan of its component, its calls).",
             buckets=DURATION_BUCKETS,
             registry=registry,
         )
         self.discovery_duration = Histogram(
             "wired_discovery_duration_seconds",
-            "Time to discover the actual state of the cell.",
+            "Time to discover the actual state of the cell (wired plan, wired apply).",
             buckets=DURATION_BUCKETS,
             registry=registry,
         )
@@ -178,29 +178,45 @@ class Metrics:
         )
         self.queue_depth = Gauge(
             "wired_workqueue_depth",
-            "Actions of the last pass waiting in the work queue (backing off, held, no room).",
+            "Keys waiting in the work queue for a worker.",
+            registry=registry,
+        )
+        self.holds = Gauge(
+            "wired_holds",
+            "Calls of the cell's plan held now (backing off, failed permanently, no room,"
+            " rate-limited, not leading).",
+            registry=registry,
+        )
+        self.queue_delayed = Gauge(
+            "wired_workqueue_delayed_keys",
+            "Keys waiting for their backoff or hold to end before they are queued again.",
+            registry=registry,
+        )
+        self.unfinished_work = Gauge(
+            "wired_workqueue_unfinished_work_seconds",
+            "Seconds of work in progress, summed over the keys being worked on.",
             registry=registry,
         )
         self.queue_adds = Counter(
             "wired_workqueue_adds_total",
-            "Batches of calls handed to the workers (independent keys of work).",
+            "Keys added to the work queue (an add of a key already waiting counts too).",
             registry=registry,
         )
         self.queue_duration = Histogram(
             "wired_workqueue_queue_duration_seconds",
-            "Time a batch waited for a worker after its plan was made.",
+            "Time a key waited in the work queue before a worker took it.",
             buckets=DURATION_BUCKETS,
             registry=registry,
         )
         self.work_duration = Histogram(
             "wired_workqueue_work_duration_seconds",
-            "Time a worker spent on one batch of calls.",
+            "Time a worker spent on one key.",
             buckets=DURATION_BUCKETS,
             registry=registry,
         )
         self.longest_running = Gauge(
             "wired_workqueue_longest_running_processor_seconds",
-            "Seconds the longest-running batch of calls has been at work (0 when idle).",
+            "Seconds the longest-running key has been worked on (0 when idle).",
             registry=registry,
         )
         self.discovery_scans = Counter(
@@ -222,7 +238,7 @@ class Metrics:
         )
         self.queue_retries = Counter(
             "wired_workqueue_retries_total",
-            "Items put back on the work queue after a failure.",
+            "Keys put back on the work queue after a failure, to be retried after a backoff.",
             registry=registry,
         )
         self.spec_generation = Gauge(

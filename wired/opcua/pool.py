@@ -13,7 +13,7 @@ from __future__ import annotations
 import asyncio
 import random
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -94,6 +94,12 @@ class SessionPool:
             self._links.setdefault(name, _Link(endpoint))
         return dropped
 
+    def drop(self, name: str) -> None:
+        """Forget ``name``'s session and backoff (its settings changed): connect it afresh."""
+        link = self._links.pop(name, None)
+        if link is not None and link.client is not None:
+            self._retire(link.client)
+
     def client(self, name: str) -> Client | None:
         """The connected client of ``name``, if it has one."""
         link = self._links.get(name)
@@ -114,22 +120,39 @@ class SessionPool:
         return min(times) if times else None
 
     async def connect_all(self) -> None:
-        """Connect the servers without a session whose backoff has passed.
+        """Connect the servers without a session whose backoff has passed (``due``), at once."""
+        async with asyncio.TaskGroup() as group:
+            for name in self.due():
+                group.create_task(self.connect(name))
 
-        Servers never tried are all connected at once. Of those that failed or were lost,
-        at most a share per call (``RECONNECT_SHARE``, at least 2): when many servers come
-        back at once, the rest get new jittered times instead of one burst.
+    def due(self, *, busy: Collection[str] = ()) -> list[str]:
+        """The servers to connect now: each without a session whose backoff has passed.
+
+        Servers never tried are all due at once. Of those that failed or were lost, at most
+        a share (``RECONNECT_SHARE``, at least 2): when many servers come back at once, the
+        rest get new jittered times instead of one burst. ``busy``: servers whose connection
+        attempt is still under way (not due again meanwhile).
         """
         now = self.clock()
-        waiting = [(link.not_before, n) for n, link in self._links.items() if link.client is None]
+        waiting = [
+            (link.not_before, n)
+            for n, link in self._links.items()
+            if link.client is None and n not in busy
+        ]
         fresh = [n for _, n in waiting if self._links[n].failures == 0]
         due = sorted(w for w in waiting if now >= w[0] and self._links[w[1]].failures > 0)
         share = max(2, len(self._links) // RECONNECT_SHARE)
         for _, name in due[share:]:
             self._links[name].not_before = now + RECONNECT_SPREAD * (0.1 + 0.9 * self.rng.random())
-        async with asyncio.TaskGroup() as group:
-            for name in [*fresh, *(n for _, n in due[:share])]:
-                group.create_task(self._connect(name))
+        return [*fresh, *(n for _, n in due[:share])]
+
+    async def connect(self, name: str) -> bool:
+        """Try to give ``name`` a session (bounded by its timeout); True if it has one."""
+        if name not in self._links:
+            return False
+        await self._connect(name)
+        link = self._links.get(name)
+        return link is not None and link.client is not None
 
     async def _connect(self, name: str) -> None:
         link = self._links[name]
@@ -154,6 +177,9 @@ class SessionPool:
             delay = min(RECONNECT_BASE * 2 ** (link.failures - 1), cap)
             link.not_before = now + delay * (0.5 + 0.5 * self.rng.random())
             client.disconnect_socket()
+            return
+        if self._links.get(name) is not link:  # dropped from the spec while connecting
+            self._retire(client)
             return
         self.connects += 1
         link.client, link.failures, link.error, link.lost_at = client, 0, None, None

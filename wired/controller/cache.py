@@ -1,0 +1,170 @@
+"""The cell as the controller last saw it: one entry per server, and the keys of its work.
+
+The informer hands each server's new state to ``update``; the workers read the wiring
+(``actual``) and the components (``index``, the keys of ``wired.model.keys``) from here.
+Both are derived lazily and once per change: a burst of scans landing together costs one
+rebuild, made by the first worker that needs it. Calls of ours that succeeded are
+assumed at once (``assume``), until the server's next scan says what it holds: a worker
+that takes the key again before that scan sees the effect of its own calls.
+
+What a server that went down had is kept (``wired.model.actual.remember``): its wires
+still occupy their providers while it does not answer.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from wired.model.actions import apply
+from wired.model.actual import Actual, actual_from_cell, recall, remember
+from wired.model.cell import Cell, Server, Summary
+from wired.model.desired import Desired, Ref
+from wired.model.keys import ComponentIndex, component_index
+from wired.model.plan import Action, Op
+
+
+class CellCache:
+    """The servers of the spec as last scanned, and what is derived from them."""
+
+    def __init__(self) -> None:
+        self.desired: Desired | None = None
+        self.servers: dict[str, Server] = {}
+        """The last state of each server of the spec, by spec name."""
+        self._actual: Actual | None = None
+        self._index: ComponentIndex | None = None
+        self._built: ComponentIndex | None = None
+        """The index as last built (kept when the cache changes: the components before)."""
+        self._last_seen: Actual | None = None
+        self.version = 0
+        """Goes up with every change of the cache (a publisher compares it)."""
+
+    # ------------------------------------------------------------------ changes
+
+    def set_desired(self, desired: Desired) -> None:
+        """A new spec is in force: servers it no longer lists are forgotten."""
+        self.desired = desired
+        for gone in set(self.servers) - set(desired.endpoints):
+            del self.servers[gone]
+        self._changed()
+
+    def update(self, name: str, server: Server) -> frozenset[Ref]:
+        """``name`` is now ``server``; return the capabilities it had or has (the change)."""
+        had = _refs(name, self.servers.get(name))
+        self.servers[name] = server
+        self._changed()
+        return had | _refs(name, server)
+
+    def assume(self, action: Action) -> None:
+        """A call of ours succeeded: its effect holds until the server is scanned again."""
+        self._actual = self._last_seen = apply(self.actual, action)
+        self.version += 1
+
+    def assume_maybe(self, action: Action) -> None:
+        """A SetWiring got no answer: the wire may have been made. While the server is
+        down, it is counted as made (both wires occupy providers)."""
+        actual = self.actual
+        facts = actual.capabilities.get(action.target)
+        if action.op is not Op.SET or action.remote is None or facts is None or facts.provided:
+            return
+        listed = actual.listed(action.target)
+        if action.remote.address not in {r.address for r in listed}:
+            self._actual = self._last_seen = actual.with_wires(
+                action.target, (*listed, action.remote)
+            )
+            self.version += 1
+
+    def recall(self, saved: Actual | None) -> None:
+        """Take a saved memory of down servers (a restart, or a new leader's first view)."""
+        self._last_seen = recall(self._last_seen, saved)
+        self._changed()
+
+    def _changed(self) -> None:
+        self._actual = None
+        self._index = None
+        self.version += 1
+
+    # ------------------------------------------------------------------ derived
+
+    @property
+    def actual(self) -> Actual:
+        """The wiring of the cell, for the planner (down servers as last seen)."""
+        if self._actual is None:
+            desired = self.desired or Desired(endpoints={})
+            fresh = actual_from_cell(self.cell(), desired)
+            self._actual = self._last_seen = remember(fresh, self._last_seen, desired)
+        return self._actual
+
+    @property
+    def last_seen(self) -> Actual | None:
+        """The wiring as last derived (what the memory of down servers is saved from)."""
+        return self._last_seen
+
+    @property
+    def index(self) -> ComponentIndex:
+        """The components of the cell and the spec: the keys of the work."""
+        if self._index is None:
+            desired = self.desired or Desired(endpoints={})
+            self._index = self._built = component_index(desired, self.actual)
+        return self._index
+
+    def key_of(self, ref: Ref) -> Ref:
+        """The key of ``ref``'s component: its least capability."""
+        return min(self.index.of(ref))
+
+    def keys_of(self, refs: Iterable[Ref]) -> set[Ref]:
+        """The keys of the components holding ``refs``."""
+        return {self.key_of(ref) for ref in refs}
+
+    def keys_for(self, refs: Iterable[Ref]) -> set[Ref]:
+        """The keys a change of ``refs`` concerns: of their components as last built (a
+        change may have split one) and as they are now (or merged them)."""
+        before = self._built
+        touched = set(refs)
+        if before is not None:
+            for ref in list(touched):
+                touched |= before.of(ref)
+        return self.keys_of(touched)
+
+    def all_keys(self) -> set[Ref]:
+        """Every key of the cell."""
+        return {min(component) for component in self.index.all()}
+
+    def known(self) -> bool:
+        """Every server of the spec has been seen at least once (up or down)."""
+        desired = self.desired
+        return desired is not None and all(name in self.servers for name in desired.endpoints)
+
+    def cell(self) -> Cell:
+        """The servers of the spec as a cell (a server not seen yet counts as down)."""
+        desired = self.desired
+        names = list(desired.endpoints) if desired is not None else list(self.servers)
+        servers = tuple(
+            self.servers.get(name)
+            or Server(
+                endpoint=desired.endpoints[name] if desired else "",
+                reachable=False,
+                error="not connected yet",
+            )
+            for name in names
+        )
+        reachable = [s for s in servers if s.reachable]
+        actors = sum(1 for s in reachable for _ in s.all_actors())
+        capabilities = sum(len(a.capabilities) for s in reachable for a in s.all_actors())
+        return Cell(
+            servers=servers,
+            summary=Summary(
+                servers=len(servers),
+                reachable=len(reachable),
+                actors=actors,
+                capabilities=capabilities,
+                wires=0,
+                findings=0,
+            ),
+        )
+
+
+def _refs(name: str, server: Server | None) -> frozenset[Ref]:
+    """The capabilities a server's scan shows (none when it is down or unknown)."""
+    if server is None or not server.reachable:
+        return frozenset()
+    return frozenset(Ref(name, c.id) for a in server.all_actors() for c in a.capabilities)

@@ -1,0 +1,215 @@
+"""The daemon's view of each server, kept fresh in the background: the informer of the cell.
+
+Every server lives on its own: its connection attempt and each of its scans are tasks of
+their own, so a server that answers slowly, or never (a black hole that accepts TCP and
+says nothing), costs its own time and never delays another server's scan or call. What a
+scan found is handed to ``on_server`` as soon as it lands; the controller turns that into
+keys of work.
+
+A server is scanned again when it is dirty: it announced a model change (its event,
+through the pool), its session was (re)made, a call of ours was made on it, or the resync
+(``invalidate``) asks. A scan asked for while one runs is made once that one ends.
+Connecting is bounded (``connect_limit`` at once), so a cold start of a thousand servers
+makes steady progress instead of collapsing under its own handshakes.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable, Mapping
+
+from asyncua import Client
+
+from wired.model.addressing import normalise_endpoint
+from wired.model.cell import Server
+from wired.model.interpret import interpret
+from wired.model.plan import Action
+from wired.opcua.actuator import Actuator, Outcome
+from wired.opcua.discovery import Discoverer
+from wired.opcua.pool import SessionPool
+from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
+
+OnServer = Callable[[str, Server, int], None]
+"""Told of each server's new state: its spec name, what it is, the requests its scan cost."""
+
+CONNECT_LIMIT = 32
+"""Connection attempts under way at once. A handshake costs the daemon a few milliseconds
+of CPU (more with security); a thousand at once starve the event loop past every timeout."""
+DEFAULT_TIMEOUT = 5.0
+
+
+class Informer:
+    """Sessions, scans and calls of the servers the spec lists; see the module."""
+
+    def __init__(
+        self,
+        *,
+        on_server: OnServer = lambda name, server, requests: None,
+        subscribe: bool = True,
+        client_name: str = "wired",
+        connect_limit: int = CONNECT_LIMIT,
+        actuator: Actuator | None = None,
+    ) -> None:
+        self.on_server = on_server
+        self._settings: dict[str, ConnectionSettings] = {}
+        self._timeouts: dict[str, float] = {}
+        self._endpoints: dict[str, str] = {}
+        self.pool = SessionPool(
+            settings=lambda name: self._settings.get(name, ConnectionSettings()),
+            timeout=lambda name: self._timeouts.get(name, DEFAULT_TIMEOUT),
+            on_change=self.changed,
+            subscribe=subscribe,
+            client_name=client_name,
+        )
+        self.discoverer = Discoverer()
+        self.actuator = actuator or Actuator()
+        self._connect_bound = asyncio.Semaphore(max(1, connect_limit))
+        self._scan_bound = asyncio.Semaphore(max(1, self.discoverer.options.concurrency))
+        self._dirty: set[str] = set()
+        self._connecting: set[str] = set()
+        self._scanning: set[str] = set()
+        self._wake = asyncio.Event()
+        self._stop = asyncio.Event()
+
+    # ------------------------------------------------------------------ following the spec
+
+    def follow(
+        self,
+        endpoints: Mapping[str, str],
+        *,
+        settings: Mapping[str, ConnectionSettings],
+        timeouts: Mapping[str, float],
+    ) -> None:
+        """Govern these servers (spec name: endpoint), with their connection settings.
+
+        A server whose endpoint or settings changed gets a new session; a server that is
+        no longer listed loses its own. Each new or changed server is scanned afresh.
+        """
+        changed = {
+            name
+            for name in endpoints
+            if self._endpoints.get(name) != endpoints[name]
+            or self._settings.get(name) != settings.get(name)
+            or self._timeouts.get(name) != timeouts.get(name)
+        }
+        for name in changed & set(self._endpoints):
+            self.pool.drop(name)
+        self._settings, self._timeouts = dict(settings), dict(timeouts)
+        self._endpoints = dict(endpoints)
+        self.pool.set_servers(self._endpoints)
+        self._dirty &= set(self._endpoints)
+        self._dirty |= changed
+        self.discoverer = Discoverer(
+            options=DiscoveryOptions(timeout=max(timeouts.values(), default=DEFAULT_TIMEOUT)),
+            settings={endpoints[n]: s for n, s in settings.items() if n in endpoints},
+        )
+        self._wake.set()
+
+    def changed(self, name: str) -> None:
+        """``name`` announced a change (or lost its session): scan it again."""
+        if name in self._endpoints:
+            self._dirty.add(name)
+            self._wake.set()
+
+    def invalidate(self) -> None:
+        """Scan every server again (the periodic resync: the safety net)."""
+        self._dirty |= set(self._endpoints)
+        self._wake.set()
+
+    def busy(self) -> int:
+        """Connection attempts and scans under way."""
+        return len(self._connecting) + len(self._scanning)
+
+    # ------------------------------------------------------------------ running
+
+    async def run(self) -> None:
+        """Connect, scan and report, until ``stop``; then close every session."""
+        try:
+            async with asyncio.TaskGroup() as group:
+                while not self._stop.is_set():
+                    self._wake.clear()
+                    for name in self.pool.due(busy=self._connecting):
+                        self._connecting.add(name)
+                        group.create_task(self._connect(name))
+                    for name in sorted(self._dirty - self._scanning - self._connecting):
+                        self._dirty.discard(name)
+                        client = self.pool.client(name)
+                        if client is None:
+                            self._report_down(name)
+                            continue
+                        self._scanning.add(name)
+                        group.create_task(self._scan(name, client))
+                    await self._sleep()
+        finally:
+            await self.pool.close()
+
+    def stop(self) -> None:
+        """End ``run``: no new connection or scan is started."""
+        self._stop.set()
+        self._wake.set()
+
+    async def _sleep(self) -> None:
+        """Until something asks for work, or the next server is due for a reconnect."""
+        due = self.pool.next_attempt()
+        timeout = None if due is None else max(0.0, due - self.pool.clock())
+        try:
+            async with asyncio.timeout(timeout):
+                await self._wake.wait()
+        except TimeoutError:
+            pass
+
+    async def _connect(self, name: str) -> None:
+        try:
+            async with self._connect_bound:
+                connected = await self.pool.connect(name)
+        finally:
+            self._connecting.discard(name)
+            self._wake.set()
+        if connected:
+            self._dirty.add(name)  # a new session: see what the server holds now
+        elif name in self._endpoints:
+            self._report_down(name)
+
+    async def _scan(self, name: str, client: Client) -> None:
+        endpoint = self._endpoints.get(name, "")
+        try:
+            async with self._scan_bound:
+                scan = await self.discoverer.scan(endpoint, client.uaclient)
+        finally:
+            self._scanning.discard(name)
+            self._wake.set()
+        if self._endpoints.get(name) != endpoint:
+            return  # the spec moved or dropped it meanwhile: this scan is of no one
+        server = interpret(scan).server
+        if not server.reachable and self.pool.client(name) is client:
+            self.pool.lost(name, server.error or "discovery failed")
+        self.on_server(name, server, scan.requests)
+
+    def _report_down(self, name: str) -> None:
+        endpoint = self._endpoints[name]
+        reason = self.pool.error(name) or "not connected yet"
+        self.on_server(name, Server(endpoint=endpoint, reachable=False, error=reason), 0)
+
+    # ------------------------------------------------------------------ calls
+
+    async def execute(self, action: Action) -> Outcome:
+        """Run ``action`` on its server's session; the server is scanned again afterwards."""
+        name = action.target.server
+        client = self.pool.client(name)
+        method = self.actuator.method_name(action)
+        if client is None:
+            reason = self.pool.error(name) or "no session"
+            return Outcome(False, method, "ServerUnreachable", reason)
+        try:
+            outcome = await self.actuator.execute(client, action)
+        finally:
+            self.changed(name)
+        if outcome.status in {"Timeout", "ConnectionLost"}:
+            self.actuator.forget(client)
+            self.pool.lost(name, outcome.message)
+        return outcome
+
+    def endpoint_of(self, name: str) -> str | None:
+        """The normalised endpoint of a governed server."""
+        endpoint = self._endpoints.get(name)
+        return normalise_endpoint(endpoint) if endpoint is not None else None
