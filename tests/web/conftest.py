@@ -18,6 +18,7 @@ import pytest
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 DRIVER = shutil.which("chromedriver")
+ATTACKER_DOMAIN = "attacker.example"
 FLAGS = (
     "--headless",
     "--no-sandbox",
@@ -28,6 +29,9 @@ FLAGS = (
     "--no-first-run",
     "--disable-dev-shm-usage",
     "--window-size=1366,768",
+    # Another site's names, resolved to loopback: the pages of tests/web/test_other_sites*
+    # (an attacker's site, and one after a DNS rebinding) without a DNS server.
+    f"--host-resolver-rules=MAP *.{ATTACKER_DOMAIN} 127.0.0.1",
 )
 
 
@@ -72,6 +76,18 @@ class Browser:
             raise AssertionError(f"{css} kept being redrawn")
 
         await asyncio.to_thread(click)
+
+    async def in_frame(self, frame: str, script: str) -> Any:
+        """The value of ``script`` run in the frame named or with id ``frame``."""
+
+        def run() -> Any:
+            self.driver.switch_to.frame(frame)
+            try:
+                return self.driver.execute_script(script)
+            finally:
+                self.driver.switch_to.default_content()
+
+        return await asyncio.to_thread(run)
 
     async def screenshot(self, path: Path) -> None:
         """Save what the page shows now as a PNG."""
