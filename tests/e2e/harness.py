@@ -106,6 +106,16 @@ class Daemon:
         document: dict[str, Any] = json.loads(body)
         return document
 
+    async def page_link(self, *, within: float = 5.0) -> str:
+        """The page's link with the edit token, as ``wired run --allow-edit`` printed it."""
+        deadline = asyncio.get_running_loop().time() + within
+        while asyncio.get_running_loop().time() < deadline:
+            for line in self.lines:
+                if "#token=" in line:
+                    return line.rsplit(" ", 1)[-1]
+            await asyncio.sleep(0.05)
+        raise AssertionError(f"no page link within {within} s: {self.lines[-10:]}")
+
     def named(self, name: str) -> list[dict[str, Any]]:
         """The events called ``name`` so far."""
         return [e for e in self.events if e.get("event") == name]

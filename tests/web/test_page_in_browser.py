@@ -107,14 +107,20 @@ async def test_picking_plotter2_for_turntable1_south_writes_the_spec_and_rewires
     cell: Cell, browser: Browser, tmp_path: Path
 ) -> None:
     """Without its SOUTH wire turntable1's side shows unwired; picking plotter2 and Apply
-    writes the spec with its comments kept, and the daemon wires it."""
+    (the page opened from the link wired run printed, with its token) writes the spec with
+    its comments kept, and the daemon wires it."""
     spec = tmp_path / "spec.yaml"
     text = spec_text(cell, wires_of(cell, omit=["turntable1/SOUTH_CLIENT"]))
     text = COMMENTED + text.replace("wires:\n", "wires:  # who feeds whom\n")
     spec.write_text(text)
     async with running_daemon(spec, "--allow-edit") as daemon:
-        await browser.open(daemon.url + "/")
+        link = await daemon.page_link()
+        assert link.startswith(daemon.url + "/#token=")
+        await browser.open(link)
         await browser.until(all_good(7), within=30, what="7 wires ok")
+        # The token is kept for the tab and out of the address bar (bookmarks, screen shares).
+        assert await browser.js("return location.href") == daemon.url + "/"
+        assert await browser.js("return document.getElementById('token-label').hidden")
         ref = "turntable1/SOUTH_CLIENT"
         assert await browser.until(CAP_STATE, ref, within=5, what="the SOUTH side") == "unwired"
         await browser.click(f"g.cap[data-ref='{ref}'] text.id")
