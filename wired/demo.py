@@ -12,11 +12,12 @@
    edited to name it: the daemon wires plotter5 and it produces (``wired sim scenario`` runs
    this and the paper's other moments of change).
 A summary follows and the demo exits (``--keep-running`` leaves cell and daemon up).
-The daemon's live wiring page (``http://127.0.0.1:PORT/``, port 9464 when free) is printed
-at its start and is up for as long as the demo runs. When the cell cannot start (a port of
-4840-4848 in use), one line says so and it exits 1. ``--scenario NAME`` runs one of the
-paper's moments of change instead, as ``wired sim scenario NAME`` does (its own cell on
-ephemeral ports).
+The daemon's live wiring page (``http://127.0.0.1:PORT/#token=...``, port 9464 when free)
+is printed at its start, one click away with the edit token of this run (wiring by pick
+writes the demo's copy of the spec), and is up for as long as the demo runs. When the cell
+cannot start (a port of 4840-4848 in use), one line says so and it exits 1. ``--scenario
+NAME`` runs one of the paper's moments of change instead, as ``wired sim scenario NAME``
+does (its own cell on ephemeral ports).
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import os
+import secrets
 import shutil
 import signal
 import socket
@@ -76,10 +79,11 @@ async def run_demo(
             say.production(cell, "after 2 s without wires")
             ok &= cell.counters().finished == 0
             port = _page_port()
-            say(f"Starting the daemon: wired run {spec} --port {port}")
+            token = _edit_token(workdir / "edit-token")
+            say(f"Starting the daemon: wired run {spec} --port {port} --allow-edit")
             say(
-                f"The live wiring page: http://127.0.0.1:{port}/ (up while the demo runs;"
-                " --keep-running keeps it up)"
+                f"The live wiring page: http://127.0.0.1:{port}/#token={token} (up while the"
+                " demo runs; --keep-running keeps it up)"
             )
             daemon = await asyncio.create_subprocess_exec(
                 sys.executable,
@@ -91,6 +95,9 @@ async def run_demo(
                 str(port),
                 "--log-format",
                 "console",
+                "--allow-edit",
+                "--edit-token-file",
+                str(workdir / "edit-token"),
                 stdin=asyncio.subprocess.DEVNULL,
             )
             try:
@@ -142,7 +149,7 @@ async def run_demo(
                 say.summary(cell, port)
                 if keep_running:
                     say(
-                        f"Cell and daemon keep running (http://127.0.0.1:{port}/);"
+                        f"Cell and daemon keep running (http://127.0.0.1:{port}/#token={token});"
                         " Ctrl-C stops both."
                     )
                     await asyncio.Event().wait()
@@ -220,6 +227,16 @@ async def _stop(process: asyncio.subprocess.Process) -> None:
         except TimeoutError:
             process.kill()
             await process.wait()
+
+
+def _edit_token(path: Path) -> str:
+    """A new token for this run's edits, in a file only this user reads (the daemon's
+    --edit-token-file): the demo prints the page's link with it."""
+    token = secrets.token_urlsafe(32)
+    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(descriptor, "w", encoding="utf-8") as out:
+        out.write(token + "\n")
+    return token
 
 
 def _page_port() -> int:
