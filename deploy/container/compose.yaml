@@ -69,6 +69,10 @@ services:
     # Active/standby (docs/operations.md, "High availability"): set WIRED_HA_ETCD to the etcd
     # members' client URLs; empty, the daemon runs alone and needs no etcd.
     environment:
+      # The names the page and API answer to (another Host is refused: DNS rebinding). The
+      # browser on this machine says 127.0.0.1 or localhost (published port), Prometheus
+      # says daemon; the connection reaches the container's own address, not those.
+      WIRED_ALLOWED_HOSTS: ${WIRED_ALLOWED_HOSTS:-127.0.0.1,localhost,daemon}
       WIRED_HA_ETCD: ${WIRED_HA_ETCD:-}
       WIRED_HA_ID: ${WIRED_HA_ID:-}
       WIRED_HA_LEASE: ${WIRED_HA_LEASE:-5s}

@@ -59,6 +59,13 @@ spec:
             # What a down server had when last seen outlives a restart of the Pod.
             - --state-dir
             - /var/lib/wired
+          env:
+            # The names the page and API answer to beyond the Pod's IP (which the kubelet's
+            # probes and Prometheus use): the Service's, and localhost for kubectl
+            # port-forward. Another Host is refused (DNS rebinding); an Ingress's name goes
+            # here too (docs/operations.md, "Allowed hosts").
+            - name: WIRED_ALLOWED_HOSTS
+              value: "wired,wired.wired.svc,wired.wired.svc.cluster.local,localhost"
           ports:
             - name: metrics
               containerPort: 9464
