@@ -11,12 +11,15 @@ from pathlib import Path
 import pytest
 from prometheus_client import CollectorRegistry
 
-from tests.unit.fake_cell import FakeWorld, lab
+from tests.unit.fake_cell import FakeInformer, FakeWorld, lab
+from wired.controller.cache import CellCache
 from wired.controller.daemon import Daemon, DaemonSettings
-from wired.controller.retries import RetryBook
-from wired.controller.reconciler import Reconciler
+from wired.controller.publisher import StatusPublisher
 from wired.controller.report import Reporter
+from wired.controller.retries import RetryBook
 from wired.controller.status import StatusBook
+from wired.controller.workers import Controller
+from wired.controller.workqueue import WorkQueue
 from wired.observability.events import EventLog
 from wired.observability.logging import get_logger
 from wired.observability.metrics import Metrics
@@ -31,19 +34,6 @@ def spec(wires: list[tuple[str, str]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-class Edges(FakeWorld):
-    """The fake cell as the daemon's edges."""
-
-    def next_attempt(self) -> float | None:
-        return None
-
-    def invalidate(self) -> None:
-        pass
-
-    async def close(self) -> None:
-        pass
-
-
 class Quiet:
     def notify(self, *states: str) -> None:
         pass
@@ -52,19 +42,28 @@ class Quiet:
         return None
 
 
-def daemon_on(path: Path, world: Edges) -> Daemon:
-    """A daemon on ``path`` that polls the file only once a minute."""
+def daemon_on(path: Path, world: FakeWorld) -> Daemon:
+    """A keyed daemon on ``path`` that polls the file only once a minute."""
     registry = CollectorRegistry()
     status = StatusBook(name="watched")
     reporter = Reporter(
         metrics=Metrics(registry=registry), events=EventLog(log=get_logger("t")), status=status
     )
-    queue = RetryBook(clock=time.monotonic, rng=random.Random(1))
-    reconciler = Reconciler(observer=world, effector=world, queue=queue)
+    informer = FakeInformer(world)
+    cache = CellCache()
+    controller = informer.controller = Controller(
+        cache=cache,
+        effector=informer,
+        retries=RetryBook(clock=time.monotonic, rng=random.Random(1)),
+        queue=WorkQueue(clock=time.monotonic),
+    )
+    publisher = StatusPublisher(cache=cache, controller=controller, on_view=lambda view: None)
+    controller.on_change = publisher.poke
     return Daemon(
         settings=DaemonSettings(spec_path=path, spec_poll_interval=60.0),
-        edges=world,
-        reconciler=reconciler,
+        informer=informer,
+        controller=controller,
+        publisher=publisher,
         reporter=reporter,
         notifier=Quiet(),
     )
@@ -77,9 +76,9 @@ async def wait_for(condition: object, within: float) -> None:
         await asyncio.sleep(0.01)
 
 
-async def run_edit(path: Path, edit: object) -> Edges:
+async def run_edit(path: Path, edit: object) -> FakeWorld:
     base = lab()
-    world = Edges(base.servers)
+    world = FakeWorld(base.servers)
     daemon = daemon_on(path, world)
     task = asyncio.create_task(daemon.run())
     try:

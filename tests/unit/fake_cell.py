@@ -6,13 +6,18 @@
 
 from __future__ import annotations
 
+import asyncio
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from wired.contract import Dialect
 from wired.model.cell import Actor, Capability, Cell, ListedWire, Server, Summary, WiringEndpoint
 from wired.model.desired import Desired, DesiredWire, Ref
 from wired.model.plan import Action, Op
 from wired.opcua.actuator import Outcome
+
+if TYPE_CHECKING:
+    from wired.controller.workers import Controller
 
 SYNC = "urn:test:sync"
 
@@ -186,3 +191,44 @@ def desired_of(world: FakeWorld, *pairs: tuple[str, str], prune: bool = True) ->
         wires=tuple(DesiredWire(Ref.parse(c), Ref.parse(p)) for c, p in pairs),
         prune=prune,
     )
+
+
+class FakeInformer:
+    """The fake world as the keyed controller's informer and effector: every server is
+    reported at start and at each resync; after a call, its server is reported again."""
+
+    def __init__(self, world: FakeWorld) -> None:
+        self.world = world
+        self.controller: Controller | None = None
+        self._wake = asyncio.Event()
+        self._stop = asyncio.Event()
+
+    async def report(self, desired: Desired, *names: str) -> None:
+        """Tell the controller what the named servers (all when none) hold now."""
+        assert self.controller is not None
+        cell = await self.world.observe(desired)
+        for name, server in zip(desired.endpoints, cell.servers, strict=True):
+            if not names or name in names:
+                self.controller.server_changed(name, server)
+
+    async def execute(self, action: Action) -> Outcome:
+        outcome = await self.world.execute(action)
+        assert self.controller is not None
+        assert self.controller.cache.desired is not None
+        await self.report(self.controller.cache.desired, action.target.server)
+        return outcome
+
+    def invalidate(self) -> None:
+        self._wake.set()
+
+    async def run(self) -> None:
+        self._wake.set()
+        while not self._stop.is_set():
+            await self._wake.wait()
+            self._wake.clear()
+            if self.controller is not None and self.controller.cache.desired is not None:
+                await self.report(self.controller.cache.desired)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._wake.set()

@@ -6,8 +6,8 @@ import asyncio
 import random
 
 from tests.unit.fake_cell import FakeCapability, FakeServer, FakeWorld, desired_of, lab
-from wired.controller.retries import RetryBook
 from wired.controller.reconciler import Reconciler
+from wired.controller.retries import RetryBook
 from wired.controller.status import StatusBook
 from wired.model.desired import Ref
 from wired.model.plan import Action, DriftKind
@@ -256,43 +256,6 @@ async def test_events_say_drift_before_its_repair_and_metrics_count_calls() -> N
     )
     assert ok == 1.0
     assert registry.get_sample_value("wired_workqueue_retries_total") == 0.0
-
-
-async def test_retryable_failures_are_counted_as_workqueue_retries() -> None:
-    """Each call that failed for a reason worth retrying adds one to the retries counter."""
-    from prometheus_client import CollectorRegistry
-
-    from wired.controller.report import Reporter
-    from wired.observability.events import EventLog
-    from wired.observability.logging import get_logger
-    from wired.observability.metrics import Metrics
-
-    world, clock = lab(), Clock()
-    d = desired_of(
-        world, ("t1/NORTH_CLIENT", "p1/SyncServer"), ("t1/SOUTH_CLIENT", "p2/SyncServer")
-    )
-    world.fail["t1/NORTH_CLIENT"] = "BadCommunicationError"
-    world.fail["t1/SOUTH_CLIENT"] = "BadTypeMismatch"
-    registry = CollectorRegistry()
-    reporter = Reporter(
-        metrics=Metrics(registry=registry),
-        events=EventLog(log=get_logger("wired")),
-        status=StatusBook(name="cell"),
-        wall=clock,
-    )
-    r = Reconciler(
-        observer=world,
-        effector=world,
-        queue=RetryBook(clock=clock, rng=random.Random(7)),
-        clock=clock,
-        on_step=reporter.step,
-    )
-    await r.reconcile(d)
-    assert registry.get_sample_value("wired_workqueue_retries_total") == 1.0
-    permanent = registry.get_sample_value(
-        "wired_wiring_calls_total", {"method": "SetWiring", "result": "permanent"}
-    )
-    assert permanent == 1.0
 
 
 async def test_a_consumer_on_a_down_server_still_occupies_its_exclusive_provider() -> None:

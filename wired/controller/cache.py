@@ -167,4 +167,9 @@ def _refs(name: str, server: Server | None) -> frozenset[Ref]:
     """The capabilities a server's scan shows (none when it is down or unknown)."""
     if server is None or not server.reachable:
         return frozenset()
-    return frozenset(Ref(name, c.id) for a in server.all_actors() for c in a.capabilities)
+    return frozenset(
+        Ref(name, c.id)
+        for a in server.all_actors()
+        for c in a.capabilities
+        if a.wiring is None or c.id != a.wiring.capability_id  # the Wiring one is never wired
+    )

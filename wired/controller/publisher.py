@@ -26,6 +26,9 @@ QUIET = 0.1
 """Seconds without a change before the view is made (a burst of changes makes one view)."""
 LONGEST_WAIT = 1.0
 """Seconds at most between a change and its view, however busy the cell is."""
+FIRST_VIEW_WITHIN = 2.0
+"""Seconds the first view waits for every server of the spec to be seen once; a server
+still connecting then (a black hole, a stalled box) counts as down until it answers."""
 SPACING = 4.0
 """A view is made at most once per this many times the last view's own cost."""
 
@@ -70,6 +73,7 @@ class StatusPublisher:
         self._stop = asyncio.Event()
         self._cost = 0.0
         self._saved_version = -1
+        self._started = clock()
 
     def poke(self) -> None:
         """Something changed: a view is due."""
@@ -90,8 +94,11 @@ class StatusPublisher:
             if self._stop.is_set():
                 return
             self._changed.clear()
-            if self.cache.desired is None or not self.cache.known():
-                continue  # no view before every server of the spec has been seen once
+            if self.cache.desired is None:
+                continue
+            if not self.cache.known() and self.clock() < self._started + FIRST_VIEW_WITHIN:
+                self._changed.set()  # look again soon: the first view waits for the rest
+                continue
             began = self.clock()
             self.publish()
             await self._save()
