@@ -45,6 +45,18 @@ async def request(
     return await asyncio.to_thread(send)
 
 
+async def offered(daemon: Daemon, required: str, provider: str, *, within: float = 20) -> None:
+    """Wait until the daemon offers ``provider`` for ``required`` (its pass has seen it)."""
+    async with asyncio.timeout(within):
+        while True:
+            status, body = await request(daemon, "GET", f"/api/candidates?required={required}")
+            if status == 200 and provider in {
+                c["provider"] for c in json.loads(body)["candidates"]
+            }:
+                return
+            await asyncio.sleep(0.1)
+
+
 async def test_allow_edit_on_loopback_prints_a_link_whose_token_alone_edits(
     cell: Cell, tmp_path: Path
 ) -> None:
@@ -60,6 +72,7 @@ async def test_allow_edit_on_loopback_prints_a_link_whose_token_alone_edits(
         _, body = await request(daemon, "GET", "/api/cell")
         assert token not in body
         digest = json.loads(body)["spec"]["digest"]
+        await offered(daemon, SOUTH, "plotter2/SyncServer")
         pick = {"required": SOUTH, "provider": "plotter2/SyncServer", "digest": digest}
         before = spec.read_text()
 
