@@ -109,6 +109,9 @@ class Server(_Strict):
     security: Security = Field(default_factory=Security)
     credentials: Credentials | None = None
     timeout: Duration = "5s"
+    group: ServerName | None = None
+    """The part of the line it belongs to (a cell, a station): the page draws a group as one
+    box that collapses, and lays it out together. Nothing else reads it."""
 
 
 class Wire(_Strict):
