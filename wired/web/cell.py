@@ -23,6 +23,8 @@ from typing import Any
 
 from wired.controller.reconciler import PassReport
 from wired.model.actual import Actual
+from wired.model.addressing import normalise_endpoint
+from wired.model.cell import Actor, Cell
 from wired.model.desired import Desired, Ref
 from wired.observability.console import sentence_of
 from wired.spec import LoadedSpec
@@ -161,14 +163,18 @@ def cell_document(source: CellSource, *, edit: Mapping[str, object]) -> dict[str
                 )
         by_server.setdefault(ref.server, []).append(entry)
     names = list(desired.endpoints) if desired is not None else sorted(servers_status)
+    spec_servers = loaded.spec.servers if loaded is not None else {}
+    actors = _actors(report.cell, desired) if report is not None and desired is not None else {}
     servers = [
         {
             "name": name,
+            "group": spec_servers[name].group if name in spec_servers else None,
             "endpoint": servers_status.get(name, {}).get("endpoint", ""),
             "up": bool(servers_status.get(name, {}).get("up", False)),
             "suspended": name in suspended,
             "remembered": name in actual.remembered,
             "capabilities": by_server.get(name, []),
+            "actors": actors.get(name, []),
         }
         for name in names
     ]
@@ -210,3 +216,23 @@ def cell_document(source: CellSource, *, edit: Mapping[str, object]) -> dict[str
 def _name(actual: Actual, remote: Any) -> str:
     ref: Ref | None = actual.resolve(remote)
     return str(ref) if ref else f"{remote.capability_id} at {remote.endpoint}"
+
+
+def _actors(cell: Cell, desired: Desired) -> dict[str, list[dict[str, Any]]]:
+    """Each server's actors as discovery nests them, parents first: (id, name, parent)."""
+    found: dict[str, list[dict[str, Any]]] = {}
+    for server in cell.servers:
+        name = desired.server_of(normalise_endpoint(server.endpoint))
+        if name is None:
+            continue
+        rows: list[dict[str, Any]] = []
+
+        def walk(actor: Actor, parent: str | None, rows: list[dict[str, Any]] = rows) -> None:
+            rows.append({"id": actor.node_id, "name": actor.display_name, "parent": parent})
+            for child in actor.children:
+                walk(child, actor.node_id)
+
+        for root in server.actors:
+            walk(root, None)
+        found[name] = rows
+    return found

@@ -39,9 +39,15 @@ class RecentEvents:
 
     def record(self, level: str, event: str, fields: dict[str, Any]) -> None:
         """Keep one event line (values the page cannot show as JSON become text)."""
-        item: dict[str, object] = {"time": _iso(self._clock()), "level": level, "event": event}
+        # ``seq`` names the event across documents: a stream's delta sends the new ones only.
+        item: dict[str, object] = {
+            "seq": self.version + 1,
+            "time": _iso(self._clock()),
+            "level": level,
+            "event": event,
+        }
         for name, value in fields.items():
-            if name == "reconcile_id":
+            if name in ("reconcile_id", "seq"):
                 continue
             ok = isinstance(value, str | int | float | bool) or value is None
             item[name] = value if ok else str(value)

@@ -3,9 +3,11 @@
 ``page_routes`` returns them for ``ControlServer(routes=...)``. Reads compute from what the
 daemon holds; the only write is ``POST /api/edit``, guarded by ``EditPolicy`` (see
 ``wired.web.auth``) and made by ``wired.web.edit``. The live stream (``/api/stream``,
-Server-Sent Events) sends the cell document whenever it changes, checked every
-``STREAM_TICK`` seconds, one JSON computation per tick however many pages are open; the
-browser's EventSource reconnects by itself after ``retry`` milliseconds. At most
+Server-Sent Events) sends the cell document once, then a delta at each change (see
+``wired.web.delta``), checked every ``STREAM_TICK`` seconds, one computation per tick however
+many pages are open; the browser's EventSource reconnects by itself after ``retry``
+milliseconds, naming the last number it got (``Last-Event-ID``): it gets the delta it missed
+if that is the latest, else the whole document. At most
 ``MAX_STREAMS`` streams are open at once (each holds a connection and a task): one more is
 429, so that a page opened in a loop cannot exhaust the daemon. Other sites' pages are
 refused before any of these routes run (``wired.observability.guard``).
@@ -14,7 +16,7 @@ refused before any of these routes run (``wired.observability.guard``).
 from __future__ import annotations
 
 import asyncio
-import json
+import secrets
 import time
 from collections.abc import Callable
 from importlib import resources
@@ -28,6 +30,7 @@ from wired.model.desired import Ref
 from wired.observability.http import STOPPING, Route, json_response, text
 from wired.web.auth import EditPolicy
 from wired.web.cell import CellSource, cell_document, short_type
+from wired.web.delta import Sequence, Step
 from wired.web.edit import EditRefused, change, write_atomically
 
 STREAM_TICK = 0.2
@@ -40,7 +43,10 @@ MAX_STREAMS = 32
 STREAM_RETRY_AFTER_SECONDS = 5
 ASSETS = {
     "page.js": "text/javascript",
+    "layout.js": "text/javascript",
     "page.css": "text/css",
+    "elk.bundled.js": "text/javascript",  # elkjs, vendored: see assets/ELK.md
+    "ELK-LICENSE.md": "text/markdown",
 }
 NAME_LIMIT = 64
 
@@ -56,6 +62,14 @@ def _ref(value: object, field: str) -> Ref:
         raise web.HTTPBadRequest(text=f"{field} must be SERVER/CapabilityId\n")
     server, capability = value.split("/")
     return Ref(server, capability)
+
+
+def _seq_of(header: str | None, *, epoch: str) -> int | None:
+    """The version a reconnecting page holds (its ``Last-Event-ID``), if of this process."""
+    held_epoch, _, seq = (header or "").partition(".")
+    if held_epoch != epoch or not seq.isdigit():
+        return None
+    return int(seq)
 
 
 def _gone(request: web.Request) -> bool:
@@ -84,20 +98,23 @@ class Page:
         self.streams = 0
         """Streams open now."""
         self._lock = asyncio.Lock()
-        self._cached: tuple[float, str] = (float("-inf"), "")
+        self._sequence = Sequence(self.document)
+        self._computed_at = float("-inf")
+        self._epoch = secrets.token_hex(4)
+        """Names this process in event ids: a page that held another daemon's numbers resyncs."""
 
     def document(self) -> dict[str, Any]:
         """The cell document now."""
         return cell_document(self.source, edit=self.policy.describe())
 
-    def _snapshot(self) -> str:
-        """The document as compact JSON, computed at most once per tick."""
+    def _step(self) -> Step:
+        """The numbered document, computed at most once per tick."""
         now = time.monotonic()
-        at, body = self._cached
-        if now - at >= STREAM_TICK:
-            body = json.dumps(self.document(), separators=(",", ":"), default=str)
-            self._cached = (now, body)
-        return body
+        last = self._sequence.last
+        if last is None or now - self._computed_at >= STREAM_TICK:
+            last = self._sequence.advance()
+            self._computed_at = now
+        return last
 
     async def index(self, request: web.Request) -> web.Response:
         """The page."""
@@ -116,8 +133,8 @@ class Page:
         )
 
     async def cell(self, request: web.Request) -> web.Response:
-        """The cell as the daemon holds it."""
-        return json_response(self.document())
+        """The cell as the daemon holds it, with the number of its version (``seq``)."""
+        return web.Response(text=self._step().body, content_type="application/json")
 
     async def stream(self, request: web.Request) -> web.StreamResponse:
         """The cell document each time it changes, as Server-Sent Events."""
@@ -145,14 +162,21 @@ class Page:
         await response.prepare(request)
         await response.write(f"retry: {RETRY_MILLISECONDS}\n\n".encode())
         stopping = request.app[STOPPING]
-        last, quiet_since = "", time.monotonic()
+        held = _seq_of(request.headers.get("Last-Event-ID"), epoch=self._epoch)
+        quiet_since = time.monotonic()
         # A closed tab ends its stream within a tick (not at the next write): it frees its
         # place under MAX_STREAMS.
         while not stopping.is_set() and not _gone(request):
-            body = self._snapshot()
-            if body != last:
-                await response.write(f"event: cell\ndata: {body}\n\n".encode())
-                last, quiet_since = body, time.monotonic()
+            step = self._step()
+            if step.seq != held:
+                # The delta if the page holds the version before, else the whole document.
+                if step.delta is not None and held == step.seq - 1:
+                    kind, data = "delta", step.delta
+                else:
+                    kind, data = "cell", step.body
+                event = f"id: {self._epoch}.{step.seq}\nevent: {kind}\ndata: {data}\n\n"
+                await response.write(event.encode())
+                held, quiet_since = step.seq, time.monotonic()
             elif time.monotonic() - quiet_since > KEEPALIVE_SECONDS:
                 await response.write(b": keep-alive\n\n")
                 quiet_since = time.monotonic()
@@ -297,7 +321,12 @@ def page_routes(
         Route("GET", "/", page.index, "the operator's page: the cell, live"),
         Route("GET", "/assets/{name}", page.asset, "the page's scripts and styles"),
         Route("GET", "/api/cell", page.cell, "the cell as the daemon holds it (the page's data)"),
-        Route("GET", "/api/stream", page.stream, "Server-Sent Events: the cell on each change"),
+        Route(
+            "GET",
+            "/api/stream",
+            page.stream,
+            "Server-Sent Events: the cell, then a numbered delta on each change",
+        ),
         Route(
             "GET",
             "/api/candidates",

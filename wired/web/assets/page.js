@@ -1,12 +1,23 @@
-// The operator's page: draws /api/cell as SVG and redraws on each Server-Sent Event.
-// Plain JavaScript, no library, no network beyond the daemon: plant networks are offline.
+// The operator's page: draws /api/cell as SVG, laid out by layout.js (ELK), and follows the
+// cell on /api/stream: the whole document once, then numbered deltas. A delta that only
+// changes states recolours what is drawn (the layout does not move); one that changes what
+// is drawn (machines, capabilities, wires) lays the cell out again. A delta whose base is
+// not the version held means one was missed: the page reconnects and gets the whole.
+// Plain JavaScript, no network beyond the daemon: plant networks are offline.
 "use strict";
 (function () {
   const NS = "http://www.w3.org/2000/svg";
-  const W = 230, HEAD = 24, ROW = 19, GAP_X = 70, GAP_Y = 36, PAD = 12;
+  const W = 240, HEAD = 24, ROW = 19, PAD = 16, INDENT = 10;
+  const GROUP_W = 240, GROUP_H = 64;
   const TOKEN_KEY = "wired.editToken";
-  let cell = null, query = "", picked = null, preview = null;
+  const EVENT_LIMIT = 100;
+  const CALL_EVENTS = new Set(["wire.applied", "wire.failed"]);
   const $ = (id) => document.getElementById(id);
+  const graph = $("graph");
+  let cell = null, seq = 0, picked = null, preview = null, query = "";
+  let shapeKey = "", layoutRun = 0, drawing = null, view = null, resyncs = 0, stream = null;
+  const collapsedGroups = new Set(), collapsedActors = new Set();
+  let els = { caps: new Map(), wires: new Map(), machines: new Map(), groups: new Map() };
 
   // The edit token of the link wired run printed (#token=...): kept for this tab only, and
   // taken out of the address bar (and so out of bookmarks and screen shares). The fragment
@@ -25,101 +36,460 @@
     if (text !== undefined) node.textContent = text;
     return node;
   }
-  function li(parent, html, cls) {
+  function li(parent, text, cls) {
     const item = document.createElement("li");
-    item.textContent = html;
+    item.textContent = text;
     if (cls) item.className = cls;
     parent.appendChild(item);
     return item;
   }
-  function short(actor) { return actor.split(/[;=]/).pop(); }
+  const wireKey = (w) => `${w.required} ${w.provider}`;
+  const serverOf = (ref) => ref.split("/")[0];
 
-  function visible(server) {
-    if (!query) return true;
-    if (server.name.toLowerCase().includes(query)) return true;
-    return server.capabilities.some((c) => c.id.toLowerCase().includes(query) || c.typeName.toLowerCase().includes(query));
-  }
+  // ------------------------------------------------------------------ rows of a machine
 
+  // The machine's rows: its actors nested as discovery found them (a collapsed actor shows
+  // one row), each actor's required then provided capabilities. `anchor` maps each
+  // capability to the row its wires attach to (its own, or its collapsed actor's).
   function rowsOf(server) {
-    const rows = [];
-    const actors = [...new Set(server.capabilities.map((c) => c.actor))];
-    for (const actor of actors) {
-      if (actors.length > 1 && actor) rows.push({ actor });
-      const caps = server.capabilities.filter((c) => c.actor === actor);
-      caps.filter((c) => !c.provided).forEach((c) => rows.push({ cap: c }));
-      caps.filter((c) => c.provided).forEach((c) => rows.push({ cap: c }));
+    const rows = [], anchor = {};
+    const known = new Map((server.actors || []).map((a) => [a.id, a]));
+    const children = new Map();
+    for (const a of server.actors || []) {
+      const key = a.parent && known.has(a.parent) ? a.parent : "";
+      if (!children.has(key)) children.set(key, []);
+      children.get(key).push(a);
+    }
+    const capsOf = new Map();
+    for (const c of server.capabilities) {
+      const key = known.has(c.actor) ? c.actor : `?${c.actor}`;
+      if (!capsOf.has(key)) capsOf.set(key, []);
+      capsOf.get(key).push(c);
+    }
+    const nested = (server.actors || []).length > 1;
+    function caps(list, depth, hiddenAt) {
+      const ordered = [...list.filter((c) => !c.provided), ...list.filter((c) => c.provided)];
+      for (const c of ordered) {
+        if (hiddenAt !== null) { anchor[c.ref] = hiddenAt; continue; }
+        anchor[c.ref] = rows.length;
+        rows.push({ cap: c, depth });
+      }
+    }
+    function actor(a, depth, hiddenAt) {
+      const key = `${server.name} ${a.id}`;
+      let inner = hiddenAt;
+      if (nested && hiddenAt === null) {
+        const below = countCaps(a);
+        rows.push({ actor: a, depth, key, collapsed: collapsedActors.has(key), count: below });
+        if (collapsedActors.has(key)) inner = rows.length - 1;
+      }
+      const d = nested ? depth + 1 : depth;
+      caps(capsOf.get(a.id) || [], d, inner);
+      for (const child of children.get(a.id) || []) actor(child, d, inner);
+    }
+    function countCaps(a) {
+      return (capsOf.get(a.id) || []).length + (children.get(a.id) || []).reduce((n, c) => n + countCaps(c), 0);
+    }
+    for (const root of children.get("") || []) actor(root, 0, null);
+    // Capabilities of actors discovery did not describe (a server remembered while down).
+    for (const [key, list] of capsOf) {
+      if (!key.startsWith("?")) continue;
+      const actorId = key.slice(1);
+      if (capsOf.size > 1 && actorId) rows.push({ actor: { id: actorId, name: actorId.split(/[;=]/).pop() }, depth: 0, key: "" });
+      caps(list, 0, null);
     }
     if (!rows.length) rows.push({ note: server.up ? "no capabilities" : "not seen: down" });
-    return rows;
+    return { rows, anchor, height: HEAD + rows.length * ROW + 6 };
+  }
+  const rowY = (r) => HEAD + 3 + r * ROW + 9;
+
+  // ------------------------------------------------------------------ the layout model
+
+  function groupOf(server) { return server.group || null; }
+
+  // What is drawn, as units (machines, collapsed groups) and edges (wires, several between
+  // the same ends of a collapsed group counted in one) for layout.js.
+  function model() {
+    const units = [], edges = new Map(), rowsByServer = new Map(), unitOf = new Map();
+    const groupUnits = new Map();
+    cell.servers.forEach((s, order) => {
+      const g = groupOf(s);
+      if (g && collapsedGroups.has(g)) {
+        unitOf.set(s.name, `group:${g}`);
+        if (!groupUnits.has(g)) {
+          groupUnits.set(g, true);
+          units.push({ id: `group:${g}`, w: GROUP_W, h: GROUP_H, group: null, order });
+        }
+        return;
+      }
+      const rows = rowsOf(s);
+      rowsByServer.set(s.name, rows);
+      unitOf.set(s.name, s.name);
+      units.push({ id: s.name, w: W, h: rows.height, group: g, order });
+    });
+    function end(ref) {
+      const server = serverOf(ref);
+      const unit = unitOf.get(server);
+      if (!unit) return null;
+      const rows = rowsByServer.get(server);
+      if (!rows) return { unit, y: null };
+      const row = rows.anchor[ref];
+      return { unit, y: row === undefined ? HEAD / 2 : rowY(row) };
+    }
+    for (const w of cell.wires) {
+      const from = end(w.provider), to = end(w.required);
+      if (!from || !to) continue;
+      if (from.unit === to.unit && from.unit.startsWith("group:")) continue;
+      const hint = WiredLayout.compass(w.required.split("/")[1]);
+      const bundled = from.y === null || to.y === null;
+      const id = bundled ? `bundle ${from.unit} ${from.y} ${to.unit} ${to.y}` : `wire ${wireKey(w)}`;
+      if (!edges.has(id)) edges.set(id, { id, from, to, hint, reverse: hint === "EAST", wires: [] });
+      edges.get(id).wires.push(w);
+    }
+    return { units, edges: [...edges.values()], rowsByServer, unitOf };
   }
 
-  function drawGraph() {
-    const svg = $("graph");
-    svg.textContent = "";
-    const servers = cell.servers.filter(visible);
-    const width = Math.max($("graph-scroll").clientWidth - 4, W + 2 * PAD);
-    const cols = Math.max(1, Math.floor((width - PAD) / (W + GAP_X)));
-    const anchors = {};
+  function shapeOf() {
+    return JSON.stringify([
+      cell.servers.map((s) => [s.name, s.group, s.capabilities.map((c) => c.ref), (s.actors || []).map((a) => [a.id, a.parent])]),
+      cell.wires.map(wireKey),
+      [...collapsedGroups].sort(), [...collapsedActors].sort(),
+    ]);
+  }
+
+  // ------------------------------------------------------------------ drawing
+
+  async function relayout() {
+    const run = ++layoutRun;
+    const began = performance.now();
+    const m = model();
+    const laid = await WiredLayout.compute({ units: m.units, edges: m.edges });
+    if (run !== layoutRun) return;  // a newer layout is under way
+    const laidAt = performance.now();
+    draw(m, laid);
+    const drawn = performance.now();
+    graph.dataset.layoutMs = String(Math.round(laidAt - began));
+    graph.dataset.drawMs = String(Math.round(drawn - laidAt));
+    graph.dataset.drawnAt = String(Math.round(drawn));
+    graph.dataset.drawn = String(Number(graph.dataset.drawn || 0) + 1);
+  }
+
+  function draw(m, laid) {
+    const width = laid.width + 2 * PAD, height = laid.height + 2 * PAD;
+    const firstDrawing = drawing === null;
+    drawing = { width, height, laid, m };
+    els = { caps: new Map(), wires: new Map(), machines: new Map(), groups: new Map() };
+    graph.textContent = "";
+    const scene = el("g", { id: "scene", transform: `translate(${PAD},${PAD})` });
+    graph.appendChild(el("rect", { class: "drawing", "data-testid": "drawing", x: 0, y: 0, width, height }));
+    graph.appendChild(scene);
+    const groupsLayer = el("g", { class: "groups" });
+    const machinesLayer = el("g", { class: "machines" });
     const wiresLayer = el("g", { class: "wires" });
-    const boxes = el("g", { class: "machines" });
-    let y = PAD, maxH = 0, col = 0;
-    servers.forEach((server, i) => {
-      if (col === cols) { col = 0; y += maxH + GAP_Y; maxH = 0; }
-      const x = PAD + col * (W + GAP_X);
-      col += 1;
-      const rows = rowsOf(server);
-      const h = HEAD + rows.length * ROW + 6;
-      maxH = Math.max(maxH, h);
-      const up = server.up ? "up" : "down";
-      const g = el("g", { class: `machine ${up}`, "data-server": server.name, "data-up": String(server.up), transform: `translate(${x},${y})` });
-      g.appendChild(el("rect", { class: "box", width: W, height: h, rx: 4 }));
-      g.appendChild(el("rect", { class: "head", width: W, height: HEAD, rx: 4 }));
-      g.appendChild(el("text", { class: "name", x: 8, y: 16 }, server.name));
-      const badge = server.suspended ? "suspended" : (server.up ? "● up" : "✕ down");
-      g.appendChild(el("text", { class: "badge", x: W - 8, y: 16, "text-anchor": "end", "data-testid": "server-state" }, badge));
-      const title = el("title", {}, `${server.name} ${server.endpoint} (${up}${server.remembered ? ", as last seen" : ""})`);
-      g.appendChild(title);
-      rows.forEach((row, r) => {
-        const ry = HEAD + 3 + r * ROW;
-        if (row.actor) { g.appendChild(el("text", { class: "actor", x: 8, y: ry + 13 }, `actor ${short(row.actor)}`)); return; }
-        if (row.note) { g.appendChild(el("text", { class: "actor", x: 8, y: ry + 13 }, row.note)); return; }
-        const c = row.cap;
-        const kind = c.provided ? "provided" : "required";
-        const cg = el("g", { class: `cap ${kind}`, "data-ref": c.ref, "data-kind": kind, "data-state": c.state || "" });
-        if (picked === c.ref) cg.classList.add("selected");
-        cg.appendChild(el("rect", { class: "row", x: 2, y: ry, width: W - 4, height: ROW - 1 }));
-        if (c.provided) {
-          cg.appendChild(el("circle", { class: "prov", cx: 14, cy: ry + 9, r: 7 }));
-          cg.appendChild(el("text", { class: "marker", x: 14, y: ry + 12, "text-anchor": "middle" }, "P"));
-        } else {
-          cg.appendChild(el("rect", { class: "req", x: 7, y: ry + 2, width: 14, height: 14 }));
-          cg.appendChild(el("text", { class: "marker", x: 14, y: ry + 12, "text-anchor": "middle" }, "R"));
-        }
-        cg.appendChild(el("text", { class: "id", x: 26, y: ry + 13 }, c.id));
-        const note = c.provided ? `${c.typeName}${c.maxWirings ? ` ${c.consumers}/${c.maxWirings}` : ""}` : (c.state === "ok" ? c.typeName : c.state === "drift" ? c.reason : c.state);
-        const label = note.length > 16 ? note.slice(0, 15) + "…" : note;
-        cg.appendChild(el("text", { class: `type ${c.state || ""}`, x: W - 8, y: ry + 13, "text-anchor": "end" }, label));
-        cg.appendChild(el("title", {}, `${c.ref} (${kind}, ${c.type})${c.message ? "\n" + c.message : ""}`));
-        if (!c.provided) cg.addEventListener("click", () => openPick(c.ref));
-        g.appendChild(cg);
-        anchors[c.ref] = { x: c.provided ? x : x + W, y: y + ry + 9, provided: c.provided };
-      });
-      boxes.appendChild(g);
-    });
-    for (const wire of cell.wires) {
-      const a = anchors[wire.required], b = anchors[wire.provider];
-      if (!a || !b) continue;
-      const dx = Math.max(50, Math.abs(b.x - a.x) / 3);
-      const d = `M${a.x},${a.y} C${a.x + dx},${a.y} ${b.x - dx},${b.y} ${b.x},${b.y}`;
-      const cls = `wire ${wire.state}${wire.missing ? " missing" : ""}`;
-      const path = el("path", { class: cls, d, "data-required": wire.required, "data-provider": wire.provider, "data-state": wire.state });
-      path.appendChild(el("title", {}, `${wire.required} → ${wire.provider}: ${wire.state}${wire.reason ? " (" + wire.reason + ")" : ""}${wire.missing ? ", the spec's wire, not in the cell" : ""}`));
-      wiresLayer.appendChild(path);
+    scene.append(groupsLayer, machinesLayer, wiresLayer);
+    for (const [name, r] of Object.entries(laid.groups)) groupsLayer.appendChild(groupBox(name, r, false));
+    for (const u of m.units) {
+      const r = laid.units[u.id];
+      if (u.id.startsWith("group:")) { machinesLayer.appendChild(groupBox(u.id.slice(6), r, true)); continue; }
+      const server = cell.servers.find((s) => s.name === u.id);
+      machinesLayer.appendChild(machine(server, m.rowsByServer.get(u.id), r));
     }
-    svg.appendChild(boxes);
-    svg.appendChild(wiresLayer);
-    svg.setAttribute("width", Math.max(width, PAD + cols * (W + GAP_X)));
-    svg.setAttribute("height", y + maxH + PAD);
+    for (const e of m.edges) {
+      const points = laid.edges[e.id];
+      if (!points || !points.length) continue;
+      const d = "M" + points.map(([x, y]) => `${x},${y}`).join(" L");
+      if (e.id.startsWith("wire ")) {
+        const w = e.wires[0];
+        const path = el("path", { d, "data-required": w.required, "data-provider": w.provider });
+        path.appendChild(el("title"));
+        wiresLayer.appendChild(path);
+        els.wires.set(wireKey(w), path);
+      } else {
+        const g = el("g", { class: "bundle", "data-count": String(e.wires.length) });
+        g.appendChild(el("path", { d, class: "bundle" }));
+        const [mx, my] = points[Math.floor(points.length / 2)];
+        g.appendChild(el("text", { x: mx + 4, y: my - 4, class: "count" }, `${e.wires.length} wire${e.wires.length === 1 ? "" : "s"}`));
+        g.appendChild(el("title", {}, e.wires.map((w) => `${w.required} → ${w.provider}: ${w.state}`).join("\n")));
+        wiresLayer.appendChild(g);
+      }
+    }
+    graph.dataset.width = String(width);
+    graph.dataset.height = String(height);
+    updateStates();
+    if (firstDrawing || !view) fit(); else setView(view);
+    highlight(false);
+  }
+
+  function groupBox(name, r, collapsed) {
+    const members = cell.servers.filter((s) => s.group === name);
+    const g = el("g", { class: `group${collapsed ? " collapsed" : ""}`, "data-group": name, transform: `translate(${r.x},${r.y})` });
+    g.appendChild(el("rect", { class: "gbox", width: r.w, height: r.h, rx: 6 }));
+    const head = el("g", { class: "ghead", tabindex: "0", role: "button", "aria-label": `${collapsed ? "expand" : "collapse"} group ${name}` });
+    head.appendChild(el("rect", { class: "ghead", width: r.w, height: 24, rx: 6 }));
+    head.appendChild(el("text", { class: "gname", x: 10, y: 16 }, `${collapsed ? "▸" : "▾"} ${name}`));
+    head.appendChild(el("text", { class: "gcount", x: r.w - 10, y: 16, "text-anchor": "end" }, `${members.length} machines`));
+    const toggle = () => { if (collapsedGroups.has(name)) collapsedGroups.delete(name); else collapsedGroups.add(name); rerender(); };
+    head.addEventListener("click", toggle);
+    head.addEventListener("keydown", (ev) => { if (ev.key === "Enter" || ev.key === " ") { ev.preventDefault(); toggle(); } });
+    g.appendChild(head);
+    if (collapsed) g.appendChild(el("text", { class: "gwires", x: 10, y: 46, "data-testid": "group-wires" }));
+    els.groups.set(name, g);
+    return g;
+  }
+
+  function machine(server, layout, r) {
+    const g = el("g", { class: "machine", "data-server": server.name, transform: `translate(${r.x},${r.y})` });
+    g.appendChild(el("rect", { class: "box", width: W, height: r.h, rx: 4 }));
+    g.appendChild(el("rect", { class: "head", width: W, height: HEAD, rx: 4 }));
+    g.appendChild(el("text", { class: "name", x: 8, y: 16 }, server.name));
+    g.appendChild(el("text", { class: "badge", x: W - 8, y: 16, "text-anchor": "end", "data-testid": "server-state" }));
+    g.appendChild(el("title"));
+    layout.rows.forEach((row, i) => {
+      const ry = HEAD + 3 + i * ROW;
+      const x0 = 8 + (row.depth || 0) * INDENT;
+      if (row.actor) {
+        const a = el("g", { class: "actor-row", "data-actor": row.actor.id });
+        a.appendChild(el("text", { class: "actor", x: x0, y: ry + 13 }, `${row.key ? (row.collapsed ? "▸ " : "▾ ") : ""}actor ${row.actor.name}${row.collapsed ? ` (${row.count})` : ""}`));
+        if (row.key) {
+          a.setAttribute("tabindex", "0");
+          a.setAttribute("role", "button");
+          const toggle = () => { if (collapsedActors.has(row.key)) collapsedActors.delete(row.key); else collapsedActors.add(row.key); rerender(); };
+          a.addEventListener("click", toggle);
+          a.addEventListener("keydown", (ev) => { if (ev.key === "Enter" || ev.key === " ") { ev.preventDefault(); toggle(); } });
+        }
+        g.appendChild(a);
+        return;
+      }
+      if (row.note) { g.appendChild(el("text", { class: "actor", x: x0, y: ry + 13 }, row.note)); return; }
+      const c = row.cap;
+      const kind = c.provided ? "provided" : "required";
+      const cg = el("g", { class: `cap ${kind}`, "data-ref": c.ref, "data-kind": kind });
+      cg.appendChild(el("rect", { class: "row", x: 2, y: ry, width: W - 4, height: ROW - 1 }));
+      const mx = x0 + 6;
+      if (c.provided) {
+        cg.appendChild(el("circle", { class: "prov", cx: mx, cy: ry + 9, r: 7 }));
+        cg.appendChild(el("text", { class: "marker", x: mx, y: ry + 12, "text-anchor": "middle" }, "P"));
+      } else {
+        cg.appendChild(el("rect", { class: "req", x: mx - 7, y: ry + 2, width: 14, height: 14 }));
+        cg.appendChild(el("text", { class: "marker", x: mx, y: ry + 12, "text-anchor": "middle" }, "R"));
+        cg.setAttribute("tabindex", "0");
+        cg.setAttribute("role", "button");
+        cg.addEventListener("click", () => openPick(c.ref));
+        cg.addEventListener("keydown", (ev) => { if (ev.key === "Enter") openPick(c.ref); });
+      }
+      cg.appendChild(el("text", { class: "id", x: mx + 12, y: ry + 13 }, c.id));
+      cg.appendChild(el("text", { class: "type", x: W - 8, y: ry + 13, "text-anchor": "end" }));
+      cg.appendChild(el("title"));
+      g.appendChild(cg);
+      els.caps.set(c.ref, cg);
+    });
+    els.machines.set(server.name, g);
+    return g;
+  }
+
+  // States, colours and words of what is drawn: all a delta that keeps the shape changes.
+  function updateStates() {
+    const wires = new Map(cell.wires.map((w) => [wireKey(w), w]));
+    const attention = new Set();
+    for (const w of cell.wires) {
+      if (w.state !== "ok") { attention.add(serverOf(w.required)); attention.add(serverOf(w.provider)); }
+    }
+    for (const s of cell.servers) {
+      if (!s.up) attention.add(s.name);
+      const g = els.machines.get(s.name);
+      if (!g) continue;
+      const up = s.up ? "up" : "down";
+      g.setAttribute("class", `machine ${up}${attention.has(s.name) ? " attention" : ""}`);
+      g.dataset.up = String(s.up);
+      g.querySelector("[data-testid='server-state']").textContent = s.suspended ? "suspended" : (s.up ? "● up" : "✕ down");
+      g.querySelector(":scope > title").textContent = `${s.name} ${s.endpoint} (${up}${s.remembered ? ", as last seen" : ""})${s.group ? `\ngroup ${s.group}` : ""}`;
+      for (const c of s.capabilities) {
+        const cg = els.caps.get(c.ref);
+        if (!cg) continue;
+        const kind = c.provided ? "provided" : "required";
+        cg.setAttribute("class", `cap ${kind}${picked === c.ref ? " selected" : ""}`);
+        cg.dataset.state = c.state || "";
+        const note = c.provided ? `${c.typeName}${c.maxWirings ? ` ${c.consumers}/${c.maxWirings}` : ""}` : (c.state === "ok" ? c.typeName : c.state === "drift" ? c.reason : c.state);
+        const type = cg.querySelector("text.type");
+        type.textContent = note.length > 16 ? note.slice(0, 15) + "…" : note;
+        type.setAttribute("class", `type ${c.state || ""}`);
+        cg.querySelector("title").textContent = `${c.ref} (${kind}, ${c.type})${c.message ? "\n" + c.message : ""}`;
+      }
+    }
+    for (const [key, path] of els.wires) {
+      const w = wires.get(key);
+      if (!w) continue;
+      path.setAttribute("class", `wire ${w.state}${w.missing ? " missing" : ""}`);
+      path.dataset.state = w.state;
+      path.querySelector("title").textContent = `${w.required} → ${w.provider}: ${w.state}${w.reason ? " (" + w.reason + ")" : ""}${w.missing ? ", the spec's wire, not in the cell" : ""}`;
+    }
+    for (const [name, g] of els.groups) {
+      const members = new Set(cell.servers.filter((s) => s.group === name).map((s) => s.name));
+      const inside = cell.wires.filter((w) => members.has(serverOf(w.required)) || members.has(serverOf(w.provider)));
+      const bad = inside.filter((w) => w.state !== "ok").length;
+      const down = cell.servers.filter((s) => members.has(s.name) && !s.up).length;
+      g.classList.toggle("attention", bad > 0 || down > 0);
+      const words = g.querySelector("[data-testid='group-wires']");
+      if (words) {
+        words.textContent = `${inside.length} wires${bad ? ` · ${bad} not ok` : " · all ok"}${down ? ` · ${down} down` : ""}`;
+        g.dataset.wires = String(inside.length);
+        g.dataset.notOk = String(bad);
+      }
+    }
+  }
+
+  // ------------------------------------------------------------------ zoom, pan, focus
+
+  function setView(v) {
+    const pane = graph.getBoundingClientRect();
+    const aspect = pane.width / Math.max(1, pane.height);
+    let { x, y, w, h } = v;
+    if (w / h > aspect) { const nh = w / aspect; y -= (nh - h) / 2; h = nh; } else { const nw = h * aspect; x -= (nw - w) / 2; w = nw; }
+    view = { x, y, w, h };
+    graph.setAttribute("viewBox", `${x} ${y} ${w} ${h}`);
+    graph.dataset.zoom = (pane.width / w).toFixed(3);
+  }
+  function fit() { if (drawing) setView({ x: 0, y: 0, w: drawing.width, h: drawing.height }); }
+  function zoom(factor, cx, cy) {
+    if (!view) return;
+    const w = Math.min(Math.max(view.w * factor, 80), Math.max(drawing.width, drawing.height) * 4);
+    const k = w / view.w;
+    const px = cx === undefined ? view.x + view.w / 2 : cx, py = cy === undefined ? view.y + view.h / 2 : cy;
+    setView({ x: px - (px - view.x) * k, y: py - (py - view.y) * k, w, h: view.h * k });
+  }
+  function toScene(ev) {
+    const pane = graph.getBoundingClientRect();
+    return [view.x + ((ev.clientX - pane.left) / pane.width) * view.w, view.y + ((ev.clientY - pane.top) / pane.height) * view.h];
+  }
+  graph.addEventListener("wheel", (ev) => { ev.preventDefault(); const [x, y] = toScene(ev); zoom(ev.deltaY > 0 ? 1.2 : 1 / 1.2, x, y); }, { passive: false });
+  let dragging = null;
+  graph.addEventListener("pointerdown", (ev) => {
+    if (ev.target.closest && ev.target.closest(".cap.required, .ghead, .actor-row")) return;
+    dragging = { x: ev.clientX, y: ev.clientY, view: { ...view } };
+    graph.setPointerCapture(ev.pointerId);
+  });
+  graph.addEventListener("pointermove", (ev) => {
+    if (!dragging) return;
+    const pane = graph.getBoundingClientRect();
+    const k = dragging.view.w / pane.width;
+    setView({ ...dragging.view, x: dragging.view.x - (ev.clientX - dragging.x) * k, y: dragging.view.y - (ev.clientY - dragging.y) * k });
+  });
+  graph.addEventListener("pointerup", () => { dragging = null; });
+
+  // The box of a machine (or of the collapsed group it is in) in the drawing's coordinates.
+  function boxOf(name) {
+    const laid = drawing.laid;
+    const unit = drawing.m.unitOf.get(name);
+    const r = unit && laid.units[unit];
+    return r ? { x: r.x + PAD, y: r.y + PAD, w: r.w, h: r.h } : null;
+  }
+  function focusOn(names) {
+    const boxes = names.map(boxOf).filter(Boolean);
+    if (!boxes.length) return;
+    const x0 = Math.min(...boxes.map((b) => b.x)), y0 = Math.min(...boxes.map((b) => b.y));
+    const x1 = Math.max(...boxes.map((b) => b.x + b.w)), y1 = Math.max(...boxes.map((b) => b.y + b.h));
+    const margin = 60, least = 700;
+    const w = Math.max(x1 - x0 + 2 * margin, least), h = Math.max(y1 - y0 + 2 * margin, least * 0.5);
+    setView({ x: (x0 + x1) / 2 - w / 2, y: (y0 + y1) / 2 - h / 2, w, h });
+    graph.dataset.focus = names.join(" ");
+  }
+  // A machine asked for by name (search, a drift, an event): its group opened if collapsed.
+  async function reveal(name) {
+    const server = cell.servers.find((s) => s.name === name);
+    if (server && server.group && collapsedGroups.has(server.group)) {
+      collapsedGroups.delete(server.group);
+      shapeKey = shapeOf();
+      await relayout();
+    }
+    focusOn([name]);
+  }
+
+  // ------------------------------------------------------------------ search, drift view
+
+  function matches(server) {
+    if (!query) return false;
+    if (server.name.toLowerCase().includes(query) || (server.group || "").toLowerCase().includes(query)) return true;
+    return server.capabilities.some((c) => c.id.toLowerCase().includes(query) || c.typeName.toLowerCase().includes(query));
+  }
+  // Matches highlighted, the rest dimmed (nothing hidden); `focus`: the view moves to them.
+  function highlight(focus) {
+    const found = cell.servers.filter(matches).map((s) => s.name);
+    graph.classList.toggle("searching", Boolean(query));
+    for (const [name, g] of els.machines) g.classList.toggle("match", found.includes(name));
+    for (const [name, g] of els.groups) g.classList.toggle("match", cell.servers.some((s) => s.group === name && found.includes(s.name)));
+    $("search-count").textContent = query ? `${found.length} found` : "";
+    if (focus && found.length) {
+      if (found.length === 1) reveal(found[0]); else focusOn(found);
+    }
+  }
+  function driftOnly() {
+    const on = $("drift-only").checked;
+    graph.classList.toggle("drift-only", on);
+    if (!on) { fit(); return; }
+    const names = [...els.machines.values()].filter((g) => g.classList.contains("attention")).map((g) => g.dataset.server);
+    if (names.length) focusOn(names);
+  }
+
+  // ------------------------------------------------------------------ the side panel
+
+  // The machines an event is about: the servers its fields name (a ref's server, or a name).
+  function machinesOf(e) {
+    const names = new Set();
+    for (const [k, v] of Object.entries(e)) {
+      if (typeof v !== "string" || k === "text" || k === "time") continue;
+      const head = v.split("/")[0];
+      if (servers.has(head)) names.add(head);
+    }
+    return names;
+  }
+  let servers = new Set();
+
+  function linked(parent, text, cls, name) {
+    const item = li(parent, text, cls);
+    if (name) {
+      item.classList.add("link");
+      item.tabIndex = 0;
+      item.dataset.server = name;
+      item.addEventListener("click", () => reveal(name));
+      item.addEventListener("keydown", (ev) => { if (ev.key === "Enter") reveal(name); });
+    }
+    return item;
+  }
+
+  // Repeats grouped: neighbours of the same event and kind become one line with a count.
+  function grouped(events) {
+    const groups = [];
+    for (const e of events) {
+      const key = `${e.event}|${e.kind || e.reason || ""}|${e.level}`;
+      const last = groups[groups.length - 1];
+      if (last && last.key === key) last.items.push(e); else groups.push({ key, items: [e] });
+    }
+    return groups;
+  }
+
+  function drawEvents() {
+    const filter = $("event-machine").value;
+    const list = $("events"); list.textContent = "";
+    const events = cell.events.filter((e) => !filter || machinesOf(e).has(filter));
+    for (const g of grouped(events).slice(0, 40)) {
+      const first = g.items[0];
+      const cls = first.level === "warning" ? "drift" : "";
+      const only = [...machinesOf(first)][0];
+      if (g.items.length === 1) { linked(list, `${first.time.slice(11, 19)} ${first.text}`, cls, only); continue; }
+      const item = li(list, "", `${cls} repeated`);
+      item.dataset.count = String(g.items.length);
+      const details = document.createElement("details");
+      const summary = document.createElement("summary");
+      const oldest = g.items[g.items.length - 1];
+      const kind = first.kind || first.reason || "";
+      summary.textContent = `${g.items.length} × ${first.event}${kind ? " " + kind : ""} · ${oldest.time.slice(11, 19)}–${first.time.slice(11, 19)}`;
+      details.appendChild(summary);
+      const inner = document.createElement("ul");
+      g.items.forEach((e) => linked(inner, `${e.time.slice(11, 19)} ${e.text}`, "", [...machinesOf(e)][0]));
+      details.appendChild(inner);
+      item.appendChild(details);
+    }
+    if (!events.length) li(list, filter ? `nothing about ${filter} among the recent events` : "none yet");
   }
 
   function drawSide() {
@@ -131,17 +501,23 @@
     drawLeadership(cell.leadership);
     const drift = $("drift"); drift.textContent = "";
     $("drift-count").textContent = `(${cell.drift.length})`;
-    cell.drift.forEach((d) => li(drift, `${d.ref}: ${d.kind}: ${d.message}`));
+    cell.drift.slice(0, 200).forEach((d) => linked(drift, `${d.ref}: ${d.kind}: ${d.message}`, "", serverOf(d.ref)));
     if (!cell.drift.length) li(drift, "none: the cell matches the spec", "ok");
     const plan = $("plan"); plan.textContent = "";
-    cell.plan.forEach((a) => li(plan, a));
+    cell.plan.slice(0, 200).forEach((a) => li(plan, a));
     if (!cell.plan.length) li(plan, "no calls planned");
     const calls = $("calls"); calls.textContent = "";
-    cell.calls.slice(0, 10).forEach((e) => li(calls, `${e.time.slice(11, 19)} ${e.text}`, e.event === "wire.failed" ? "drift" : "ok"));
-    const events = $("events"); events.textContent = "";
-    cell.events.slice(0, 40).forEach((e) => {
-      li(events, `${e.time.slice(11, 19)} ${e.text}`, e.level === "warning" ? "drift" : "");
-    });
+    cell.events.filter((e) => CALL_EVENTS.has(e.event)).slice(0, 10).forEach((e) => linked(calls, `${e.time.slice(11, 19)} ${e.text}`, e.event === "wire.failed" ? "drift" : "ok", [...machinesOf(e)][0]));
+    const select = $("event-machine");
+    const names = cell.servers.map((x) => x.name);
+    if (select.options.length !== names.length + 1) {
+      const chosen = select.value;
+      select.textContent = "";
+      select.appendChild(new Option("every machine", ""));
+      names.forEach((n) => select.appendChild(new Option(n, n)));
+      select.value = names.includes(chosen) ? chosen : "";
+    }
+    drawEvents();
   }
 
   // Active/standby (wired run --ha-etcd): who calls, and who watches. Hidden when alone.
@@ -163,14 +539,62 @@
     badge.title = `reason ${l.reason}; lease ${l.lease} s; etcd ${(l.endpoints || []).join(", ")}`;
   }
 
-  function render(next) { cell = next; drawGraph(); drawSide(); }
+  // ------------------------------------------------------------------ the document, its deltas
+
+  function rerender() {
+    const key = shapeOf();
+    if (key !== shapeKey || !drawing) { shapeKey = key; return relayout(); }
+    updateStates();
+    highlight(false);
+    return Promise.resolve();
+  }
+  function render() {
+    servers = new Set(cell.servers.map((s) => s.name));
+    graph.dataset.seq = String(seq);
+    drawSide();
+    return rerender();
+  }
+  function whole(doc) { cell = doc; seq = doc.seq || 0; render(); }
+
+  function applyDelta(d) {
+    const began = performance.now();
+    Object.assign(cell, d.set);
+    const changed = new Map(d.servers.map((s) => [s.name, s]));
+    cell.servers = cell.servers.map((s) => changed.get(s.name) || s);
+    const wires = new Map(cell.wires.map((w) => [wireKey(w), w]));
+    for (const key of d.wiresRemoved) wires.delete(key);
+    for (const w of d.wires) wires.set(wireKey(w), w);
+    cell.wires = [...wires.values()];
+    cell.events = [...d.events, ...cell.events].slice(0, EVENT_LIMIT);
+    seq = d.seq;
+    render().then(() => {
+      graph.dataset.updateMs = (performance.now() - began).toFixed(1);
+      graph.dataset.updates = String(Number(graph.dataset.updates || 0) + 1);
+    });
+  }
+
+  // One message of the stream. A delta for another version than the one held: one was
+  // missed (or the page was given a stale one); the whole document is asked for again.
+  function receive(kind, data) {
+    if (kind === "cell") { whole(data); return; }
+    if (!cell || data.base !== seq) { resync(); return; }
+    applyDelta(data);
+  }
+  function resync() {
+    resyncs += 1;
+    graph.dataset.resyncs = String(resyncs);
+    if (stream) stream.close();
+    connect();
+  }
+
+  // ------------------------------------------------------------------ wiring by pick
 
   async function openPick(ref) {
     picked = ref; preview = null;
     $("pick").hidden = false; $("pick-ref").textContent = ref;
     $("pick-diff").hidden = true; $("pick-actions").hidden = true; $("pick-result").textContent = "";
     const list = $("pick-list"); list.textContent = "";
-    drawGraph();
+    updateStates();
     const reply = await fetch(`/api/candidates?required=${encodeURIComponent(ref)}`);
     if (!reply.ok) { $("pick-info").textContent = await reply.text(); return; }
     const found = await reply.json();
@@ -220,15 +644,26 @@
 
   $("apply").addEventListener("click", apply);
   $("copy").addEventListener("click", () => { if (preview) navigator.clipboard.writeText(preview.yaml).catch(() => {}); });
-  $("pick-close").addEventListener("click", () => { $("pick").hidden = true; picked = null; drawGraph(); });
-  $("search").addEventListener("input", (e) => { query = e.target.value.trim().toLowerCase(); if (cell) drawGraph(); });
-  window.addEventListener("resize", () => { if (cell) drawGraph(); });
+  $("pick-close").addEventListener("click", () => { $("pick").hidden = true; picked = null; if (cell) updateStates(); });
+  $("search").addEventListener("input", (e) => { query = e.target.value.trim().toLowerCase(); if (drawing) highlight(true); });
+  $("search").addEventListener("keydown", (e) => { if (e.key === "Enter" && drawing) highlight(true); });
+  $("fit").addEventListener("click", fit);
+  $("zoom-in").addEventListener("click", () => zoom(1 / 1.4));
+  $("zoom-out").addEventListener("click", () => zoom(1.4));
+  $("drift-only").addEventListener("change", driftOnly);
+  $("collapse").addEventListener("click", () => { cell.servers.forEach((s) => s.group && collapsedGroups.add(s.group)); rerender().then(fit); });
+  $("expand").addEventListener("click", () => { collapsedGroups.clear(); rerender().then(fit); });
+  $("event-machine").addEventListener("change", () => { if (cell) drawEvents(); });
+  window.addEventListener("resize", () => { if (view) setView(view); });
 
   function connect() {
-    const stream = new EventSource("/api/stream");
-    stream.addEventListener("cell", (e) => render(JSON.parse(e.data)));
+    stream = new EventSource("/api/stream");
+    stream.addEventListener("cell", (e) => receive("cell", JSON.parse(e.data)));
+    stream.addEventListener("delta", (e) => receive("delta", JSON.parse(e.data)));
     stream.onopen = () => { $("live").textContent = "live"; $("live").className = "live on"; };
+    const mine = stream;
     stream.onerror = () => {
+      if (mine !== stream) return;
       $("live").className = "live off";
       if (stream.readyState !== EventSource.CLOSED) { $("live").textContent = "reconnecting…"; return; }
       // Refused (429: too many pages follow the cell): EventSource gives up; try again later.
@@ -236,7 +671,8 @@
       setTimeout(connect, 5000);
     };
   }
+  // For the browser tests: a message as the stream would deliver it (a gap, made on purpose).
+  window.wiredPage = { receive };
   keepToken();
-  fetch("/api/cell").then((r) => r.json()).then(render).catch(() => {});
   connect();
 })();
