@@ -17,6 +17,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from wired.web.recent import LIMIT
+
 KEYED = ("servers", "wires", "events", "calls")
 """The lists a delta sends by item; every other key of the document is sent whole if changed.
 ``calls`` is the page's own selection of ``events``: it recomputes it from them."""
@@ -73,8 +75,7 @@ def apply_delta(document: Mapping[str, Any], change: Mapping[str, Any]) -> dict[
     for wire in change["wires"]:
         wires[wire_key(wire)] = wire
     result["wires"] = list(wires.values())
-    limit = max(len(document["events"]), len(change["events"]))
-    result["events"] = (list(change["events"]) + list(document["events"]))[:limit]
+    result["events"] = (list(change["events"]) + list(document["events"]))[:LIMIT]
     return result
 
 
