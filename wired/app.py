@@ -38,6 +38,7 @@ from wired.ha.coordinator import Coordinator
 from wired.ha.elector import HaSettings, Leadership
 from wired.ha.holds import SharedRetryBook
 from wired.ha.memory import EtcdMemory
+from wired.ha.spec import SharedSpec
 from wired.model.actual import actual_from_cell
 from wired.model.addressing import normalise_endpoint
 from wired.model.advice import advise
@@ -451,12 +452,15 @@ async def run_daemon(options: RunOptions) -> int:
     # Alone, the retry book lives in this process; with others, in etcd as well.
     retries = RetryBook(clock=time.monotonic)
     coordinator = None
+    share: SharedSpec | None = None
     if options.ha is not None:
         retries = shared = SharedRetryBook(clock=time.monotonic)
         coordinator = Coordinator(
             settings=options.ha, spec=in_force.name, registry=registry, log=log
         )
         memory = EtcdMemory(elector=coordinator.elector, spec=in_force.name, log=log, queue=shared)
+        share = SharedSpec(elector=coordinator.elector, spec=in_force.name, log=log, events=events)
+        coordinator.share(share)
     cache = CellCache()
     controller = Controller(
         cache=cache,
@@ -467,6 +471,9 @@ async def run_daemon(options: RunOptions) -> int:
         gate=coordinator.gate if coordinator is not None else None,
         dry_run=options.dry_run,
         on_step=reporter.step,
+        on_plan=lambda reconcile_id, the_plan, component: reporter.planned(
+            reconcile_id, the_plan, within=component
+        ),
         on_key=lambda result: reporter.key_done(
             result=result.result, duration=result.duration, failed=result.result != "success"
         ),
@@ -499,6 +506,7 @@ async def run_daemon(options: RunOptions) -> int:
         notifier=Notifier.from_environment(),
         follow=lambda loaded: in_force.follow(loaded, informer),
         memory=memory,
+        share=share,
     )
     # The parts that answer each other, joined now that each exists.
     controller.on_change = publisher.poke

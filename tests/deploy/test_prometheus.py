@@ -32,6 +32,7 @@ ALERTS = {
     "WiredLastReconcileTooOld",
     "WiredEventLoopBlocked",
     "WiredNoLeader",
+    "WiredSpecOutOfSync",
 }
 
 

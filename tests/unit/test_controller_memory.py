@@ -17,8 +17,8 @@ from tests.unit.fake_cell import FakeCapability, FakeServer, FakeWorld, desired_
 from wired import cli
 from wired.contract import Dialect
 from wired.controller.memory import MemoryStore
-from wired.controller.retries import RetryBook
 from wired.controller.reconciler import Reconciler
+from wired.controller.retries import RetryBook
 from wired.model.actual import Actual, Facts, Remote, Rewire, recall, remember
 from wired.model.desired import Desired, Ref
 from wired.model.memory_codec import SCHEMA, UnusableMemory, decode, down_part, encode

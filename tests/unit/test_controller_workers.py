@@ -272,3 +272,29 @@ def two_turntables(*, plotters: int = 2) -> FakeWorld:
         "t2", {s: FakeCapability(s, provided=False) for s in ("NORTH_CLIENT", "SOUTH_CLIENT")}
     )
     return world
+
+
+async def test_a_call_assumed_survives_other_scans_until_its_servers_own() -> None:
+    """After a successful SetWiring the cache counts it made, also when another server's
+    scan lands first, until the server's own next scan says what it holds."""
+    world = lab()
+    informer = Informer(world)
+    c = informer.controller = controller(informer)
+    d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
+    c.set_desired(d, generation=1)
+    await informer.report(d)
+    north = Ref.parse("t1/NORTH_CLIENT")
+    action = next(a for a in plan_of(c) if a.target == north)  # the SetWiring the planner wants
+    c.cache.assume(action)  # as a worker does when the call answers Good (nothing called)
+    assert c.cache.actual.listed(north)
+    await informer.report(d, "p1")  # another server's scan: a rebuild of the wiring
+    assert c.cache.actual.listed(north), "the assumed wire was lost by another scan"
+    await informer.report(d, "t1")  # t1's own scan: the world was not changed, so neither
+    assert not c.cache.actual.listed(north)
+
+
+def plan_of(c: Controller) -> tuple[Action, ...]:
+    from wired.model.plan import plan
+
+    assert c.cache.desired is not None
+    return plan(c.cache.desired, c.cache.actual).actions

@@ -16,9 +16,9 @@ from structlog.testing import capture_logs
 
 from tests.unit.fake_cell import desired_of, endpoint, lab
 from wired.contract import Dialect
-from wired.controller.retries import RetryBook
 from wired.controller.reconciler import Reconciler, Step
 from wired.controller.report import Reporter
+from wired.controller.retries import RetryBook
 from wired.controller.status import StatusBook
 from wired.model.actual import Remote, Rewire
 from wired.model.cell import Cell

@@ -9,8 +9,8 @@ import pytest
 
 from tests.unit.fake_cell import desired_of, lab
 from wired.app import status_command
-from wired.controller.retries import RetryBook
 from wired.controller.reconciler import Reconciler
+from wired.controller.retries import RetryBook
 from wired.controller.status import StatusBook
 from wired.render.status_text import status_text
 

@@ -13,8 +13,8 @@ from aiohttp.test_utils import TestClient, TestServer
 from prometheus_client import CollectorRegistry
 
 from tests.unit.fake_cell import desired_of, lab
-from wired.controller.queue import WorkQueue
 from wired.controller.reconciler import PassReport, Reconciler
+from wired.controller.retries import RetryBook
 from wired.observability.http import MAX_BODY_BYTES, ControlServer
 from wired.spec import load_spec
 from wired.web import CellSource, EditPolicy, EditSetupError, RecentEvents, edit_policy, page_routes
@@ -84,7 +84,7 @@ class Fixture:
 async def _report() -> PassReport:
     world = lab(plotters=2)
     desired = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
-    reconciler = Reconciler(observer=world, effector=world, queue=WorkQueue(clock=time.monotonic))
+    reconciler = Reconciler(observer=world, effector=world, queue=RetryBook(clock=time.monotonic))
     await reconciler.reconcile(desired)
     return await reconciler.reconcile(desired)
 

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from wired.model.actions import apply
-from wired.model.actual import Actual, actual_from_cell, recall, remember
+from wired.model.actions import wires_after
+from wired.model.actual import Actual, Remote, actual_from_cell, recall, remember
 from wired.model.cell import Cell, Server, Summary
 from wired.model.desired import Desired, Ref
 from wired.model.keys import ComponentIndex, component_index
@@ -35,6 +35,8 @@ class CellCache:
         self._built: ComponentIndex | None = None
         """The index as last built (kept when the cache changes: the components before)."""
         self._last_seen: Actual | None = None
+        self._assumed: dict[str, dict[Ref, tuple[Remote, ...]]] = {}
+        """What calls of ours changed on each server since its last scan (its wires then)."""
         self.version = 0
         """Goes up with every change of the cache (a publisher compares it)."""
 
@@ -51,13 +53,15 @@ class CellCache:
         """``name`` is now ``server``; return the capabilities it had or has (the change)."""
         had = _refs(name, self.servers.get(name))
         self.servers[name] = server
+        self._assumed.pop(name, None)  # the scan says what our calls did (it began after them)
         self._changed()
         return had | _refs(name, server)
 
     def assume(self, action: Action) -> None:
-        """A call of ours succeeded: its effect holds until the server is scanned again."""
-        self._actual = self._last_seen = apply(self.actual, action)
-        self.version += 1
+        """A call of ours succeeded: its effect holds until the server is scanned again
+        (also across rebuilds for other servers' scans)."""
+        actual = self.actual
+        self._overlay(action.target, wires_after(actual, action))
 
     def assume_maybe(self, action: Action) -> None:
         """A SetWiring got no answer: the wire may have been made. While the server is
@@ -68,10 +72,12 @@ class CellCache:
             return
         listed = actual.listed(action.target)
         if action.remote.address not in {r.address for r in listed}:
-            self._actual = self._last_seen = actual.with_wires(
-                action.target, (*listed, action.remote)
-            )
-            self.version += 1
+            self._overlay(action.target, (*listed, action.remote))
+
+    def _overlay(self, ref: Ref, wires: tuple[Remote, ...]) -> None:
+        self._assumed.setdefault(ref.server, {})[ref] = wires
+        self._actual = self._last_seen = self.actual.with_wires(ref, wires)
+        self.version += 1
 
     def recall(self, saved: Actual | None) -> None:
         """Take a saved memory of down servers (a restart, or a new leader's first view)."""
@@ -90,8 +96,12 @@ class CellCache:
         """The wiring of the cell, for the planner (down servers as last seen)."""
         if self._actual is None:
             desired = self.desired or Desired(endpoints={})
-            fresh = actual_from_cell(self.cell(), desired)
-            self._actual = self._last_seen = remember(fresh, self._last_seen, desired)
+            actual = remember(actual_from_cell(self.cell(), desired), self._last_seen, desired)
+            for assumed in self._assumed.values():
+                for ref, wires in assumed.items():
+                    if ref in actual.capabilities:
+                        actual = actual.with_wires(ref, wires)
+            self._actual = self._last_seen = actual
         return self._actual
 
     @property

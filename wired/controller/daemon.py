@@ -60,6 +60,23 @@ class Notifier(Protocol):
         ...
 
 
+class SpecShare(Protocol):
+    """The cell's spec, shared by the members of an active/standby set (``wired.ha.spec``):
+    the daemon follows it, and proposes its file's spec when the file is edited."""
+
+    async def file_read(self, loaded: LoadedSpec, raw: bytes, *, edited: bool) -> None:
+        """The file now says ``loaded``; ``edited``: it changed since the last read."""
+        ...
+
+    async def refresh(self) -> object:
+        """Read the cell's spec again (and retry a proposal that waits)."""
+        ...
+
+    def current(self) -> tuple[LoadedSpec, int] | None:
+        """The cell's spec as last read, with its generation (None: not read yet)."""
+        ...
+
+
 @dataclass(frozen=True, slots=True)
 class DaemonSettings:
     """How the loop behaves. Times are in seconds."""
@@ -77,6 +94,8 @@ class DaemonSettings:
     """How often the event loop's lag is sampled (a sleep of this length, timed)."""
     lag_window: float = 10.0
     """The lag gauge shows the worst sample of this many seconds."""
+    share_interval: float = 1.0
+    """How often the cell's shared spec is read again (with ``--ha-etcd``)."""
 
 
 class Daemon:
@@ -93,11 +112,13 @@ class Daemon:
         notifier: Notifier,
         follow: Callable[[LoadedSpec], None] = lambda loaded: None,
         memory: Memory | None = None,
+        share: SpecShare | None = None,
         clock: Callable[[], float] = time.monotonic,
         rng: random.Random | None = None,
     ) -> None:
         """``follow``: told of each spec taken into force before its keys are queued (the
-        informer follows its servers and their connection settings)."""
+        informer follows its servers and their connection settings). ``share``: the
+        cell's spec shared in etcd, followed instead of the file (None: the file is it)."""
         self.settings = settings
         self.informer = informer
         self.controller = controller
@@ -106,6 +127,7 @@ class Daemon:
         self.notifier = notifier
         self.follow = follow
         self.memory = memory
+        self.share = share
         self.clock = clock
         self.rng = rng or random.Random()
         self.loaded: LoadedSpec | None = None
@@ -118,6 +140,8 @@ class Daemon:
         self._lead = asyncio.Event()
         self._resync_now = asyncio.Event()
         self._spec_stamp: Any = None
+        self._file_digest: str | None = None
+        """The digest of the file as last read (with a share: it may differ from the cell's)."""
 
     # ------------------------------------------------------------------ control
 
@@ -175,6 +199,8 @@ class Daemon:
                 group.create_task(self._resync_loop())
                 group.create_task(self._leadership())
                 group.create_task(self._announce_ready())
+                if self.share is not None:
+                    group.create_task(self._follow_share())
                 group.create_task(self.publisher.run())
                 informer = group.create_task(self.informer.run())
                 workers = group.create_task(self.controller.run())
@@ -211,8 +237,39 @@ class Daemon:
             self._lead.clear()
             if self._stop.is_set():
                 return
+            if self.share is not None:  # a new leader plans on the cell's spec, never its file's
+                await self.share.refresh()
+                self._follow_cell()
             saved = await self.memory.load() if self.memory is not None else None
             self.controller.recall(saved)
+
+    async def _follow_share(self) -> None:
+        """Read the cell's spec every ``share_interval``; take it when it changed."""
+        assert self.share is not None
+        while not self.stopping:
+            try:
+                async with asyncio.timeout(self.settings.share_interval):
+                    await self._stop.wait()
+            except TimeoutError:
+                pass
+            if self._stop.is_set():
+                return
+            await self.share.refresh()
+            self._follow_cell()
+
+    def _follow_cell(self) -> None:
+        """Put the cell's shared spec in force if it is not already."""
+        assert self.share is not None
+        current = self.share.current()
+        if current is None:
+            return
+        loaded, generation = current
+        if self.loaded is not None and (loaded.digest, generation) == (
+            self.loaded.digest,
+            self.generation,
+        ):
+            return
+        self._adopt(loaded, generation=generation)
 
     async def _announce_ready(self) -> None:
         while not self.stopping and not self.ready():
@@ -316,12 +373,26 @@ class Daemon:
         except SpecRejected as rejection:
             self.reporter.spec_rejected(rejection, generation=self.generation)
             return
+        if self.share is not None:
+            edited = self._file_digest is not None and loaded.digest != self._file_digest
+            if loaded.digest == self._file_digest:
+                self.reporter.spec_unchanged()
+                return
+            self._file_digest = loaded.digest
+            self.reporter.spec_unchanged()  # a former rejection of the file is over
+            await self.share.file_read(loaded, loaded.raw, edited=edited)
+            self._follow_cell()
+            return
         if self.loaded is not None and loaded.digest == self.loaded.digest:
             self.reporter.spec_unchanged()
             return
+        self._adopt(loaded, generation=self.generation + 1)
+
+    def _adopt(self, loaded: LoadedSpec, *, generation: int) -> None:
+        """Put ``loaded`` in force as ``generation``: its servers followed, its keys queued."""
         self.loaded = loaded
         self.desired = desired_from_loaded(loaded)
-        self.generation += 1
+        self.generation = generation
         self.reporter.spec_loaded(loaded, self.desired, generation=self.generation)
         self.follow(loaded)
         self.controller.set_desired(self.desired, generation=self.generation)

@@ -150,8 +150,11 @@ class Reporter:
         if not failed:
             self.metrics.last_success.set(self.wall())
 
-    def planned(self, reconcile_id: str, plan: Plan) -> None:
-        """A pass has planned: report drift as found and drift that is gone (before calls)."""
+    def planned(
+        self, reconcile_id: str, plan: Plan, *, within: frozenset[Ref] | None = None
+    ) -> None:
+        """A pass (or, ``within`` a component, a key) has planned: report drift as found
+        and drift that is gone, before the calls that repair it."""
         keys = set()
         for drift in plan.drift:
             key = f"drift:{drift.ref}:{drift.kind}"
@@ -165,7 +168,10 @@ class Reporter:
                 kind=str(drift.kind),
                 message=drift.message,
             )
-        for gone in sorted(self._drift_keys - keys):
+        before = self._drift_keys
+        if within is not None:
+            before = {k for k in before if Ref.parse(k.split(":", 2)[1]) in within}
+        for gone in sorted(before - keys):
             _, ref_text, kind = gone.split(":", 2)
             ref = Ref.parse(ref_text)
             self.events.forget(gone)
@@ -178,7 +184,7 @@ class Reporter:
                 kind=kind,
             )
             self.events.forget(f"resolved:{ref}:{kind}")
-        self._drift_keys = keys
+        self._drift_keys = (self._drift_keys - before) | keys
 
     def step(self, step: Step) -> None:
         """One call of a pass, as it happens: its metrics and its event."""

@@ -43,7 +43,7 @@ from wired.model.actual import Actual
 from wired.model.cell import Server
 from wired.model.desired import Desired, Ref
 from wired.model.keys import restrict, spec_changes
-from wired.model.plan import Action, PlanContext, plan
+from wired.model.plan import Action, Plan, PlanContext, plan
 
 WORKERS = 8
 """Keys worked on at once. Calls are short I/O waits; eight keep a commissioning of
@@ -90,6 +90,10 @@ class Controller:
     dry_run: bool = False
     on_step: Callable[[Step], None] = field(default=lambda step: None)
     """Told of each step as it happens (events carry the time of the call)."""
+    on_plan: Callable[[str, Plan, frozenset[Ref]], None] = field(
+        default=lambda reconcile_id, plan, component: None
+    )
+    """Told of each key's plan before its calls (drift is reported before its repair)."""
     on_key: Callable[[KeyResult], None] = field(default=lambda result: None)
     """Told of each key's reconcile once it is done."""
     on_change: Callable[[], None] = field(default=lambda: None)
@@ -248,6 +252,7 @@ class Controller:
     ) -> list[Step]:
         part, model = restrict(desired, self.cache.actual, component)
         the_plan = plan(part, model, context=context.only(component))
+        self.on_plan(reconcile_id, the_plan, component)
         self._no_effect(the_plan.actions, model)
         for ref in [r for r in self.steps if r in component]:
             del self.steps[ref]  # what the plan no longer names has no reason to show

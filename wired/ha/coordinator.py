@@ -22,12 +22,14 @@ from wired.controller.retries import Hold
 from wired.controller.status import Condition
 from wired.ha.elector import Elector, HaSettings, Leadership
 from wired.ha.etcd import EtcdClient, tls_context
+from wired.ha.spec import SharedSpec
 
 HA_METRICS = (
     "wired_leader",
     "wired_leader_changes_total",
     "wired_coordination_up",
     "wired_ha_fenced_calls_total",
+    "wired_spec_in_sync",
 )
 
 
@@ -52,8 +54,20 @@ class HaMetrics:
             ["reason"],
             registry=registry,
         )
-        for reason in ("Standby", "EtcdUnreachable", "LeaseLost", "LeaseRunningOut", "Starting"):
+        for reason in (
+            "Standby",
+            "EtcdUnreachable",
+            "LeaseLost",
+            "LeaseRunningOut",
+            "Starting",
+            "SpecNotShared",
+        ):
             self.fenced.labels(reason=reason)
+        self.spec_in_sync = Gauge(
+            "wired_spec_in_sync",
+            "1 while this member's spec file says what the cell's spec in etcd says",
+            registry=registry,
+        )
 
 
 class Coordinator:
@@ -85,6 +99,11 @@ class Coordinator:
         self.elector = Elector(
             client=client, settings=settings, spec=spec, log=log, on_change=self._changed
         )
+        self.shared: SharedSpec | None = None
+        """The cell's spec in etcd (``wired.ha.spec``): nothing is called before it is read."""
+        self.spec_condition = Condition(
+            "SpecInSync", "Unknown", "NotRead", "the cell's spec is not read yet", time.time(), 0
+        )
 
     def _changed(self, leadership: Leadership) -> None:
         self.metrics.leader.set(1 if leadership.leading else 0)
@@ -102,6 +121,9 @@ class Coordinator:
 
     async def gate(self) -> Hold | None:
         """Why this member may not call now (a ``Hold``), or None: it leads, etcd says so."""
+        if self.shared is not None and not self.shared.ready():
+            self.metrics.fenced.labels(reason="SpecNotShared").inc()
+            return Hold("NotLeader", "the cell's spec in etcd is not read yet")
         reason = await self.elector.confirm()
         if reason is None:
             return None
@@ -113,12 +135,65 @@ class Coordinator:
     def status(self, document: dict[str, Any]) -> dict[str, Any]:
         """``document`` (the daemon's ``/status``) with the Leader condition and the
         leadership (who leads, this member, whether etcd answers)."""
-        conditions = [c for c in document.get("conditions", []) if c.get("type") != "Leader"]
-        leader = {
-            **self.condition.as_json(),
-            "observedGeneration": document.get("observedGeneration", 0),
+        ours = {"Leader", "SpecInSync"}
+        conditions = [c for c in document.get("conditions", []) if c.get("type") not in ours]
+        generation = document.get("observedGeneration", 0)
+        added = [{**self.condition.as_json(), "observedGeneration": generation}]
+        extra: dict[str, Any] = {}
+        if self.shared is not None:
+            self._spec_sync()
+            added.append({**self.spec_condition.as_json(), "observedGeneration": generation})
+            sync = self.shared.sync()
+            extra["cellSpec"] = {
+                "digest": sync.cell_digest,
+                "generation": sync.cell_generation,
+                "fileDigest": sync.file_digest,
+                "inSync": sync.in_sync,
+                "outOfSync": list(sync.out_of_sync),
+            }
+        return {
+            **document,
+            "conditions": [*conditions, *added],
+            "leadership": self.describe(),
+            **extra,
         }
-        return {**document, "conditions": [*conditions, leader], "leadership": self.describe()}
+
+    def share(self, shared: SharedSpec) -> None:
+        """Follow the cell's spec in etcd: no call before it is read, SpecInSync said."""
+        self.shared = shared
+        shared.on_sync = self._spec_sync
+
+    def _spec_sync(self) -> None:
+        """The SpecInSync condition and gauge from the shared spec, now."""
+        assert self.shared is not None
+        sync = self.shared.sync()
+        others = [m for m in sync.out_of_sync if m != self.elector.settings.member]
+        if sync.cell_digest is None:
+            status, reason, message = "Unknown", "NotRead", "the cell's spec is not read yet"
+        elif sync.in_sync:
+            status, reason = "True", "InSync"
+            message = f"this member's file is the cell's spec (generation {sync.cell_generation})"
+        else:
+            status, reason = "False", "Refused" if sync.refused else "FileDiffers"
+            message = sync.refused or (
+                f"this member's file ({sync.file_digest[:12]}) differs from the cell's spec in "
+                f"etcd ({sync.cell_digest[:12]}, generation {sync.cell_generation}); the cell "
+                "follows etcd: edit the file (or Apply on the page) to propose it"
+            )
+        if others:
+            message += f"; out of sync: {', '.join(others)}"
+        self.metrics.spec_in_sync.set(1 if status == "True" else 0)
+        if (status, reason, message) != (
+            self.spec_condition.status,
+            self.spec_condition.reason,
+            self.spec_condition.message,
+        ):
+            since = (
+                self.spec_condition.last_transition
+                if status == self.spec_condition.status
+                else time.time()
+            )
+            self.spec_condition = Condition("SpecInSync", status, reason, message, since, 0)
 
     def describe(self) -> dict[str, object]:
         """The leadership as ``/status`` shows it."""

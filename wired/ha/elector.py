@@ -200,6 +200,11 @@ class Elector:
                 reason="EtcdUnreachable" if not self._revision else self.state.reason,
             )
 
+    @property
+    def lease(self) -> int | None:
+        """This member's lease now (None: none granted yet); keys on it go with the member."""
+        return self._lease
+
     async def _renew(self) -> None:
         sent = self._clock()
         if self._lease is None:

@@ -68,6 +68,8 @@ class Informer:
         self._dirty: set[str] = set()
         self._connecting: set[str] = set()
         self._scanning: set[str] = set()
+        self._calls: dict[str, int] = {}
+        """Calls of ours made on each server: a scan that a call overlapped is stale."""
         self._wake = asyncio.Event()
         self._stop = asyncio.Event()
 
@@ -172,6 +174,7 @@ class Informer:
 
     async def _scan(self, name: str, client: Client) -> None:
         endpoint = self._endpoints.get(name, "")
+        calls = self._calls.get(name, 0)
         try:
             async with self._scan_bound:
                 scan = await self.discoverer.scan(endpoint, client.uaclient)
@@ -180,6 +183,11 @@ class Informer:
             self._wake.set()
         if self._endpoints.get(name) != endpoint:
             return  # the spec moved or dropped it meanwhile: this scan is of no one
+        if self._calls.get(name, 0) != calls:
+            # A call of ours was made while it browsed: it may show the server before the
+            # call, and would undo what the controller assumes of it. The server is dirty
+            # since that call: it is scanned again at once.
+            return
         server = interpret(scan).server
         if not server.reachable and self.pool.client(name) is client:
             self.pool.lost(name, server.error or "discovery failed")
@@ -200,9 +208,11 @@ class Informer:
         if client is None:
             reason = self.pool.error(name) or "no session"
             return Outcome(False, method, "ServerUnreachable", reason)
+        self._calls[name] = self._calls.get(name, 0) + 1
         try:
             outcome = await self.actuator.execute(client, action)
         finally:
+            self._calls[name] = self._calls.get(name, 0) + 1
             self.changed(name)
         if outcome.status in {"Timeout", "ConnectionLost"}:
             self.actuator.forget(client)

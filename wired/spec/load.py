@@ -11,7 +11,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path as FilePath
 from typing import Any
 
@@ -31,6 +31,8 @@ class LoadedSpec:
     digest: str
     wire_lines: tuple[int, ...] = ()
     """The line of each entry of ``wires``, in order (for messages naming ``file:line``)."""
+    raw: bytes = field(default=b"", compare=False, repr=False)
+    """The bytes it was read from (what a member proposes as the cell's spec, ``wired.ha``)."""
 
     def wire_origin(self, index: int) -> str:
         """``file:line`` of ``wires[index]``."""
@@ -73,6 +75,7 @@ def load_spec_bytes(raw: bytes, *, source: str) -> LoadedSpec:
         source=source,
         digest=hashlib.sha256(raw).hexdigest(),
         wire_lines=tuple(document.locate(("wires", i)).line for i in range(len(spec.wires))),
+        raw=raw,
     )
 
 

@@ -399,3 +399,28 @@ tests:
               summary: "no wired daemon leads cell c1"
               description: "The wired daemons of cell c1 run with high availability, and none of them has led for 30 seconds: nobody repairs drift. Check etcd (the Leader condition of /status says EtcdUnreachable or LeaseLost) and the daemons."
               runbook_url: "file:///usr/share/doc/wired/operations.md#wirednoleader"
+
+  # ------------------------------------------------------------ WiredSpecOutOfSync
+  - name: a member's file differing from the cell's spec for 10 minutes warns; a short edit does not
+    interval: 1m
+    input_series:
+      - series: 'wired_spec_in_sync{job="wired",instance="edge1",cell="c1"}'
+        values: "1 0 0 0 0 0 0 0 0 0 0 0 0 0"
+      - series: 'wired_spec_in_sync{job="wired",instance="edge2",cell="c1"}'
+        values: "1 0 0 1 1 1 1 1 1 1 1 1 1 1"
+    alert_rule_test:
+      - eval_time: 5m
+        alertname: WiredSpecOutOfSync
+        exp_alerts: []
+      - eval_time: 12m
+        alertname: WiredSpecOutOfSync
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: wired
+              instance: edge1
+              cell: c1
+            exp_annotations:
+              summary: "the spec file of edge1 differs from the cell's spec"
+              description: "The spec file of the wired member edge1 (cell c1) has differed from the cell's spec in etcd for 10 minutes. The cell follows etcd; `wired status` on that member gives both digests."
+              runbook_url: "file:///usr/share/doc/wired/operations.md#wiredspecoutofsync"

@@ -176,3 +176,18 @@ groups:
             none of them has led for 30 seconds: nobody repairs drift. Check etcd (the
             Leader condition of /status says EtcdUnreachable or LeaseLost) and the daemons.
           runbook_url: "file:///usr/share/doc/wired/operations.md#wirednoleader"
+
+      - alert: WiredSpecOutOfSync
+        # With --ha-etcd the cell follows the spec in etcd; a member whose file says
+        # something else is not wrong now, but its next edit would propose that file whole.
+        expr: wired_spec_in_sync == 0
+        for: 10m
+        labels:
+          severity: warning
+        annotations:
+          summary: "the spec file of {{ $labels.instance }} differs from the cell's spec"
+          description: >-
+            The spec file of the wired member {{ $labels.instance }} (cell {{ $labels.cell }})
+            has differed from the cell's spec in etcd for 10 minutes. The cell follows etcd;
+            `wired status` on that member gives both digests.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wiredspecoutofsync"
