@@ -31,8 +31,8 @@ from wired.actor import (
 from wired.actor.bootstrap import bound_port
 from wired.actor.methods import strings
 from wired.actor.remote import LocalCapability
-from wired.actor.wire import Refused, check_wire_arguments
-from wired.contract import SET_WIRING_INPUTS, Dialect, Native
+from wired.actor.wire import Refused, check_wire_arguments, normalise_endpoint
+from wired.contract import SET_WIRING_INPUTS, Dialect, Native, Refusal
 
 TOOL_URI = "urn:example:capability:tool:1"
 TRANSPORT_URI = "urn:example:capability:transport:1"
@@ -95,6 +95,66 @@ class SilentHost(ActorHost):
 
     async def announce(self, capability: Capability) -> None:
         return None
+
+
+class LiteralEndpointHost(ActorHost):
+    """Keeps a wire's endpoint as first written, and ClearWiring compares it as written."""
+
+    async def set_wiring(
+        self, capability_id: str, wire: Wire, *, scope: object | None = None
+    ) -> None:
+        capability = self.capabilities.get(capability_id)
+        same = capability.wires.get(wire.key) if capability is not None else None
+        if same is not None and same.wire.remote_endpoint != wire.remote_endpoint:
+            return
+        await super().set_wiring(capability_id, wire, scope=scope)
+
+    async def clear_wiring(
+        self,
+        capability_id: str,
+        endpoint: str = "",
+        node_id: str = "",
+        *,
+        scope: object | None = None,
+    ) -> None:
+        capability = self.capabilities.get(capability_id)
+        if endpoint and capability is not None:
+            written = {w.wire.remote_endpoint for w in capability.wires.values()}
+            if endpoint not in written:
+                return
+        await super().clear_wiring(capability_id, endpoint, node_id, scope=scope)
+
+
+class StrictClearHost(ActorHost):
+    """ClearWiring of a wire that is not listed is refused instead of answering Good."""
+
+    async def clear_wiring(
+        self,
+        capability_id: str,
+        endpoint: str = "",
+        node_id: str = "",
+        *,
+        scope: object | None = None,
+    ) -> None:
+        capability = self.capabilities.get(capability_id)
+        if endpoint and capability is not None:
+            keys = {(k[0], k[1]) for k in capability.wires}
+            if (normalise_endpoint(endpoint), node_id) not in keys:
+                raise Refused(Refusal.INVALID_ARGUMENT, "no such wire", 1)
+        await super().clear_wiring(capability_id, endpoint, node_id, scope=scope)
+
+
+class MismarkingHost(ActorHost):
+    """Refuses as it should but marks the wrong argument in InputArgumentResults."""
+
+    async def set_wiring(
+        self, capability_id: str, wire: Wire, *, scope: object | None = None
+    ) -> None:
+        try:
+            await super().set_wiring(capability_id, wire, scope=scope)
+        except Refused as refused:
+            wrong = 4 if refused.argument != 4 else 0
+            raise Refused(refused.refusal, refused.message, wrong) from None
 
 
 async def good_with_text(host: ActorHost, actor: Any) -> None:

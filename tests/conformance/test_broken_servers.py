@@ -8,8 +8,11 @@ import pytest
 
 from tests.conformance.servers import (
     AddingHost,
+    LiteralEndpointHost,
+    MismarkingHost,
     Patch,
     SilentHost,
+    StrictClearHost,
     UncheckedHost,
     UnlimitedHost,
     good_with_text,
@@ -42,6 +45,15 @@ UNCHECKED = {
             ActorHost, good_with_text, {Cases.REFUSAL_STATUS.id}, id="good-with-error-text"
         ),
         pytest.param(SilentHost, None, {Cases.MODEL_CHANGE_EVENT.id}, id="no-model-change-events"),
+        pytest.param(
+            LiteralEndpointHost, None, {Cases.ENDPOINT_FORMS.id}, id="endpoints-compared-as-written"
+        ),
+        pytest.param(
+            StrictClearHost, None, {Cases.CLEAR_MISSING.id}, id="refuses-to-clear-a-missing-wire"
+        ),
+        pytest.param(
+            MismarkingHost, None, {Cases.ARGUMENT_RESULTS.id}, id="marks-the-wrong-argument"
+        ),
     ],
 )
 async def test_broken_server_fails_exactly_its_cases(

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import json
-import re
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -33,13 +32,8 @@ def _report() -> Report:
     )
 
 
-def test_every_case_is_documented_with_its_rule() -> None:
-    """docs/conformance.md names every case id, and each rule is a section of its page."""
-    catalogue = (ROOT / "docs/conformance.md").read_text(encoding="utf-8")
-    for case in Cases.all():
-        assert f"`{case.id}`" in catalogue
-        headings = re.findall(r"^#+ (.+)$", (ROOT / case.doc).read_text(encoding="utf-8"), re.M)
-        assert case.rule in headings, case.id
+def test_case_ids_are_unique() -> None:
+    """No two cases of the catalogue share an id (tests/conformance/test_rules.py: their rules)."""
     assert len({c.id for c in Cases.all()}) == len(Cases.all())
 
 
@@ -68,7 +62,7 @@ def test_json_document_carries_rule_and_verdict() -> None:
     [server] = document["servers"]
     assert server["summary"]["fail"] == 1
     replaces = next(r for r in server["results"] if r["id"] == "write.required-replaces")
-    assert replaces["rule_link"] == "docs/information-model.md#setwiring"
+    assert replaces["rule_link"] == "docs/information-model.md#im-25"
     assert replaces["verdict"] == "fail"
 
 

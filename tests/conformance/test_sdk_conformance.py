@@ -66,12 +66,16 @@ async def test_prototype_dialect_runs_what_applies(gripper: Gripper) -> None:
         Cases.IMPLEMENTED_BY.id,
         Cases.WIRE_PROPERTIES.id,
         Cases.WIRE_TARGETS.id,
+        Cases.WIRING_CAPABILITY.id,
         Cases.WIRING_METHODS.id,
         Cases.PROVIDED_ADDS.id,
         Cases.PROVIDED_IDEMPOTENT.id,
+        Cases.ENDPOINT_FORMS.id,
         Cases.CLEAR_ONE.id,
+        Cases.CLEAR_MISSING.id,
         Cases.MAX_WIRINGS_ENFORCED.id,
         Cases.REFUSAL_STATUS.id,
+        Cases.ARGUMENT_RESULTS.id,
     }
     assert report.verdict_of(Cases.PROTOTYPE_CAPABILITY.id) is Verdict.PASS
     assert report.verdict_of(Cases.REQUIRED_REPLACES.id) is Verdict.PASS

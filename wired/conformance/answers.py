@@ -24,6 +24,8 @@ class Answer:
     text: str | None = None
     as_text: bool = False
     """The refusal came as Good with a text output instead of a Bad status."""
+    input_results: tuple[str, ...] = ()
+    """The InputArgumentResults of a refusal, one status name per argument (maybe none)."""
 
     def describe(self) -> str:
         """The answer for a failure message."""
@@ -41,10 +43,12 @@ def _code_in(text: str) -> str | None:
     return name if name.startswith("Bad") and name.isidentifier() else None
 
 
-def judge_answer(status: str, text: str | None, *, native: bool) -> Answer:
+def judge_answer(
+    status: str, text: str | None, *, native: bool, input_results: tuple[str, ...] = ()
+) -> Answer:
     """The meaning of an answer (status name, first text output) to a wiring method."""
     if status != "Good":
-        return Answer(False, status, text)
+        return Answer(False, status, text, input_results=input_results)
     if native:
         if text:
             return Answer(False, _code_in(text), text, as_text=True)
@@ -78,3 +82,19 @@ def show(wires: tuple[WireValues, ...] | list[WireValues]) -> str:
     if not wires:
         return "no wire listed"
     return ", ".join(f"{w[0]}@{w[1]}" for w in wires)
+
+
+def misplaced_marks(input_results: tuple[str, ...], count: int, at_fault: int) -> str | None:
+    """What is wrong with a refusal's InputArgumentResults (IM-29), or None if nothing is.
+
+    None given is allowed; given, there is one per argument, Bad at ``at_fault`` only.
+    """
+    if not input_results:
+        return None
+    if len(input_results) != count:
+        return f"{len(input_results)} InputArgumentResults for {count} arguments"
+    bad = [i for i, code in enumerate(input_results) if code != "Good"]
+    if bad != [at_fault]:
+        shown = ", ".join(f"{i}: {code}" for i, code in enumerate(input_results))
+        return f"argument {at_fault} at fault, marked [{shown}]"
+    return None

@@ -63,6 +63,10 @@ class Refusal:
 
     case_id: str
     answer: Answer
+    at_fault: int | None = None
+    """The input argument IM-21 names for this refusal (None: the case did not say)."""
+    arguments: int = 0
+    """How many input arguments the call had."""
 
 
 @dataclass
@@ -74,6 +78,8 @@ class Bench:
     refusals: list[Refusal] = field(default_factory=list)
     touched: dict[str, Target] = field(default_factory=dict)
     case_id: str = ""
+    at_fault: int | None = None
+    """The argument the next call's refusal must mark (IM-29); cleared by each call."""
     _misses: int = 0
     _folders: dict[str, str | None] = field(default_factory=dict)
     _last: dict[str, tuple[WireValues, ...]] = field(default_factory=dict)
@@ -127,11 +133,15 @@ class Bench:
         if before is None:
             before = await self.listed(target)
         started = self.probe.now()
-        raw = await self.probe.call(target.method_object, method, [local or target.name, *args])
-        answer = judge_answer(raw.status, raw.text, native=target.native)
+        arguments = [local or target.name, *args]
+        raw = await self.probe.call(target.method_object, method, arguments)
+        answer = judge_answer(
+            raw.status, raw.text, native=target.native, input_results=raw.input_results
+        )
+        at_fault, self.at_fault = self.at_fault, None
         after = await self.listed(target)
         if not answer.accepted and target.native:
-            self.refusals.append(Refusal(self.case_id, answer))
+            self.refusals.append(Refusal(self.case_id, answer, at_fault, len(arguments)))
         if after != before:
             await self._await_event(target, started)
         return answer, after

@@ -1,6 +1,7 @@
 """The conformance catalogue: every case with its id and rule, verdicts, and the report.
 
-A case checks one rule of ``docs/information-model.md`` (named by its section). Its
+A case checks numbered rules of ``docs/information-model.md`` (``IM-21``, ...; the page
+names, beside each rule, the cases that check it, and a test holds the two together). Its
 verdict is pass, fail (what was expected, what came back), not applicable (the server
 has nothing the rule is about, e.g. no MaxWirings) or skipped (the kit was not allowed
 to run it: no ``--write``, no ``--restart-cmd``). Pure data: no I/O.
@@ -9,7 +10,6 @@ to run it: no ``--write``, no ``--restart-cmd``). Pure data: no I/O.
 from __future__ import annotations
 
 import enum
-import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Final
@@ -40,25 +40,28 @@ class Case:
 
     id: str
     title: str
-    rule: str
-    """The section of ``docs/information-model.md`` that states the rule."""
+    rules: tuple[str, ...]
+    """The numbered rules of ``docs/information-model.md`` it checks, the main one first."""
     side: Side
     doc: str = RULES_DOC
-    """The page of the rule: the information model, but for a restart (the SDK's page)."""
+
+    @property
+    def rule(self) -> str:
+        """The rules as a report shows them: ``IM-25, IM-13``."""
+        return ", ".join(self.rules)
 
     @property
     def anchor(self) -> str:
-        """The rule as a link target: ``docs/information-model.md#setwiring``."""
-        slug = re.sub(r"[^a-z0-9 -]", "", self.rule.lower()).replace(" ", "-")
-        return f"{self.doc}#{slug}"
+        """The main rule as a link target: ``docs/information-model.md#im-25``."""
+        return f"{self.doc}#{self.rules[0].lower()}"
 
 
-def _read(case_id: str, title: str, rule: str) -> Case:
-    return Case(case_id, title, rule, Side.READ)
+def _read(case_id: str, title: str, *rules: str) -> Case:
+    return Case(case_id, title, rules, Side.READ)
 
 
-def _write(case_id: str, title: str, rule: str) -> Case:
-    return Case(case_id, title, rule, Side.WRITE)
+def _write(case_id: str, title: str, *rules: str) -> Case:
+    return Case(case_id, title, rules, Side.WRITE)
 
 
 class Cases:
@@ -67,142 +70,192 @@ class Cases:
     CAPABILITY_PROPERTIES = _read(
         "read.capability-properties",
         "each native capability has Id and Type (String), Provided (Boolean) and a Wirings folder",
-        "Capability properties",
+        "IM-4",
     )
     PROTOTYPE_CAPABILITY = _read(
         "read.prototype-capability",
         "each prototype CAPABILITY has ID, TYPE and ROLE Strings, ROLE Required or Provided,"
         " and its unit a WIRING_INFO folder",
-        "The prototype dialect",
+        "IM-47",
     )
-    UNIQUE_IDS = _read(
-        "read.unique-ids", "capability Ids are unique on the server", "Capability properties"
-    )
+    UNIQUE_IDS = _read("read.unique-ids", "capability Ids are unique on the server", "IM-5")
     MAX_WIRINGS = _read(
         "read.max-wirings",
         "MaxWirings, where present, is a UInt32 of at least 1 on a provided capability",
-        "MaxWirings",
+        "IM-9",
+        "IM-37",
     )
     IMPLEMENTED_BY = _read(
         "read.implemented-by",
         "ImplementedBy, where present, is an array of NodeIds of nodes on the server",
-        "Capability properties",
+        "IM-8",
     )
     WIRE_PROPERTIES = _read(
         "read.wire-properties",
         "each listed wire has RemoteCapabilityId, RemoteEndpoint (opc.tcp) and RemoteNodeId"
         " (a NodeId) as Strings, RemoteRole a String if present",
-        "Wire properties",
+        "IM-12",
+        "IM-47",
     )
     WIRE_TARGETS = _read(
         "read.wire-targets",
         "a wire to this server or to a --remote names a node that exists there",
-        "Wire properties",
+        "IM-12",
+    )
+    WIRING_CAPABILITY = _read(
+        "read.wiring-capability",
+        "an actor has at most one Wiring capability, and it has Provided = true",
+        "IM-17",
     )
     WIRING_METHODS = _read(
         "read.wiring-methods",
         "a Wiring capability has SetWiring and ClearWiring",
-        "The methods of the Wiring capability",
+        "IM-18",
+        "IM-3",
     )
     REQUIRED_REPLACES = _write(
         "write.required-replaces",
         "SetWiring on a required capability replaces its wire, listed with the four values sent",
-        "SetWiring",
+        "IM-25",
+        "IM-13",
+        "IM-14",
+        "IM-3",
+        "IM-48",
     )
     PROVIDED_ADDS = _write(
         "write.provided-adds",
         "SetWiring on a provided capability adds a consumer",
-        "SetWiring",
+        "IM-26",
+        "IM-13",
+        "IM-14",
     )
     PROVIDED_IDEMPOTENT = _write(
         "write.provided-idempotent",
         "setting a provided capability's wire again does not add a second one",
-        "SetWiring",
+        "IM-26",
+    )
+    ENDPOINT_FORMS = _write(
+        "write.endpoint-forms",
+        "the same wire with its endpoint written in another form (OPC.TCP, a trailing slash)"
+        " is the same wire for SetWiring and ClearWiring",
+        "IM-15",
+        "IM-32",
     )
     REFUSE_WRONG_TYPE = _write(
         "write.refuse-wrong-type",
         "a remote of an incompatible Type is refused (BadTypeMismatch), nothing listed",
-        "SetWiring",
+        "IM-22",
+        "IM-10",
+        "IM-44",
+        "IM-24",
+        "IM-30",
     )
     REFUSE_WRONG_DIRECTION = _write(
         "write.refuse-wrong-direction",
         "a remote of the same direction is refused (BadTypeMismatch), nothing listed",
-        "SetWiring",
+        "IM-22",
+        "IM-24",
     )
     REFUSE_WRONG_ID = _write(
         "write.refuse-wrong-id",
         "a remote whose Id is not RemoteCapabilityId is refused (BadTypeMismatch)",
-        "SetWiring",
+        "IM-22",
+        "IM-24",
     )
     REFUSE_NOT_A_CAPABILITY = _write(
         "write.refuse-not-a-capability",
         "a remote node that is not a capability is refused (BadTypeMismatch)",
-        "How the dialect is recognised",
+        "IM-49",
+        "IM-22",
+        "IM-24",
     )
     REFUSE_MISSING_NODE = _write(
         "write.refuse-missing-node",
         "a remote node that does not exist is refused (BadNodeIdUnknown), nothing listed",
-        "SetWiring",
+        "IM-22",
+        "IM-24",
     )
     REFUSE_UNREACHABLE = _write(
         "write.refuse-unreachable",
         "a remote endpoint nobody answers at is refused (BadCommunicationError)",
-        "SetWiring",
+        "IM-22",
+        "IM-27",
+        "IM-24",
     )
     REFUSE_MISSING_MEMBER = _write(
         "write.refuse-missing-member",
         "a remote lacking the members of its type is refused (BadTypeMismatch)",
-        "How members are resolved",
+        "IM-23",
+        "IM-45",
+        "IM-43",
+        "IM-24",
     )
     REFUSE_MALFORMED = _write(
         "write.refuse-malformed",
         "an endpoint that is not opc.tcp:// and a NodeId that is not one are refused"
-        " (BadInvalidArgument)",
-        "Failures",
+        " (BadInvalidArgument) before any connection is tried",
+        "IM-21",
+        "IM-24",
     )
     REFUSE_UNKNOWN_LOCAL = _write(
         "write.refuse-unknown-local",
         "an unknown LocalCapabilityId is refused (BadInvalidArgument)",
-        "Failures",
+        "IM-19",
+        "IM-24",
     )
     REFUSE_OTHER_ACTOR = _write(
         "write.refuse-other-actor",
         "a LocalCapabilityId of another actor is refused (BadInvalidArgument)",
-        "SetWiring",
+        "IM-19",
+        "IM-24",
     )
     REFUSAL_STATUS = _write(
         "write.refusal-status",
         "a refused native call answers a Bad status code, not Good with an error text",
-        "Failures",
+        "IM-28",
+    )
+    ARGUMENT_RESULTS = _write(
+        "write.argument-results",
+        "a refusal's InputArgumentResults, if given, mark the argument at fault and no other",
+        "IM-29",
+        "IM-21",
     )
     CLEAR_ONE = _write(
         "write.clear-one",
         "ClearWiring with an endpoint and node removes that wire only",
-        "ClearWiring",
+        "IM-32",
+        "IM-31",
     )
     CLEAR_ALL = _write(
         "write.clear-all",
         "ClearWiring with an empty endpoint removes every wire (prototype: SET_WIRING with an"
         " empty endpoint unsets)",
-        "ClearWiring",
+        "IM-33",
+        "IM-31",
+        "IM-48",
+    )
+    CLEAR_MISSING = _write(
+        "write.clear-missing",
+        "ClearWiring of a wire that is not listed answers Good and changes nothing",
+        "IM-34",
     )
     MAX_WIRINGS_ENFORCED = _write(
         "write.max-wirings",
         "a provided capability serving MaxWirings consumers refuses one more"
         " (BadTooManyOperations)",
-        "MaxWirings",
+        "IM-35",
+        "IM-24",
     )
     MODEL_CHANGE_EVENT = _write(
         "write.model-change-event",
         "each change of a capability's wires is followed by a GeneralModelChangeEvent naming it",
-        "Change notification",
+        "IM-38",
+        "IM-39",
     )
-    RESTART = Case(
+    RESTART = _write(
         "write.restart",
         "the wires survive a restart of the server (--restart-cmd)",
-        "Persistence and restart",
-        Side.WRITE,
-        doc="docs/sdk.md",
+        "IM-41",
     )
 
     @classmethod

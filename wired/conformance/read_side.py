@@ -34,6 +34,7 @@ def judge_read_side(
         implemented_by(scan, existing),
         wire_properties(scan),
         wire_targets(scan, remotes),
+        wiring_capability(scan),
         wiring_methods(scan),
     ]
 
@@ -305,10 +306,38 @@ def wire_targets(scan: ServerScan, remotes: Mapping[str, ServerScan]) -> Result:
     )
 
 
+def _wiring_capabilities(scan: ServerScan) -> list[ScannedCapability]:
+    return [c for c in _natives(scan) if _text(c.properties.get(Native.TYPE)) == WIRING_TYPE_URI]
+
+
+def wiring_capability(scan: ServerScan) -> Result:
+    """At most one Wiring capability per actor, each with Provided = true."""
+    problems = []
+    wirings = _wiring_capabilities(scan)
+    by_actor: dict[str, list[ScannedCapability]] = {}
+    for capability in wirings:
+        by_actor.setdefault(capability.actor_node_id, []).append(capability)
+        provided = capability.properties.get(Native.PROVIDED)
+        if not (_is(provided, "Boolean") and provided is not None and provided.value is True):
+            shown = provided.value if provided is not None else "missing"
+            problems.append(f"{_where(capability)}: Provided is {shown}, not true")
+    for actor, found in by_actor.items():
+        if len(found) > 1:
+            names = ", ".join(_where(c) for c in found)
+            problems.append(f"actor {actor} has {len(found)} Wiring capabilities: {names}")
+    return _verdict(
+        Cases.WIRING_CAPABILITY,
+        "one Wiring capability per actor at most, with Provided = true",
+        problems,
+        len(wirings),
+        "Wiring capabilities",
+    )
+
+
 def wiring_methods(scan: ServerScan) -> Result:
     """A native Wiring capability has SetWiring and ClearWiring methods."""
     problems = []
-    wirings = [c for c in _natives(scan) if _text(c.properties.get(Native.TYPE)) == WIRING_TYPE_URI]
+    wirings = _wiring_capabilities(scan)
     for capability in wirings:
         missing = [
             m for m in (Native.SET_WIRING, Native.CLEAR_WIRING) if m not in capability.methods

@@ -54,14 +54,41 @@ async def _noop(parent: ua.NodeId, *args: Any) -> list[Any]:
     return []
 
 
+def _arguments(signature: tuple[tuple[str, str], ...]) -> list[ua.Argument]:
+    found = []
+    for name, data_type in signature:
+        argument = ua.Argument()
+        argument.Name = name
+        argument.DataType = ua.NodeId(getattr(ua.ObjectIds, data_type))
+        argument.ValueRank = -1
+        found.append(argument)
+    return found
+
+
 async def _member(parent: Node, ns: int, owner: str, member: Member) -> Node:
     node_id = ua.NodeId(f"conformance/members/{owner}/{member.browse_name}", ns)
     name = ua.QualifiedName(member.browse_name, ns)
     if member.node_class == "Method":
-        return await parent.add_method(node_id, name, _noop, [], [])
+        inputs, outputs = _arguments(member.inputs), _arguments(member.outputs)
+        return await parent.add_method(node_id, name, _noop, inputs, outputs)
     if member.node_class == "Variable":
-        return await parent.add_variable(node_id, name, ua.Variant(0, ua.VariantType.Int32))
+        kind = getattr(ua.VariantType, member.data_type or "Int32")
+        return await parent.add_variable(node_id, name, ua.Variant(_default(kind), kind))
     return await parent.add_object(node_id, name)
+
+
+def _default(kind: ua.VariantType) -> Any:
+    """A value of built-in type ``kind`` for a member variable: what it holds is no matter."""
+    defaults: dict[ua.VariantType, Any] = {
+        ua.VariantType.Boolean: False,
+        ua.VariantType.String: "",
+        ua.VariantType.Float: 0.0,
+        ua.VariantType.Double: 0.0,
+        ua.VariantType.NodeId: ua.NodeId(),
+        ua.VariantType.LocalizedText: ua.LocalizedText(""),
+        ua.VariantType.ByteString: b"",
+    }
+    return defaults.get(kind, 0)
 
 
 async def _expose(host: ActorHost, plan: ReferencePlan, ns: int) -> tuple[dict[str, str], str]:

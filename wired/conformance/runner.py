@@ -15,6 +15,7 @@ import socket
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
+from wired.actor.definitions import CapabilityDefinition, published_definitions
 from wired.conformance.answers import WireValues, show, values_of
 from wired.conformance.bench import Bench, Restart
 from wired.conformance.catalogue import Cases, Report, Result, Side, ordered, skipped
@@ -151,7 +152,9 @@ async def _run(
         ]
     else:
         cell = analyse([scan])
-        members: dict[str, tuple[Member, ...]] = {}
+        members: dict[str, tuple[Member, ...]] = {
+            d.type_uri: published_members(d) for d in published_definitions() if d.members
+        }
         for remote_run in remotes.values():
             for kind, found in remote_run.members.items():
                 members.setdefault(kind, found)
@@ -169,6 +172,20 @@ async def _run(
         restored=restored,
         restore_note=restore_note,
         notes=tuple(notes),
+    )
+
+
+def published_members(definition: CapabilityDefinition) -> tuple[Member, ...]:
+    """The members of a published definition as the reference server exposes them (IM-43)."""
+    return tuple(
+        Member(
+            m.browse_name,
+            m.kind.value,
+            m.data_type,
+            tuple((a.name, a.data_type) for a in m.inputs),
+            tuple((a.name, a.data_type) for a in m.outputs),
+        )
+        for m in definition.members
     )
 
 

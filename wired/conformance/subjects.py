@@ -26,10 +26,15 @@ NO_SUCH_ID = "ConformanceNoSuchCapability"
 
 @dataclass(frozen=True, slots=True)
 class Member:
-    """A member a capability type is seen to have: its browse name and node class."""
+    """A member a capability type has: its browse name and node class (and signature)."""
 
     browse_name: str
     node_class: str
+    data_type: str = ""
+    """A variable's built-in data type, where a published definition says ("": Int32)."""
+    inputs: tuple[tuple[str, str], ...] = ()
+    """A method's input arguments as (name, built-in data type)."""
+    outputs: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True, slots=True)

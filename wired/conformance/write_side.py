@@ -24,6 +24,7 @@ from wired.conformance.catalogue import (
     passed,
     skipped,
 )
+from wired.conformance.observed import argument_results, model_change_events, refusal_status
 from wired.conformance.reference import ReferenceServer
 from wired.conformance.subjects import NO_SUCH_ID, Counterparts, Remote, Target, Targets
 
@@ -81,6 +82,7 @@ async def run_write_side(run: WriteRun) -> list[Result]:
         (Cases.REQUIRED_REPLACES, required_replaces),
         (Cases.PROVIDED_ADDS, provided_adds),
         (Cases.PROVIDED_IDEMPOTENT, provided_idempotent),
+        (Cases.ENDPOINT_FORMS, endpoint_forms),
         (Cases.REFUSE_WRONG_TYPE, refuse_wrong_type),
         (Cases.REFUSE_WRONG_DIRECTION, refuse_wrong_direction),
         (Cases.REFUSE_WRONG_ID, refuse_wrong_id),
@@ -93,6 +95,7 @@ async def run_write_side(run: WriteRun) -> list[Result]:
         (Cases.REFUSE_OTHER_ACTOR, refuse_other_actor),
         (Cases.CLEAR_ONE, clear_one),
         (Cases.CLEAR_ALL, clear_all),
+        (Cases.CLEAR_MISSING, clear_missing),
         (Cases.MAX_WIRINGS_ENFORCED, max_wirings),
         (Cases.RESTART, restart),
     ):
@@ -103,6 +106,7 @@ async def run_write_side(run: WriteRun) -> list[Result]:
             results.append(failed(case, "an answer to each call", f"{type(exc).__name__}: {exc}"))
     results.append(model_change_events(run.bench))
     results.append(refusal_status(run.bench, run.targets))
+    results.append(argument_results(run.bench))
     return results
 
 
@@ -181,6 +185,47 @@ async def provided_idempotent(case: Case, run: WriteRun) -> Result:
     )
 
 
+def other_form(endpoint: str) -> str:
+    """``endpoint`` written another way that IM-15 calls the same: OPC.TCP, a trailing slash."""
+    scheme, sep, rest = endpoint.partition("://")
+    return f"{scheme.upper()}{sep}{rest.rstrip('/')}/"
+
+
+async def endpoint_forms(case: Case, run: WriteRun) -> Result:
+    """A wire set again with its endpoint in another form is one wire; cleared in that form."""
+    target = run.targets.provided or run.targets.required
+    if target is None or not target.native:
+        return _no(case, "native capability")
+    why = await run.usable(target)
+    if why:
+        return not_applicable(case, why)
+    first = run.good(target)[0]
+    variant = Remote(first.capability_id, other_form(first.endpoint), first.node_id, first.role)
+    await run.bench.reset(target)
+    await run.bench.set(target, first)
+    answer, listed = await run.bench.set(target, variant)
+    expected = (sent(first.values),)
+    if not (answer.accepted and listed == expected):
+        await run.bench.reset(target)
+        return failed(
+            case,
+            f"Good, one wire listed ({first.capability_id}) after setting it again as"
+            f" {variant.endpoint}",
+            f"{answer.describe()}; {show(listed)}",
+            subject=target.name,
+        )
+    answer, listed = await run.bench.clear(target, variant)
+    await run.bench.reset(target)
+    if answer.accepted and not listed:
+        return passed(case, subject=target.name)
+    return failed(
+        case,
+        f"ClearWiring with {variant.endpoint}: Good, no wire listed",
+        f"{answer.describe()}; {show(listed)}",
+        subject=target.name,
+    )
+
+
 async def _refused(
     case: Case,
     run: WriteRun,
@@ -189,12 +234,17 @@ async def _refused(
     *,
     raw: Sequence[str] | None = None,
     local: str | None = None,
+    at_fault: int,
 ) -> Result:
-    """Set ``remote`` (or the ``raw`` arguments) on the primary target: refused, nothing listed."""
+    """Set ``remote`` (or the ``raw`` arguments) on the primary target: refused, nothing listed.
+
+    ``at_fault`` is the SetWiring argument IM-21 names for this refusal (IM-29).
+    """
     target = run.targets.primary
     if target is None:
         return _no(case, "capability")
     before = await run.bench.reset(target)
+    run.bench.at_fault = at_fault
     if raw is not None:
         answer, listed = await run.bench.set_raw(target, raw)
     else:
@@ -233,7 +283,9 @@ async def refuse_wrong_type(case: Case, run: WriteRun) -> Result:
     found = _counterparts(run)
     if found is None:
         return _no(case, "capability")
-    return await _refused(case, run, "BadTypeMismatch", run.reference.remote(found[1].other_type))
+    return await _refused(
+        case, run, "BadTypeMismatch", run.reference.remote(found[1].other_type), at_fault=3
+    )
 
 
 async def refuse_wrong_direction(case: Case, run: WriteRun) -> Result:
@@ -242,7 +294,7 @@ async def refuse_wrong_direction(case: Case, run: WriteRun) -> Result:
     if found is None:
         return _no(case, "capability")
     remote = run.reference.remote(found[1].same_direction)
-    return await _refused(case, run, "BadTypeMismatch", remote)
+    return await _refused(case, run, "BadTypeMismatch", remote, at_fault=3)
 
 
 async def refuse_wrong_id(case: Case, run: WriteRun) -> Result:
@@ -252,17 +304,19 @@ async def refuse_wrong_id(case: Case, run: WriteRun) -> Result:
         return _no(case, "capability")
     good = run.reference.remote(found[1].good[0])
     remote = Remote("ConformanceWrongId", good.endpoint, good.node_id, good.role)
-    return await _refused(case, run, "BadTypeMismatch", remote)
+    return await _refused(case, run, "BadTypeMismatch", remote, at_fault=1)
 
 
 async def refuse_not_a_capability(case: Case, run: WriteRun) -> Result:
     """An existing node that is not a capability is refused with BadTypeMismatch."""
-    return await _refused(case, run, "BadTypeMismatch", run.reference.not_a_capability())
+    return await _refused(
+        case, run, "BadTypeMismatch", run.reference.not_a_capability(), at_fault=3
+    )
 
 
 async def refuse_missing_node(case: Case, run: WriteRun) -> Result:
     """A node that does not exist is refused with BadNodeIdUnknown."""
-    return await _refused(case, run, "BadNodeIdUnknown", run.reference.missing())
+    return await _refused(case, run, "BadNodeIdUnknown", run.reference.missing(), at_fault=3)
 
 
 async def refuse_unreachable(case: Case, run: WriteRun) -> Result:
@@ -272,7 +326,7 @@ async def refuse_unreachable(case: Case, run: WriteRun) -> Result:
         return _no(case, "capability")
     good = run.reference.remote(found[1].good[0])
     remote = Remote(good.capability_id, run.unreachable, good.node_id, good.role)
-    return await _refused(case, run, "BadCommunicationError", remote)
+    return await _refused(case, run, "BadCommunicationError", remote, at_fault=2)
 
 
 async def refuse_missing_member(case: Case, run: WriteRun) -> Result:
@@ -288,13 +342,15 @@ async def refuse_missing_member(case: Case, run: WriteRun) -> Result:
             " a server providing it with ImplementedBy",
         )
     before = await run.bench.reset(target)
+    run.bench.at_fault = 3
     answer, listed = await run.bench.set(target, run.reference.remote(bare))
     await run.bench.reset(target)
     return _judge_refusal(case, target, "BadTypeMismatch", answer, before, listed)
 
 
 async def refuse_malformed(case: Case, run: WriteRun) -> Result:
-    """A non-opc.tcp endpoint and a text that is no NodeId are refused (BadInvalidArgument)."""
+    """A non-opc.tcp endpoint, and a text that is no NodeId beside an endpoint nobody answers
+    at, are refused with BadInvalidArgument: the offline checks come before any connection."""
     found = _counterparts(run)
     if found is None:
         return _no(case, "capability")
@@ -304,11 +360,16 @@ async def refuse_malformed(case: Case, run: WriteRun) -> Result:
         run,
         "BadInvalidArgument",
         raw=[good.capability_id, "http://127.0.0.1:1", good.node_id, ""],
+        at_fault=2,
     )
     if first.verdict.value == "fail":
         return first
     return await _refused(
-        case, run, "BadInvalidArgument", raw=[good.capability_id, good.endpoint, "no node id", ""]
+        case,
+        run,
+        "BadInvalidArgument",
+        raw=[good.capability_id, run.unreachable, "no node id", ""],
+        at_fault=3,
     )
 
 
@@ -318,7 +379,7 @@ async def refuse_unknown_local(case: Case, run: WriteRun) -> Result:
     if target is None:
         return _no(case, "capability")
     remote = run.good(target)[0]
-    return await _refused(case, run, "BadInvalidArgument", remote, local=NO_SUCH_ID)
+    return await _refused(case, run, "BadInvalidArgument", remote, local=NO_SUCH_ID, at_fault=0)
 
 
 async def refuse_other_actor(case: Case, run: WriteRun) -> Result:
@@ -329,7 +390,7 @@ async def refuse_other_actor(case: Case, run: WriteRun) -> Result:
     if other is None:
         return not_applicable(case, "the server has one actor only")
     remote = run.good(target)[0]
-    return await _refused(case, run, "BadInvalidArgument", remote, local=other.id)
+    return await _refused(case, run, "BadInvalidArgument", remote, local=other.id, at_fault=0)
 
 
 def _clear_target(run: WriteRun) -> Target | None:
@@ -382,6 +443,29 @@ async def clear_all(case: Case, run: WriteRun) -> Result:
     )
 
 
+async def clear_missing(case: Case, run: WriteRun) -> Result:
+    """ClearWiring of a wire that is not listed answers Good and leaves the list as it was."""
+    target = _clear_target(run)
+    if target is None or not target.native:
+        return _no(case, "native capability (the prototype has no ClearWiring)")
+    good = run.good(target)
+    await run.bench.reset(target)
+    kept: tuple[WireValues, ...] = ()
+    if await run.usable(target) is None:
+        await run.bench.set(target, good[0])
+        kept = (sent(good[0].values),)
+    answer, listed = await run.bench.clear(target, good[1])
+    await run.bench.reset(target)
+    if answer.accepted and listed == kept:
+        return passed(case, subject=target.name)
+    return failed(
+        case,
+        f"Good, {show(kept)}",
+        f"{answer.describe()}; {show(listed)}",
+        subject=target.name,
+    )
+
+
 async def max_wirings(case: Case, run: WriteRun) -> Result:
     """MaxWirings consumers are accepted, one more is refused with BadTooManyOperations."""
     target = run.targets.limited
@@ -409,6 +493,7 @@ async def max_wirings(case: Case, run: WriteRun) -> Result:
                 subject=target.name,
             )
     before = listed
+    run.bench.at_fault = 0
     answer, listed = await run.bench.set(target, good[limit])
     await run.bench.reset(target)
     if not answer.accepted and answer.code == "BadTooManyOperations" and listed == before:
@@ -448,44 +533,3 @@ async def restart(case: Case, run: WriteRun) -> Result:
     if listed == before and before:
         return passed(case, subject=target.name)
     return failed(case, f"after the restart: {show(before)}", show(listed), subject=target.name)
-
-
-def model_change_events(bench: Bench) -> Result:
-    """Each change of listed wires was followed by a GeneralModelChangeEvent naming it."""
-    case = Cases.MODEL_CHANGE_EVENT
-    if not bench.changes:
-        return not_applicable(case, "the kit changed no wire")
-    if not bench.probe.subscribed:
-        return failed(
-            case,
-            "a subscription to the Server object's events",
-            "the server refused it; wired sees changes only at its resync",
-        )
-    missing = [c for c in bench.changes if not c.event]
-    if not missing:
-        return passed(case, f"{len(bench.changes)} changes, each announced")
-    where = ", ".join(sorted({f"{c.capability_id} in {c.case_id}" for c in missing})[:3])
-    return failed(
-        case,
-        f"an event naming the capability within {1.0:g} s of each of {len(bench.changes)} changes",
-        f"{len(missing)} without one ({where}); wired then depends on its resync",
-    )
-
-
-def refusal_status(bench: Bench, targets: Targets) -> Result:
-    """Every native refusal came as a Bad status code, not as Good with a text."""
-    case = Cases.REFUSAL_STATUS
-    if not bench.refusals:
-        if targets.primary is not None and not targets.primary.native:
-            return not_applicable(case, "the prototype's SET_WIRING answers refusals as text")
-        return not_applicable(case, "no native call was refused")
-    texts = [r for r in bench.refusals if r.answer.as_text]
-    if not texts:
-        return passed(case, f"{len(bench.refusals)} refusals, each a Bad status")
-    example = texts[0]
-    return failed(
-        case,
-        "a Bad status code with InputArgumentResults",
-        f"{len(texts)} of {len(bench.refusals)} refusals answered Good with a text, e.g."
-        f" {example.answer.text!r} in {example.case_id}",
-    )
