@@ -44,6 +44,17 @@ async def cell() -> AsyncIterator[Cell]:
         yield running
 
 
+async def ready(daemon: Daemon, *, within: float) -> None:
+    """Until the daemon's Ready condition is True (bounded), or AssertionError."""
+    deadline = time.monotonic() + within
+    while time.monotonic() < deadline:
+        conditions = {c["type"]: c for c in (await daemon.status())["conditions"]}
+        if conditions.get("Ready", {}).get("status") == "True":
+            return
+        await asyncio.sleep(0.1)
+    raise AssertionError(f"not Ready within {within} s")
+
+
 async def settled(cell: Cell, daemon: Daemon, *, ended: float) -> float:
     """Wait for convergence after a fault ended at ``ended``; check it and return the seconds."""
     assert await cell.wait_until(lambda: converged(cell), within=CONVERGE_WITHIN), (
@@ -155,6 +166,9 @@ async def test_flapping_servers_for_30_seconds_do_not_make_the_daemon_thrash(
     spec.write_text(spec_for(cell, wires_of(cell)))
     async with watching(cell) as watch, running_daemon(spec) as daemon:
         assert await cell.wait_until(lambda: converged(cell), within=20)
+        # Commissioning ends with the providers' listings (the turntables' neighbour link),
+        # after the consumers' wires: the count of calls starts once the daemon says Ready.
+        await ready(daemon, within=20)
         began = time.time()
 
         async def flap(machine: str, offset: float) -> None:
