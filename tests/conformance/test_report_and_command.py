@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -47,9 +48,12 @@ def test_pure_modules_import_no_io(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_table_has_a_line_per_case_and_a_summary() -> None:
-    """The table shows each verdict with what failed, the restore and the counts."""
+    """The table shows each verdict with what failed and the rules it breaks, the restore
+    and the counts."""
     text = render_table([_report()])
-    assert "FAIL  write.required-replaces [Client]  expected only B listed; got A@x, B@y" in text
+    failing = next(line for line in text.splitlines() if "FAIL" in line)
+    assert "FAIL  write.required-replaces [Client]  expected only B listed; got A@x, B@y" in failing
+    assert re.search(r"\[IM-\d+(, IM-\d+)*\]$", failing), failing
     assert "n/a   read.max-wirings" in text
     assert "wires restored" in text
     assert "1 passed, 1 failed, 1 not applicable, 0 skipped" in text

@@ -26,7 +26,8 @@ _MARK = {
 def _detail(result: Result) -> str:
     if result.verdict is Verdict.FAIL:
         text = f"expected {result.expected}; got {result.got}"
-        return f"{text} ({result.note})" if result.note else text
+        text = f"{text} ({result.note})" if result.note else text
+        return f"{text} [{result.case.rule}]" if result.case.rules else text
     return result.note
 
 
