@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint typecheck layers unit clean bench-sdk bench-discovery bench-daemon bench-fleet bench-planner
+.PHONY: install demo test lint typecheck layers unit clean bench-sdk bench-discovery bench-daemon bench-fleet bench-planner bench-neighbours
 
 install: $(STAMP)
 
@@ -47,6 +47,9 @@ bench-fleet: install
 
 bench-planner: install
 	PYTHONPATH=. $(BIN)/python bench/planner.py
+
+bench-neighbours: install
+	PYTHONPATH=. $(BIN)/python bench/neighbours.py
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache
