@@ -126,8 +126,8 @@ async def test_a_one_wire_repair_at_200_machines_is_sent_as_small_numbered_delta
 async def test_a_reconnect_gets_the_missed_delta_and_a_stale_or_foreign_id_the_whole(
     fleet: FleetPage,
 ) -> None:
-    """A page that reconnects naming the version before the latest gets the delta; naming an
-    older one, or another daemon's, it gets the whole document again (a resync)."""
+    """A page that reconnects naming the version before the latest gets the delta; naming one
+    before those kept, another daemon's or none, it gets the whole document (a resync)."""
     async with aiohttp.ClientSession() as session:
         first = await open_stream(session, fleet)
         ident, _, document = await first.next()

@@ -13,12 +13,15 @@ A delta is computed once per change however many pages follow (``Sequence.advanc
 from __future__ import annotations
 
 import json
+from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from wired.web.recent import LIMIT
 
+HISTORY = 64
+"""Deltas kept: a stream that looked a few ticks late (a loaded host) still gets deltas."""
 KEYED = ("servers", "wires", "events", "calls")
 """The lists a delta sends by item; every other key of the document is sent whole if changed.
 ``calls`` is the page's own selection of ``events``: it recomputes it from them."""
@@ -102,6 +105,7 @@ class Sequence:
         self._compute = compute
         self._last: Step | None = None
         self._content = ""
+        self._deltas: deque[tuple[int, str | None]] = deque(maxlen=HISTORY)
 
     def advance(self) -> Step:
         """The document now, numbered: the same step while nothing changed."""
@@ -120,7 +124,18 @@ class Sequence:
             delta=None if change is None else _dumps({"seq": seq, "base": seq - 1, **change}),
         )
         self._last, self._content = step, content
+        self._deltas.append((seq, step.delta))
         return step
+
+    def since(self, held: int | None) -> list[str] | None:
+        """The deltas from version ``held`` to the latest, in order; None if one of them is
+        not kept (too old, or a change only the whole document can say)."""
+        if held is None or self._last is None or held >= self._last.seq:
+            return None
+        wanted = [d for seq, d in self._deltas if seq > held]
+        if len(wanted) != self._last.seq - held or any(d is None for d in wanted):
+            return None
+        return [d for d in wanted if d is not None]
 
     @property
     def last(self) -> Step | None:

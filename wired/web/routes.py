@@ -169,13 +169,17 @@ class Page:
         while not stopping.is_set() and not _gone(request):
             step = self._step()
             if step.seq != held:
-                # The delta if the page holds the version before, else the whole document.
-                if step.delta is not None and held == step.seq - 1:
-                    kind, data = "delta", step.delta
+                # The deltas since the version the page holds, else the whole document.
+                missed = self._sequence.since(held)
+                if missed is None:
+                    text = f"id: {self._epoch}.{step.seq}\nevent: cell\ndata: {step.body}\n\n"
                 else:
-                    kind, data = "cell", step.body
-                event = f"id: {self._epoch}.{step.seq}\nevent: {kind}\ndata: {data}\n\n"
-                await response.write(event.encode())
+                    base = held or 0
+                    text = "".join(
+                        f"id: {self._epoch}.{base + n}\nevent: delta\ndata: {data}\n\n"
+                        for n, data in enumerate(missed, start=1)
+                    )
+                await response.write(text.encode())
                 held, quiet_since = step.seq, time.monotonic()
             elif time.monotonic() - quiet_since > KEEPALIVE_SECONDS:
                 await response.write(b": keep-alive\n\n")

@@ -288,14 +288,26 @@
   }
 
   // States, colours and words of what is drawn: all a delta that keeps the shape changes.
-  function updateStates() {
+  // `touched` (a delta's servers and wires): only those, and the machines whose attention
+  // changed, are redrawn; without it, everything.
+  let attentionBefore = new Set();
+  function updateStates(touched) {
     const wires = new Map(cell.wires.map((w) => [wireKey(w), w]));
     const attention = new Set();
     for (const w of cell.wires) {
       if (w.state !== "ok") { attention.add(serverOf(w.required)); attention.add(serverOf(w.provider)); }
     }
-    for (const s of cell.servers) {
-      if (!s.up) attention.add(s.name);
+    for (const s of cell.servers) if (!s.up) attention.add(s.name);
+    let names = null, keys = null;
+    if (touched) {
+      names = new Set(touched.servers);
+      for (const n of attention) if (!attentionBefore.has(n)) names.add(n);
+      for (const n of attentionBefore) if (!attention.has(n)) names.add(n);
+      keys = new Set(touched.wires);
+    }
+    attentionBefore = attention;
+    const byName = new Map(cell.servers.map((s) => [s.name, s]));
+    for (const s of names ? [...names].map((n) => byName.get(n)).filter(Boolean) : cell.servers) {
       const g = els.machines.get(s.name);
       if (!g) continue;
       const up = s.up ? "up" : "down";
@@ -317,13 +329,16 @@
       }
     }
     for (const [key, path] of els.wires) {
+      if (keys && !keys.has(key)) continue;
       const w = wires.get(key);
       if (!w) continue;
       path.setAttribute("class", `wire ${w.state}${w.missing ? " missing" : ""}`);
       path.dataset.state = w.state;
       path.querySelector("title").textContent = `${w.required} → ${w.provider}: ${w.state}${w.reason ? " (" + w.reason + ")" : ""}${w.missing ? ", the spec's wire, not in the cell" : ""}`;
     }
+    const groupsTouched = names ? new Set([...names].map((n) => (byName.get(n) || {}).group)) : null;
     for (const [name, g] of els.groups) {
+      if (groupsTouched && !groupsTouched.has(name) && !g.classList.contains("collapsed")) continue;
       const members = new Set(cell.servers.filter((s) => s.group === name).map((s) => s.name));
       const inside = cell.wires.filter((w) => members.has(serverOf(w.required)) || members.has(serverOf(w.provider)));
       const bad = inside.filter((w) => w.state !== "ok").length;
@@ -541,18 +556,18 @@
 
   // ------------------------------------------------------------------ the document, its deltas
 
-  function rerender() {
+  function rerender(touched) {
     const key = shapeOf();
     if (key !== shapeKey || !drawing) { shapeKey = key; return relayout(); }
-    updateStates();
-    highlight(false);
+    updateStates(touched);
+    if (query) highlight(false);
     return Promise.resolve();
   }
-  function render() {
+  function render(touched) {
     servers = new Set(cell.servers.map((s) => s.name));
     graph.dataset.seq = String(seq);
     drawSide();
-    return rerender();
+    return rerender(touched);
   }
   function whole(doc) { cell = doc; seq = doc.seq || 0; render(); }
 
@@ -567,7 +582,8 @@
     cell.wires = [...wires.values()];
     cell.events = [...d.events, ...cell.events].slice(0, EVENT_LIMIT);
     seq = d.seq;
-    render().then(() => {
+    const touched = { servers: d.servers.map((x) => x.name), wires: [...d.wires.map(wireKey), ...d.wiresRemoved] };
+    render(touched).then(() => {
       graph.dataset.updateMs = (performance.now() - began).toFixed(1);
       graph.dataset.updates = String(Number(graph.dataset.updates || 0) + 1);
     });

@@ -1,0 +1,238 @@
+"""Benchmark of the operator's page at scale (issue 25): a measurement, not a test.
+
+    PYTHONPATH=. .venv/bin/python bench/page.py [--sizes 1,25] [--repairs 5]
+
+For each size (copies of the 8-server lab cell, served by ``wired.sim.scale.Fleet``; each
+copy a ``group`` in the spec) ``wired run`` runs as deployed and, once Ready, this measures:
+
+1. ``/api/cell``: its bytes.
+2. Draw: headless Chromium (Debian's, through Selenium) opens the page; the time from the
+   navigation's start to the drawing complete (``performance.now()`` when the page has drawn
+   every machine, ``data-drawn-at``), and the layout's share (``data-layout-ms``); the median
+   of ``--loads`` loads (each a fresh navigation, so ELK's shape cache starts empty).
+3. A one-wire repair: a turntable side cleared behind the daemon's back (asyncua
+   ClearWiring); an SSE client on ``/api/stream`` records every event until the side is ok
+   again: the largest event's bytes and their sum; the page in Chromium meanwhile reports
+   the time it took to apply each delta (``data-update-ms``, parse to recoloured).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import aiohttp
+from asyncua import Client, ua
+
+from tests.e2e.harness import running_daemon
+from wired.sim.plan import correct_wiring
+from wired.sim.scale import Fleet, replicate
+from wired.sim.topology import default_topology_path, load_topology
+
+POLICY = "policy: {prune: true, resync: 30s}"
+
+
+@dataclass
+class Result:
+    copies: int
+    servers: int = 0
+    cell_bytes: int = 0
+    draws: list[float] = field(default_factory=list)
+    layouts: list[float] = field(default_factory=list)
+    event_max: list[int] = field(default_factory=list)
+    event_sum: list[int] = field(default_factory=list)
+    events: list[int] = field(default_factory=list)
+    update_ms: list[float] = field(default_factory=list)
+
+
+def spec_text(endpoints: dict[str, str], wires: list[tuple[str, str]], groups: bool) -> str:
+    lines = ["apiVersion: wired/v1", "kind: WiringSpec", "metadata: {name: line}", "servers:"]
+    for name, url in sorted(endpoints.items()):
+        group = f", group: {name.split('-')[0]}" if groups else ""
+        lines.append(f'  {name}: {{endpoint: "{url}"{group}}}')
+    lines += ["wires:"] + [f"  - {{required: {r}, provided: {p}}}" for r, p in wires]
+    lines.append(POLICY)
+    return "\n".join(lines) + "\n"
+
+
+def chromium() -> Any:
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    from tests.web.conftest import FLAGS
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = shutil.which("chromium") or "chromium"
+    for flag in FLAGS:
+        options.add_argument(flag)
+    service = Service(executable_path=shutil.which("chromedriver") or "chromedriver")
+    return webdriver.Chrome(service=service, options=options)
+
+
+def poll(driver: Any, script: str, within: float) -> Any:
+    deadline = time.monotonic() + within
+    while time.monotonic() < deadline:
+        value = driver.execute_script(script)
+        if value:
+            return value
+        time.sleep(0.02)
+    raise TimeoutError(script)
+
+
+DRAWN = (
+    "const g = document.getElementById('graph');"
+    " return document.querySelectorAll('g.machine').length === arguments[0] && g.dataset.drawnAt"
+    " && [Number(g.dataset.drawnAt), Number(g.dataset.layoutMs)]"
+)
+
+
+async def ready(url: str, session: aiohttp.ClientSession, within: float) -> None:
+    deadline = time.monotonic() + within
+    while time.monotonic() < deadline:
+        async with session.get(url + "/status") as reply:
+            status = await reply.json()
+        conditions = {c["type"]: c for c in status.get("conditions", [])}
+        if conditions.get("Ready", {}).get("status") == "True":
+            return
+        await asyncio.sleep(0.5)
+    raise TimeoutError("not Ready")
+
+
+async def record_stream(url: str, session: aiohttp.ClientSession, sink: list[str]) -> None:
+    async with session.get(url + "/api/stream") as reply:
+        data: list[str] = []
+        async for raw in reply.content:
+            line = raw.decode().rstrip("\n")
+            if line.startswith("data: "):
+                data.append(line[6:])
+            elif line == "" and data:
+                sink.append("\n".join(data))
+                data = []
+
+
+async def measure(copies: int, *, loads: int, repairs: int, workdir: Path) -> Result:
+    result = Result(copies)
+    topologies = replicate(load_topology(default_topology_path()), copies)
+    wires = [
+        (f"{w.turntable}/{w.local_capability_id}", f"{w.remote_machine}/{w.remote_capability_id}")
+        for t in topologies
+        for w in correct_wiring(t)
+    ]
+    driver = await asyncio.to_thread(chromium)
+    try:
+        with Fleet(load_topology(default_topology_path()), copies=copies, processes=4) as fleet:
+            endpoints = fleet.start(within=900).endpoints
+            result.servers = len(endpoints)
+            path = workdir / f"spec-{copies}.yaml"
+            path.write_text(spec_text(endpoints, wires, groups=copies > 1))
+            async with (
+                running_daemon(path, ready_within=900) as daemon,
+                aiohttp.ClientSession() as session,
+            ):
+                await ready(daemon.url, session, within=600)
+                async with session.get(daemon.url + "/api/cell") as reply:
+                    result.cell_bytes = len(await reply.read())
+                for _ in range(loads):
+                    await asyncio.to_thread(driver.get, "about:blank")
+                    await asyncio.to_thread(driver.get, daemon.url + "/")
+                    drawn, layout = await asyncio.to_thread(
+                        poll, driver, DRAWN.replace("arguments[0]", str(result.servers)), 60
+                    )
+                    result.draws.append(drawn)
+                    result.layouts.append(layout)
+                turntables = sorted({w.turntable for t in topologies for w in correct_wiring(t)})
+                for index in range(repairs):
+                    victim = turntables[(index * 7) % len(turntables)]
+                    side = ("NORTH_CLIENT", "SOUTH_CLIENT")[index % 2]
+                    ref = f"{victim}/{side}"
+                    updates = int(
+                        await asyncio.to_thread(
+                            driver.execute_script,
+                            "return Number(document.getElementById('graph').dataset.updates||0)",
+                        )
+                    )
+                    sink: list[str] = []
+                    recorder = asyncio.create_task(record_stream(daemon.url, session, sink))
+                    while not sink:  # the whole document: the stream is open
+                        await asyncio.sleep(0.01)
+                    async with Client(endpoints[victim]) as client:
+                        wiring = client.get_node("ns=2;s=capability/Wiring")
+                        method = client.get_node("ns=2;s=capability/Wiring/ClearWiring")
+                        args = [ua.Variant(x, ua.VariantType.String) for x in (side, "", "")]
+                        await wiring.call_method(method, *args)
+                    seen_bad = False
+                    deadline = time.monotonic() + 60
+                    while time.monotonic() < deadline:
+                        await asyncio.sleep(0.05)
+                        states = [_state(json.loads(e), ref) for e in sink[1:]]
+                        seen_bad = seen_bad or any(s not in (None, "ok") for s in states)
+                        if seen_bad and states and states[-1] == "ok":
+                            break
+                    await asyncio.sleep(0.5)  # the events that follow the repair (a view)
+                    recorder.cancel()
+                    events = [len(e.encode()) for e in sink[1:]]
+                    result.events.append(len(events))
+                    result.event_max.append(max(events))
+                    result.event_sum.append(sum(events))
+                    after = await asyncio.to_thread(
+                        driver.execute_script,
+                        "const g = document.getElementById('graph').dataset;"
+                        " return [Number(g.updates||0), Number(g.updateMs||0)]",
+                    )
+                    if after[0] > updates:
+                        result.update_ms.append(after[1])
+    finally:
+        await asyncio.to_thread(driver.quit)
+    return result
+
+
+def _state(event: dict[str, Any], ref: str) -> str | None:
+    for wire in event.get("wires", []):
+        if wire.get("required") == ref:
+            return str(wire.get("state"))
+    return None
+
+
+def row(r: Result) -> str:
+    median = statistics.median
+    return (
+        f"| {r.servers} | {r.cell_bytes / 1024:.0f} KiB | {median(r.draws):.0f} ms"
+        f" (layout {median(r.layouts):.0f} ms) | {max(r.event_max) / 1024:.1f} KiB"
+        f" ({median(r.events):.0f} events, {median(r.event_sum) / 1024:.1f} KiB in all) |"
+        f" {max(r.update_ms, default=0):.1f} ms |"
+    )
+
+
+async def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--sizes", default="1,25", help="copies of the 8-server lab cell")
+    parser.add_argument("--loads", type=int, default=5)
+    parser.add_argument("--repairs", type=int, default=5)
+    options = parser.parse_args()
+    logging.getLogger("asyncua").setLevel(logging.CRITICAL)
+    rows = []
+    with tempfile.TemporaryDirectory() as workdir:
+        for copies in (int(s) for s in options.sizes.split(",")):
+            result = await measure(
+                copies, loads=options.loads, repairs=options.repairs, workdir=Path(workdir)
+            )
+            rows.append(row(result))
+            print(rows[-1], flush=True)
+    print("| machines | /api/cell | drawn (median) | largest event of a repair | redraw |")
+    print("|---|---|---|---|---|")
+    print("\n".join(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(asyncio.run(main()))
