@@ -108,7 +108,9 @@ async def ready(url: str, session: aiohttp.ClientSession, within: float) -> None
     raise TimeoutError("not Ready")
 
 
-async def record_stream(url: str, session: aiohttp.ClientSession, sink: list[str]) -> None:
+async def record_stream(
+    url: str, session: aiohttp.ClientSession, sink: list[str], opened: asyncio.Event
+) -> None:
     async with session.get(url + "/api/stream") as reply:
         data: list[str] = []
         async for raw in reply.content:
@@ -118,6 +120,7 @@ async def record_stream(url: str, session: aiohttp.ClientSession, sink: list[str
             elif line == "" and data:
                 sink.append("\n".join(data))
                 data = []
+                opened.set()
 
 
 async def measure(copies: int, *, loads: int, repairs: int, workdir: Path) -> Result:
@@ -162,9 +165,9 @@ async def measure(copies: int, *, loads: int, repairs: int, workdir: Path) -> Re
                         )
                     )
                     sink: list[str] = []
-                    recorder = asyncio.create_task(record_stream(daemon.url, session, sink))
-                    while not sink:  # the whole document: the stream is open
-                        await asyncio.sleep(0.01)
+                    opened = asyncio.Event()  # the whole document came: the stream is open
+                    recorder = asyncio.create_task(record_stream(daemon.url, session, sink, opened))
+                    await opened.wait()
                     async with Client(endpoints[victim]) as client:
                         wiring = client.get_node("ns=2;s=capability/Wiring")
                         method = client.get_node("ns=2;s=capability/Wiring/ClearWiring")
