@@ -36,9 +36,10 @@ from wired.controller.workers import Controller
 from wired.controller.workqueue import WorkQueue
 from wired.ha.coordinator import Coordinator
 from wired.ha.elector import HaSettings, Leadership
+from wired.ha.etcd import EtcdUnavailable
 from wired.ha.holds import SharedRetryBook
 from wired.ha.memory import EtcdMemory
-from wired.ha.spec import SharedSpec
+from wired.ha.spec import SharedSpec, compare_with_cell
 from wired.model.actual import actual_from_cell
 from wired.model.addressing import normalise_endpoint
 from wired.model.advice import advise
@@ -194,18 +195,34 @@ def silent_servers(cell: Cell, desired: Desired) -> list[Silent]:
 
 
 async def plan_once(
-    path: Path, *, as_json: bool = False, detailed_exitcode: bool = False, out: TextIO | None = None
+    path: Path,
+    *,
+    as_json: bool = False,
+    detailed_exitcode: bool = False,
+    cell_spec_from: tuple[str, ...] = (),
+    out: TextIO | None = None,
 ) -> int:
     """``wired plan``: discover, plan, print the verdict.
 
     Exit 0 when the cell matches (without ``--detailed-exitcode``: when nothing blocks),
     2 with ``--detailed-exitcode`` when the calls would make it match, 1 when some drift no
     call repairs, a name of the spec does not resolve, or a server does not answer.
+    ``cell_spec_from``: etcd endpoints (``--ha-etcd``): the file is first compared with the
+    cell's spec there (what active/standby members follow), and the difference shown.
     """
     out = out or sys.stdout
     target = _target(path, out)
     if target is None:
         return EXIT_ERROR
+    if cell_spec_from:
+        try:
+            compared = await compare_with_cell(
+                cell_spec_from, name=target.loaded.spec.metadata.name, loaded=target.loaded
+            )
+        except EtcdUnavailable as exc:
+            print(f"wired plan: etcd does not answer: {exc}", file=out)
+            return EXIT_ERROR
+        print(compared, file=out if not as_json else sys.stderr)
     cell = await _discoverer(target.loaded.spec).discover(list(target.desired.endpoints.values()))
     actual = actual_from_cell(cell, target.desired)
     the_plan = plan(target.desired, actual)

@@ -62,6 +62,12 @@ def parser() -> argparse.ArgumentParser:
     plan.add_argument(
         "--detailed-exitcode", action="store_true", help="exit 0 no changes, 1 error, 2 changes"
     )
+    plan.add_argument(
+        "--ha-etcd",
+        metavar="URL[,URL...]",
+        default=None,
+        help="also show how the file differs from the cell's spec in etcd (active/standby)",
+    )
 
     apply = commands.add_parser("apply", help="plan, then call the Wiring endpoints")
     apply.add_argument("spec", type=Path)
@@ -254,8 +260,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "validate":
         return app.validate(args.spec)
     if args.command == "plan":
+        etcd = [u.strip() for u in (args.ha_etcd or "").split(",") if u.strip()]
         return asyncio.run(
-            app.plan_once(args.spec, as_json=args.json, detailed_exitcode=args.detailed_exitcode)
+            app.plan_once(
+                args.spec,
+                as_json=args.json,
+                detailed_exitcode=args.detailed_exitcode,
+                cell_spec_from=tuple(etcd),
+            )
         )
     if args.command == "apply":
         approval = app.Approval(

@@ -84,11 +84,11 @@ async def test_move_plotter(tmp_path: Path) -> None:
 
 
 async def test_variant_change(tmp_path: Path) -> None:
-    """plotter3 as pallet-sync:2: a type mismatch until the spec declares it, then resolved."""
+    """plotter3 as pallet-sync:2, whose published type declares pallet-sync:1 compatible:
+    no type mismatch is reported, and plotter3 goes on producing."""
     cell, daemon, outcome, gained = await run("variant-change", tmp_path)
     assert_produced(outcome, gained)
-    assert any("TypeMismatch" in str(e) for e in daemon.named("drift.detected"))
-    assert any("TypeMismatch" in str(e) for e in daemon.named("drift.resolved"))
+    assert not any("TypeMismatch" in str(e) for e in daemon.named("drift.detected"))
     assert cell.conflicts == 0
 
 

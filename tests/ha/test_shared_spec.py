@@ -18,7 +18,7 @@ from tests.ha.etcd_process import ETCD, Cluster, running_etcd
 from tests.ha.test_failover import LEASE, calls, leader_of
 from wired.ha.elector import Elector, HaSettings
 from wired.ha.etcd import EtcdClient
-from wired.ha.spec import SharedSpec
+from wired.ha.spec import SharedSpec, compare_with_cell
 from wired.observability.events import EventLog
 from wired.observability.logging import get_logger
 from wired.sim.cell import Cell
@@ -222,3 +222,26 @@ async def _leads(daemon: Daemon) -> bool:
 
 async def _ready(daemon: Daemon) -> bool:
     return (await condition(daemon, "Ready"))["status"] == "True"
+
+
+async def test_plan_shows_how_a_file_differs_from_the_cells_spec(tmp_path: Path) -> None:
+    """``wired plan --ha-etcd``'s comparison: none in etcd, the same file, and a file that
+    differs shown as a unified diff from the cell's spec to the file."""
+    first = spec_bytes(SPEC.format(plotter="plotter1"))
+    edited = spec_bytes(SPEC.format(plotter="plotter2"))
+    with running_etcd(tmp_path) as etcd:
+        endpoints = (etcd.url,)
+        none = await compare_with_cell(endpoints, name="unit", loaded=first[0])
+        assert "holds no spec for cell unit" in none
+        a = shared(etcd.url, "box-a")
+        try:
+            await a.file_read(*first, edited=False)
+        finally:
+            await a._elector.client.close()
+        same = await compare_with_cell(endpoints, name="unit", loaded=first[0])
+        assert same.startswith("spec.yaml is the cell's spec in etcd")
+        differs = await compare_with_cell(endpoints, name="unit", loaded=edited[0])
+        assert differs.startswith("spec.yaml differs from the cell's spec in etcd")
+        assert "-  plotter1: " in differs
+        assert "+  plotter2: " in differs
+        assert "generation 1, by box-a" in differs

@@ -287,9 +287,11 @@ async def test_a_call_assumed_survives_other_scans_until_its_servers_own() -> No
     action = next(a for a in plan_of(c) if a.target == north)  # the SetWiring the planner wants
     c.cache.assume(action)  # as a worker does when the call answers Good (nothing called)
     assert c.cache.actual.listed(north)
-    await informer.report(d, "p1")  # another server's scan: a rebuild of the wiring
+    await informer.report(d, "p1")  # another server's scan, then a refresh of the wiring
+    assert c.cache.refresh()
     assert c.cache.actual.listed(north), "the assumed wire was lost by another scan"
     await informer.report(d, "t1")  # t1's own scan: the world was not changed, so neither
+    assert c.cache.refresh()
     assert not c.cache.actual.listed(north)
 
 
@@ -298,3 +300,24 @@ def plan_of(c: Controller) -> tuple[Action, ...]:
 
     assert c.cache.desired is not None
     return plan(c.cache.desired, c.cache.actual).actions
+
+
+async def test_a_set_wiring_without_answer_counts_as_made_only_while_its_server_is_down() -> None:
+    """A SetWiring that got no answer changes nothing planned while its server is up (its
+    next scan tells; its backoff is kept), and occupies the provider once it is down."""
+    world = lab()
+    informer = Informer(world)
+    c = informer.controller = controller(informer)
+    d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
+    c.set_desired(d, generation=1)
+    await informer.report(d)
+    north, p1 = Ref.parse("t1/NORTH_CLIENT"), Ref.parse("p1/SyncServer")
+    action = next(a for a in plan_of(c) if a.target == north)
+    c.cache.assume_maybe(action)
+    c.cache.refresh()
+    assert not c.cache.actual.listed(north)
+    world.servers["t1"].up = False
+    await informer.report(d, "t1")
+    c.cache.refresh()
+    assert c.cache.actual.listed(north)
+    assert c.cache.actual.consumers(p1) == {north}

@@ -1,11 +1,16 @@
 """The cell as the controller last saw it: one entry per server, and the keys of its work.
 
 The informer hands each server's new state to ``update``; the workers read the wiring
-(``actual``) and the components (``index``, the keys of ``wired.model.keys``) from here.
-Both are derived lazily and once per change: a burst of scans landing together costs one
-rebuild, made by the first worker that needs it. Calls of ours that succeeded are
-assumed at once (``assume``), until the server's next scan says what it holds: a worker
-that takes the key again before that scan sees the effect of its own calls.
+(``actual``) and the components (``index``, the keys of ``wired.model.keys``) from a
+*snapshot*, derived from the servers by ``refresh``. A refresh costs the cell (the wiring
+and the components are derived whole), so it is made once per burst of changes by the
+controller's keying step, never by a worker: at plant scale a thousand scans landing one
+after another cost a few refreshes, not a thousand. Between refreshes the workers plan on
+the snapshot, as any controller plans on its informer's cache; a change that landed since
+queues its keys again at the next refresh. Calls of ours that succeeded are assumed at
+once (``assume``, in the snapshot and kept across refreshes) until the server's next scan
+says what it holds: a worker that takes the key again before that scan sees the effect
+of its own calls.
 
 What a server that went down had is kept (``wired.model.actual.remember``): its wires
 still occupy their providers while it does not answer.
@@ -31,12 +36,16 @@ class CellCache:
         self.servers: dict[str, Server] = {}
         """The last state of each server of the spec, by spec name."""
         self._actual: Actual | None = None
+        """The wiring of the snapshot (None: not derived yet)."""
         self._index: ComponentIndex | None = None
-        self._built: ComponentIndex | None = None
-        """The index as last built (kept when the cache changes: the components before)."""
+        """The components of the snapshot (None: not derived yet)."""
+        self._stale = True
+        """The servers or the spec changed since the snapshot was derived."""
         self._last_seen: Actual | None = None
         self._assumed: dict[str, dict[Ref, tuple[Remote, ...]]] = {}
         """What calls of ours changed on each server since its last scan (its wires then)."""
+        self._maybe: dict[str, dict[Ref, tuple[Remote, ...]]] = {}
+        """SetWirings that got no answer, counted as made while their server is down."""
         self.version = 0
         """Goes up with every change of the cache (a publisher compares it)."""
 
@@ -54,6 +63,8 @@ class CellCache:
         had = _refs(name, self.servers.get(name))
         self.servers[name] = server
         self._assumed.pop(name, None)  # the scan says what our calls did (it began after them)
+        if server.reachable:
+            self._maybe.pop(name, None)
         self._changed()
         return had | _refs(name, server)
 
@@ -72,12 +83,22 @@ class CellCache:
             return
         listed = actual.listed(action.target)
         if action.remote.address not in {r.address for r in listed}:
-            self._overlay(action.target, (*listed, action.remote))
+            # Only for while the server is down: up, its next scan says what it holds, and
+            # planning on a wire that may not be there would reset the call's backoff.
+            self._maybe.setdefault(action.target.server, {})[action.target] = (
+                *listed,
+                action.remote,
+            )
+            self._changed()
 
     def _overlay(self, ref: Ref, wires: tuple[Remote, ...]) -> None:
         self._assumed.setdefault(ref.server, {})[ref] = wires
         self._actual = self._last_seen = self.actual.with_wires(ref, wires)
-        self.version += 1
+        self.version += 1  # the components stay: a call joins or parts only within its key
+
+    def assumed(self, ref: Ref) -> bool:
+        """Whether a call of ours on ``ref`` is assumed, its server not scanned since."""
+        return ref in self._assumed.get(ref.server, {})
 
     def recall(self, saved: Actual | None) -> None:
         """Take a saved memory of down servers (a restart, or a new leader's first view)."""
@@ -85,23 +106,42 @@ class CellCache:
         self._changed()
 
     def _changed(self) -> None:
-        self._actual = None
-        self._index = None
+        self._stale = True
         self.version += 1
 
     # ------------------------------------------------------------------ derived
 
-    @property
-    def actual(self) -> Actual:
-        """The wiring of the cell, for the planner (down servers as last seen)."""
-        if self._actual is None:
-            desired = self.desired or Desired(endpoints={})
-            actual = remember(actual_from_cell(self.cell(), desired), self._last_seen, desired)
-            for assumed in self._assumed.values():
-                for ref, wires in assumed.items():
+    def refresh(self) -> bool:
+        """Derive the snapshot from the servers if they changed since; True if it was."""
+        if not self._stale and self._actual is not None and self._index is not None:
+            return False
+        desired = self.desired or Desired(endpoints={})
+        actual = remember(actual_from_cell(self.cell(), desired), self._last_seen, desired)
+        for assumed in self._assumed.values():
+            for ref, wires in assumed.items():
+                if ref in actual.capabilities:
+                    actual = actual.with_wires(ref, wires)
+        for server, maybe in self._maybe.items():
+            if server in actual.down:
+                for ref, wires in maybe.items():
                     if ref in actual.capabilities:
                         actual = actual.with_wires(ref, wires)
-            self._actual = self._last_seen = actual
+        self._actual = self._last_seen = actual
+        self._index = component_index(desired, actual)
+        self._stale = False
+        return True
+
+    @property
+    def stale(self) -> bool:
+        """Whether something changed since the snapshot was derived."""
+        return self._stale
+
+    @property
+    def actual(self) -> Actual:
+        """The wiring of the snapshot, for the planner (down servers as last seen)."""
+        if self._actual is None:
+            self.refresh()
+        assert self._actual is not None
         return self._actual
 
     @property
@@ -111,10 +151,10 @@ class CellCache:
 
     @property
     def index(self) -> ComponentIndex:
-        """The components of the cell and the spec: the keys of the work."""
+        """The components of the snapshot: the keys of the work."""
         if self._index is None:
-            desired = self.desired or Desired(endpoints={})
-            self._index = self._built = component_index(desired, self.actual)
+            self.refresh()
+        assert self._index is not None
         return self._index
 
     def key_of(self, ref: Ref) -> Ref:
@@ -126,9 +166,10 @@ class CellCache:
         return {self.key_of(ref) for ref in refs}
 
     def keys_for(self, refs: Iterable[Ref]) -> set[Ref]:
-        """The keys a change of ``refs`` concerns: of their components as last built (a
-        change may have split one) and as they are now (or merged them)."""
-        before = self._built
+        """Refresh, and return the keys a change of ``refs`` concerns: of their components
+        before the refresh (a change may have split one) and after it (or merged them)."""
+        before = self._index
+        self.refresh()
         touched = set(refs)
         if before is not None:
             for ref in list(touched):
@@ -136,7 +177,8 @@ class CellCache:
         return self.keys_of(touched)
 
     def all_keys(self) -> set[Ref]:
-        """Every key of the cell."""
+        """Refresh, and return every key of the cell."""
+        self.refresh()
         return {min(component) for component in self.index.all()}
 
     def known(self) -> bool:

@@ -49,6 +49,12 @@ WORKERS = 8
 """Keys worked on at once. Calls are short I/O waits; eight keep a commissioning of
 hundreds of servers brisk while the per-server throttle bounds what one machine receives."""
 
+KEYING_SPACING = 2.0
+"""After a change, keying waits this many times its own last cost: the changes that land
+meanwhile are keyed together (one refresh of the cache, which costs the cell)."""
+KEYING_WAIT_CAP = 0.1
+"""Seconds at most that keying waits after a change (a repair's own latency bound)."""
+
 REQUEUE_AFTER_ROOM = 1.0
 """Seconds before a key whose make waits for a provider to be freed is looked at again,
 when no scan has brought it back meanwhile (the break may have failed silently)."""
@@ -169,14 +175,19 @@ class Controller:
         self._keying.set()
 
     async def _key_changes(self) -> None:
-        """Turn what changed into keys, once per burst of changes."""
+        """Turn what changed into keys, once per burst of changes: after a change, wait
+        ``KEYING_SPACING`` times the last keying's cost (the refresh of the cache costs the
+        cell), so that at plant scale keying takes at most a third of the loop."""
+        cost = 0.0
         while True:
             await self._keying.wait()
-            await asyncio.sleep(0)  # a burst of scans landing together is keyed at once
+            await asyncio.sleep(min(KEYING_WAIT_CAP, KEYING_SPACING * cost))
             self._keying.clear()
             if self.queue.shut:
                 return
+            began = self.clock()
             self.key_changes()
+            cost = self.clock() - began
 
     def key_changes(self) -> set[Ref]:
         """Queue the keys of every change noted since the last call; return them."""
@@ -253,13 +264,13 @@ class Controller:
         part, model = restrict(desired, self.cache.actual, component)
         the_plan = plan(part, model, context=context.only(component))
         self.on_plan(reconcile_id, the_plan, component)
-        self._no_effect(the_plan.actions, model)
         for ref in [r for r in self.steps if r in component]:
             del self.steps[ref]  # what the plan no longer names has no reason to show
         steps: list[Step] = []
         for action in the_plan.actions:
             if self._stopping:
                 break
+            self._no_effect(action, model)
             step = await take_step(
                 part,
                 model,
@@ -282,7 +293,7 @@ class Controller:
                 self.cache.assume(action)
             elif outcome is not None and outcome.unknown:
                 self.cache.assume_maybe(action)
-        self._streaks = _streaks(self._streaks, component, steps)
+        self._streaks = _streaks(self._streaks, component, steps, pending=self.cache.assumed)
         return steps
 
     def _requeue(self, key: Ref, steps: Iterable[Step]) -> None:
@@ -312,17 +323,18 @@ class Controller:
         if soonest is not None:
             self.queue.add_after(key, max(0.0, soonest - now), retry=failed)
 
-    def _no_effect(self, actions: tuple[Action, ...], model: Actual) -> None:
+    def _no_effect(self, action: Action, model: Actual) -> None:
         """A call answered Good twice in a row and is planned a third time: the actor says
-        yes and does nothing. Count it as a failure, so that backoff applies."""
-        for action in actions:
-            if self._streaks.get(_identity(action), 0) >= NO_EFFECT_STREAK:
-                self.retries.failed(
-                    action.target,
-                    fingerprint=_fingerprint(self.generation, model, action),
-                    reason=f"{action.op} answered Good but the cell did not change",
-                    permanent=False,
-                )
+        yes and does nothing. Count it as a failure, so that backoff applies; with the
+        fingerprint its step will have (the wiring as the key's earlier calls left it), so
+        that the step is held rather than the failure forgotten."""
+        if self._streaks.get(_identity(action), 0) >= NO_EFFECT_STREAK:
+            self.retries.failed(
+                action.target,
+                fingerprint=_fingerprint(self.generation, model, action),
+                reason=f"{action.op} answered Good but the cell did not change",
+                permanent=False,
+            )
 
     # ------------------------------------------------------------------ reading
 
@@ -332,11 +344,19 @@ class Controller:
 
 
 def _streaks(
-    previous: dict[tuple[object, ...], int], component: frozenset[Ref], steps: list[Step]
+    previous: dict[tuple[object, ...], int],
+    component: frozenset[Ref],
+    steps: list[Step],
+    *,
+    pending: Callable[[Ref], bool],
 ) -> dict[tuple[object, ...], int]:
     """The streaks after a key's reconcile: +1 for a Good answer, kept while held, gone
-    otherwise; the streaks of other components are left as they are."""
-    streaks = {k: n for k, n in previous.items() if _target(k) not in component}
+    otherwise; kept too while the effect of the call is only assumed (``pending``: its
+    server was not scanned since, so that it is not planned is no proof it worked); the
+    streaks of other components are left as they are."""
+    streaks = {
+        k: n for k, n in previous.items() if _target(k) not in component or pending(_target(k))
+    }
     for step in steps:
         key = _identity(step.action)
         if step.outcome is not None and step.outcome.ok:
@@ -346,5 +366,7 @@ def _streaks(
     return streaks
 
 
-def _target(identity: tuple[object, ...]) -> object:
-    return identity[1]
+def _target(identity: tuple[object, ...]) -> Ref:
+    target = identity[1]
+    assert isinstance(target, Ref), "an action's identity is (op, target, remote)"
+    return target

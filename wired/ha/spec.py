@@ -18,6 +18,7 @@ proposal waits and is tried again; the members keep the spec they last read.
 
 from __future__ import annotations
 
+import difflib
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -26,7 +27,7 @@ from typing import Any
 from structlog.typing import FilteringBoundLogger
 
 from wired.ha.elector import Elector
-from wired.ha.etcd import EtcdUnavailable, KeyValue, b64, kvs_of, put, range_of
+from wired.ha.etcd import EtcdClient, EtcdUnavailable, KeyValue, b64, kvs_of, put, range_of
 from wired.observability.events import EventLog
 from wired.spec import LoadedSpec, SpecRejected, load_spec_bytes
 
@@ -293,3 +294,36 @@ class SharedSpec:
             out_of_sync=self.out_of_sync,
             refused=self._refused,
         )
+
+
+async def compare_with_cell(
+    endpoints: tuple[str, ...], *, name: str, loaded: LoadedSpec, prefix: str = "/wired"
+) -> str:
+    """How the file ``loaded`` differs from the cell ``name``'s spec in etcd, as text (a
+    unified diff, or a line saying they are the same or that etcd holds none)."""
+    client = EtcdClient(list(endpoints), timeout=5.0)
+    key = f"{prefix}/{name}/spec"
+    try:
+        found = await client.get(key)
+    finally:
+        await client.close()
+    if found is None:
+        return (
+            f"etcd holds no spec for cell {name} yet ({key}): the first member publishes its file"
+        )
+    try:
+        record = json.loads(found.value.decode("utf-8"))
+        text = str(record["text"])
+    except (UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+        return f"the cell's spec in etcd ({key}) cannot be read: {exc}"
+    theirs = f"{key} (generation {record.get('generation', '?')}, by {record.get('by', '?')})"
+    mine = loaded.raw.decode("utf-8", "replace")
+    if mine == text:
+        return f"{loaded.source} is the cell's spec in etcd: {theirs}"
+    diff = difflib.unified_diff(
+        text.splitlines(keepends=True),
+        mine.splitlines(keepends=True),
+        fromfile=theirs,
+        tofile=loaded.source,
+    )
+    return f"{loaded.source} differs from the cell's spec in etcd:\n" + "".join(diff).rstrip()

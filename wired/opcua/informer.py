@@ -20,7 +20,6 @@ from collections.abc import Callable, Mapping
 
 from asyncua import Client
 
-from wired.model.addressing import normalise_endpoint
 from wired.model.cell import Server
 from wired.model.interpret import interpret
 from wired.model.plan import Action
@@ -35,6 +34,9 @@ OnServer = Callable[[str, Server, int], None]
 CONNECT_LIMIT = 32
 """Connection attempts under way at once. A handshake costs the daemon a few milliseconds
 of CPU (more with security); a thousand at once starve the event loop past every timeout."""
+RESYNC_AT_ONCE = 4
+"""Resync scans under way at once. The resync is the safety net, not a repair: it goes on
+beside the scans that events and calls ask for, which never wait behind it."""
 DEFAULT_TIMEOUT = 5.0
 
 
@@ -66,6 +68,9 @@ class Informer:
         self._connect_bound = asyncio.Semaphore(max(1, connect_limit))
         self._scan_bound = asyncio.Semaphore(max(1, self.discoverer.options.concurrency))
         self._dirty: set[str] = set()
+        """Servers to scan now: an event, a call, a new session, a new spec."""
+        self._resync: set[str] = set()
+        """Servers to scan again for the resync, a few at a time, after the dirty ones."""
         self._connecting: set[str] = set()
         self._scanning: set[str] = set()
         self._calls: dict[str, int] = {}
@@ -100,6 +105,7 @@ class Informer:
         self._endpoints = dict(endpoints)
         self.pool.set_servers(self._endpoints)
         self._dirty &= set(self._endpoints)
+        self._resync &= set(self._endpoints)
         self._dirty |= changed
         self.discoverer = Discoverer(
             options=DiscoveryOptions(timeout=max(timeouts.values(), default=DEFAULT_TIMEOUT)),
@@ -114,8 +120,9 @@ class Informer:
             self._wake.set()
 
     def invalidate(self) -> None:
-        """Scan every server again (the periodic resync: the safety net)."""
-        self._dirty |= set(self._endpoints)
+        """Scan every server again (the periodic resync: the safety net), a few at a time
+        and after every scan an event or a call asks for."""
+        self._resync |= set(self._endpoints)
         self._wake.set()
 
     def busy(self) -> int:
@@ -135,15 +142,24 @@ class Informer:
                         group.create_task(self._connect(name))
                     for name in sorted(self._dirty - self._scanning - self._connecting):
                         self._dirty.discard(name)
-                        client = self.pool.client(name)
-                        if client is None:
-                            self._report_down(name)
-                            continue
-                        self._scanning.add(name)
-                        group.create_task(self._scan(name, client))
+                        self._resync.discard(name)
+                        self._start_scan(group, name)
+                    for name in sorted(self._resync - self._scanning - self._connecting):
+                        if len(self._scanning) >= RESYNC_AT_ONCE:
+                            break
+                        self._resync.discard(name)
+                        self._start_scan(group, name)
                     await self._sleep()
         finally:
             await self.pool.close()
+
+    def _start_scan(self, group: asyncio.TaskGroup, name: str) -> None:
+        client = self.pool.client(name)
+        if client is None:
+            self._report_down(name)
+            return
+        self._scanning.add(name)
+        group.create_task(self._scan(name, client))
 
     def stop(self) -> None:
         """End ``run``: no new connection or scan is started."""
@@ -218,8 +234,3 @@ class Informer:
             self.actuator.forget(client)
             self.pool.lost(name, outcome.message)
         return outcome
-
-    def endpoint_of(self, name: str) -> str | None:
-        """The normalised endpoint of a governed server."""
-        endpoint = self._endpoints.get(name)
-        return normalise_endpoint(endpoint) if endpoint is not None else None

@@ -26,7 +26,6 @@ from typing import TextIO
 
 from wired.sim import changes
 from wired.sim.cell import Cell, start_cell
-from wired.sim.protocol import SYNC_TYPE_URI, sync_type_uri
 from wired.sim.topology import Timing, Topology, default_topology_path, load_topology
 
 Say = Callable[[str], None]
@@ -174,13 +173,12 @@ async def _move_plotter(cell: Cell, spec: SpecFile, say: Say) -> Outcome:
 
 
 async def _variant_change(cell: Cell, spec: SpecFile, say: Say) -> Outcome:
-    v2 = sync_type_uri("pallet-sync:2")
     say("plotter3 gets a new head: its sync capability is now pallet-sync:2.")
     await cell.change_variant("plotter3", "pallet-sync:2")
-    await asyncio.sleep(3.0)
-    say("The daemon sees a type mismatch (see wired status); the spec declares the variant.")
-    spec.compatibility[SYNC_TYPE_URI] = [v2]
-    spec.write()
+    say(
+        "Its published type (wired/actor/types) declares it compatible with pallet-sync:1:"
+        " the daemon sees no mismatch, and the spec needs no edit."
+    )
     outcome = Outcome(("plotter3",), changed_at=time.monotonic())
     return await through(cell, outcome, within=25, say=say)
 
