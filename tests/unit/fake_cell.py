@@ -193,6 +193,33 @@ def desired_of(world: FakeWorld, *pairs: tuple[str, str], prune: bool = True) ->
     )
 
 
+def swapped_turntables(count: int) -> tuple[FakeWorld, list[tuple[str, str]]]:
+    """``count`` turntables, each wired NORTH to its plotter a and SOUTH to its plotter b
+    (exclusive), and the spec's wires that swap every pair."""
+    servers: dict[str, FakeServer] = {}
+    pairs: list[tuple[str, str]] = []
+    for t in range(count):
+        servers[f"t{t}"] = FakeServer(
+            f"t{t}",
+            {s: FakeCapability(s, provided=False) for s in ("NORTH_CLIENT", "SOUTH_CLIENT")},
+        )
+        for side in ("a", "b"):
+            servers[f"p{t}{side}"] = FakeServer(
+                f"p{t}{side}",
+                {"SyncServer": FakeCapability("SyncServer", provided=True, max_wirings=1)},
+                rewirable=False,
+            )
+    world = FakeWorld(servers)
+    for t in range(count):
+        world.wire(f"t{t}/NORTH_CLIENT", f"p{t}a/SyncServer")
+        world.wire(f"t{t}/SOUTH_CLIENT", f"p{t}b/SyncServer")
+        pairs += [
+            (f"t{t}/NORTH_CLIENT", f"p{t}b/SyncServer"),
+            (f"t{t}/SOUTH_CLIENT", f"p{t}a/SyncServer"),
+        ]
+    return world, pairs
+
+
 class FakeInformer:
     """The fake world as the keyed controller's informer and effector: every server is
     reported at start and at each resync; after a call, its server is reported again."""

@@ -5,7 +5,14 @@ from __future__ import annotations
 import asyncio
 import random
 
-from tests.unit.fake_cell import FakeCapability, FakeServer, FakeWorld, desired_of, lab
+from tests.unit.fake_cell import (
+    FakeCapability,
+    FakeServer,
+    FakeWorld,
+    desired_of,
+    lab,
+    swapped_turntables,
+)
 from wired.controller.reconciler import Reconciler
 from wired.controller.retries import RetryBook
 from wired.controller.status import StatusBook
@@ -327,28 +334,7 @@ async def test_concurrent_workers_never_give_an_exclusive_provider_two_consumers
     """Eight workers rewiring many turntables at once, calls answering in random order:
     after every call each exclusive provider has at most one consumer, and all is wired."""
     rng = random.Random(3)
-    servers: dict[str, FakeServer] = {}
-    pairs: list[tuple[str, str]] = []
-    for t in range(12):
-        servers[f"t{t}"] = FakeServer(
-            f"t{t}",
-            {s: FakeCapability(s, provided=False) for s in ("NORTH_CLIENT", "SOUTH_CLIENT")},
-        )
-        for side in ("a", "b"):
-            name = f"p{t}{side}"
-            servers[name] = FakeServer(
-                name,
-                {"SyncServer": FakeCapability("SyncServer", provided=True, max_wirings=1)},
-                rewirable=False,
-            )
-    world = FakeWorld(servers)
-    for t in range(12):  # wired one way round; the spec swaps every pair
-        world.wire(f"t{t}/NORTH_CLIENT", f"p{t}a/SyncServer")
-        world.wire(f"t{t}/SOUTH_CLIENT", f"p{t}b/SyncServer")
-        pairs += [
-            (f"t{t}/NORTH_CLIENT", f"p{t}b/SyncServer"),
-            (f"t{t}/SOUTH_CLIENT", f"p{t}a/SyncServer"),
-        ]
+    world, pairs = swapped_turntables(12)
     worst: list[int] = []
 
     class Jittery:

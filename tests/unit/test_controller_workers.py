@@ -8,7 +8,14 @@ import random
 
 from prometheus_client import CollectorRegistry
 
-from tests.unit.fake_cell import FakeCapability, FakeServer, FakeWorld, desired_of, lab
+from tests.unit.fake_cell import (
+    FakeCapability,
+    FakeServer,
+    FakeWorld,
+    desired_of,
+    lab,
+    swapped_turntables,
+)
 from tests.unit.fake_cell import FakeInformer as Informer
 from wired.controller.cache import CellCache
 from wired.controller.report import Reporter
@@ -197,27 +204,7 @@ async def test_keys_worked_concurrently_with_random_latencies_keep_the_invariant
     two consumers, no capability is held by two keys at once, and every other key ends
     converged while the hung one is still at work."""
     rng = random.Random(5)
-    servers: dict[str, FakeServer] = {}
-    pairs: list[tuple[str, str]] = []
-    for t in range(12):
-        servers[f"t{t}"] = FakeServer(
-            f"t{t}",
-            {s: FakeCapability(s, provided=False) for s in ("NORTH_CLIENT", "SOUTH_CLIENT")},
-        )
-        for side in ("a", "b"):
-            servers[f"p{t}{side}"] = FakeServer(
-                f"p{t}{side}",
-                {"SyncServer": FakeCapability("SyncServer", provided=True, max_wirings=1)},
-                rewirable=False,
-            )
-    world = FakeWorld(servers)
-    for t in range(12):
-        world.wire(f"t{t}/NORTH_CLIENT", f"p{t}a/SyncServer")
-        world.wire(f"t{t}/SOUTH_CLIENT", f"p{t}b/SyncServer")
-        pairs += [
-            (f"t{t}/NORTH_CLIENT", f"p{t}b/SyncServer"),
-            (f"t{t}/SOUTH_CLIENT", f"p{t}a/SyncServer"),
-        ]
+    world, pairs = swapped_turntables(12)
     worst: list[int] = []
     overlaps: list[int] = []
     hung = asyncio.Event()

@@ -22,7 +22,7 @@ from collections.abc import Iterable
 
 from wired.model.actions import wires_after
 from wired.model.actual import Actual, Remote, actual_from_cell, recall, remember
-from wired.model.cell import Cell, Server, Summary
+from wired.model.cell import Cell, Server, scanned_cell
 from wired.model.desired import Desired, Ref
 from wired.model.keys import ComponentIndex, component_index
 from wired.model.plan import Action, Op
@@ -199,20 +199,7 @@ class CellCache:
             )
             for name in names
         )
-        reachable = [s for s in servers if s.reachable]
-        actors = sum(1 for s in reachable for _ in s.all_actors())
-        capabilities = sum(len(a.capabilities) for s in reachable for a in s.all_actors())
-        return Cell(
-            servers=servers,
-            summary=Summary(
-                servers=len(servers),
-                reachable=len(reachable),
-                actors=actors,
-                capabilities=capabilities,
-                wires=0,
-                findings=0,
-            ),
-        )
+        return scanned_cell(servers)
 
 
 def _refs(name: str, server: Server | None) -> frozenset[Ref]:

@@ -238,3 +238,22 @@ class Cell(_Model):
         return tuple(
             f for f in self.findings if f.server == server and f.browse_path == browse_path
         )
+
+
+def scanned_cell(servers: tuple[Server, ...]) -> Cell:
+    """A cell of servers as scanned, without the cross-server analysis of ``wired discover``
+    (the planner reads each server's own capabilities and wires; resolving is its job)."""
+    reachable = [s for s in servers if s.reachable]
+    actors = sum(1 for s in reachable for _ in s.all_actors())
+    capabilities = sum(len(a.capabilities) for s in reachable for a in s.all_actors())
+    return Cell(
+        servers=servers,
+        summary=Summary(
+            servers=len(servers),
+            reachable=len(reachable),
+            actors=actors,
+            capabilities=capabilities,
+            wires=0,
+            findings=0,
+        ),
+    )

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from wired.model.addressing import normalise_endpoint
-from wired.model.cell import Cell, Server, Summary
+from wired.model.cell import Cell, Server, scanned_cell
 from wired.model.desired import Desired
 from wired.model.interpret import interpret
 from wired.model.plan import Action
@@ -88,7 +88,7 @@ class OpcuaEdges:
             if not server.reachable and self.pool.client(name) is not None:
                 self.pool.lost(name, server.error or "discovery failed")
         servers = tuple(self._servers[name] for name in desired.endpoints)
-        return _cell_of(servers)
+        return scanned_cell(servers)
 
     def scanned(self) -> Mapping[str, int]:
         """The servers the last ``observe`` browsed, with the requests each cost."""
@@ -115,22 +115,3 @@ class OpcuaEdges:
     async def close(self) -> None:
         """Close every session."""
         await self.pool.close()
-
-
-def _cell_of(servers: tuple[Server, ...]) -> Cell:
-    """A cell of servers as scanned, without the cross-server analysis of ``wired discover``
-    (the planner reads each server's own capabilities and wires; resolving is its job)."""
-    reachable = [s for s in servers if s.reachable]
-    actors = sum(1 for s in reachable for _ in s.all_actors())
-    capabilities = sum(len(a.capabilities) for s in reachable for a in s.all_actors())
-    return Cell(
-        servers=servers,
-        summary=Summary(
-            servers=len(servers),
-            reachable=len(reachable),
-            actors=actors,
-            capabilities=capabilities,
-            wires=0,
-            findings=0,
-        ),
-    )
