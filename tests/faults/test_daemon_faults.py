@@ -11,6 +11,7 @@ import pytest
 
 from tests.e2e.harness import Daemon, running_daemon, wires_of
 from tests.faults.support import (
+    Listing,
     converged,
     exclusive_violations,
     expected_listing,
@@ -48,8 +49,9 @@ async def test_sigkill_in_the_middle_of_a_plan_leaves_no_duplicate_or_half_made_
             )
             first.process.kill()
             await first.process.wait()
-        await asyncio.sleep(1.0)  # a call sent before the kill may still take effect
-        in_place = len(wired_part(sdk_listing(cell)))
+        # Calls sent before the kill may still take effect (several keys were at work):
+        # count what is in place once the cell has stopped changing.
+        in_place = len(await _settled_listing(cell, quiet=1.0, within=10))
         logged = len(first.named("wire.applied"))
         assert 1 <= in_place < 10, f"the kill did not land mid-plan ({in_place} wires made)"
         assert logged <= in_place  # a call is logged only once it took effect
@@ -66,6 +68,20 @@ async def test_sigkill_in_the_middle_of_a_plan_leaves_no_duplicate_or_half_made_
     assert watch.violations == []
     assert exclusive_violations(cell) == []
     assert cell.conflicts == 0
+
+
+async def _settled_listing(cell: Cell, *, quiet: float, within: float) -> Listing:
+    """The cell's wired listing once it has not changed for ``quiet`` seconds (bounded)."""
+    deadline = time.monotonic() + within
+    listing, since = wired_part(sdk_listing(cell)), time.monotonic()
+    while time.monotonic() < deadline:
+        await asyncio.sleep(0.05)
+        now = wired_part(sdk_listing(cell))
+        if now != listing:
+            listing, since = now, time.monotonic()
+        elif time.monotonic() - since >= quiet:
+            return listing
+    raise AssertionError(f"the cell kept changing for {within} s after the kill")
 
 
 async def _listing_becomes(cell: Cell, want: object, *, within: float) -> bool:
