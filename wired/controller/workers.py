@@ -50,8 +50,9 @@ WORKERS = 8
 hundreds of servers brisk while the per-server throttle bounds what one machine receives."""
 
 KEYING_SPACING = 2.0
-"""After a change, keying waits this many times its own last cost: the changes that land
-meanwhile are keyed together (one refresh of the cache, which costs the cell)."""
+"""A keying is followed by a pause of this many times its own cost before the next: the
+changes that land meanwhile are keyed together (one refresh of the cache, which costs the
+cell)."""
 KEYING_WAIT_CAP = 0.1
 """Seconds at most that keying waits after a change (a repair's own latency bound)."""
 
@@ -175,19 +176,23 @@ class Controller:
         self._keying.set()
 
     async def _key_changes(self) -> None:
-        """Turn what changed into keys, once per burst of changes: after a change, wait
-        ``KEYING_SPACING`` times the last keying's cost (the refresh of the cache costs the
-        cell), so that at plant scale keying takes at most a third of the loop."""
-        cost = 0.0
+        """Turn what changed into keys, once per burst of changes. A change after a quiet
+        while is keyed at once; the next keying comes no sooner than ``KEYING_SPACING``
+        times the last one's cost after it (the refresh of the cache costs the cell), so
+        that at plant scale a stream of scans is keyed in bursts and keying takes at most
+        a third of the loop."""
+        next_at = self.clock()
         while True:
             await self._keying.wait()
-            await asyncio.sleep(min(KEYING_WAIT_CAP, KEYING_SPACING * cost))
+            wait = min(KEYING_WAIT_CAP, next_at - self.clock())
+            await asyncio.sleep(max(0.0, wait))  # at least one turn: a burst lands together
             self._keying.clear()
             if self.queue.shut:
                 return
             began = self.clock()
             self.key_changes()
-            cost = self.clock() - began
+            ended = self.clock()
+            next_at = ended + KEYING_SPACING * (ended - began)
 
     def key_changes(self) -> set[Ref]:
         """Queue the keys of every change noted since the last call; return them."""
