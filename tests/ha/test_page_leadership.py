@@ -31,8 +31,9 @@ async def shows(browser: Browser, daemon: Daemon, text: str) -> str:
 async def test_each_members_page_names_the_leader_and_a_killed_leader_is_replaced_there(
     cell: Cell, etcd: Cluster, browser: Browser, tmp_path: Path
 ) -> None:
-    """box-a's page says it leads with box-b on standby; box-b's names box-a; once box-a is
-    killed, box-b's page says box-b leads (without a reload). Alone, no badge."""
+    """box-a's page says it leads with box-b on standby; box-b's names box-a and says both
+    follow the cell's spec; once box-a is killed, box-b's page says box-b leads (without a
+    reload). Alone, no badge."""
     spec = tmp_path / "spec.yaml"
     spec.write_text(spec_text(cell, wires_of(cell)))
     lease = ("--ha-lease", "2s")
@@ -48,6 +49,10 @@ async def test_each_members_page_names_the_leader_and_a_killed_leader_is_replace
         )
         assert await shows(browser, first, "leader: box-a (this member) · standby: box-b")
         assert await shows(browser, second, "standby: box-b · leader: box-a")
+        in_sync = f"const t = (() => {{ {BADGE} }})(); return t && t.includes(arguments[0])"
+        await browser.until(
+            in_sync, "spec generation 1 on every member", within=15, what="the cell's spec"
+        )
         first.process.kill()
         await first.process.wait()
         script = f"const t = (() => {{ {BADGE} }})(); return t && t.startsWith('leader: box-b')"

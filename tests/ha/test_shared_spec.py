@@ -245,3 +245,30 @@ async def test_plan_shows_how_a_file_differs_from_the_cells_spec(tmp_path: Path)
         assert "-  plotter1: " in differs
         assert "+  plotter2: " in differs
         assert "generation 1, by box-a" in differs
+
+
+async def test_a_proposal_waits_while_etcd_does_not_answer_and_is_made_after(
+    tmp_path: Path,
+) -> None:
+    """An edit proposed while etcd is frozen changes nothing and is kept (the member keeps
+    following the spec it read); once etcd answers, the next refresh makes the proposal."""
+    first = spec_bytes(SPEC.format(plotter="plotter1"))
+    edited = spec_bytes(SPEC.format(plotter="plotter2"))
+    with running_etcd(tmp_path) as etcd:
+        a = shared(etcd.url, "box-a")
+        try:
+            await a.file_read(*first, edited=False)
+            assert a.cell is not None
+            etcd.freeze()
+            try:
+                await a.file_read(*edited, edited=True)  # etcd does not answer: it waits
+                assert a.cell.loaded.digest == first[0].digest
+                assert not a.sync().in_sync
+            finally:
+                etcd.thaw()
+            await a.refresh()
+            assert a.cell.loaded.digest == edited[0].digest
+            assert a.cell.generation == 2
+            assert a.sync().in_sync
+        finally:
+            await a._elector.client.close()

@@ -198,6 +198,7 @@ def cell_document(source: CellSource, *, edit: Mapping[str, object]) -> dict[str
             "duration": round(report.duration, 4),
         },
         "leadership": status.get("leadership"),
+        "cellSpec": status.get("cellSpec"),
         "lastSuccessTime": status.get("lastSuccessTime"),
         "lastError": status.get("lastError"),
         "edit": dict(edit),

@@ -513,7 +513,7 @@
     $("spec").title = `${s.source || ""}\n${s.digest || ""}`;
     const ready = cell.ready && cell.ready.status === "True" ? "Ready" : `not ready${cell.ready ? ": " + cell.ready.reason : ""}`;
     $("pass").textContent = cell.lastPass ? `last pass ${cell.lastPass.time} · ${ready}` : "no pass yet";
-    drawLeadership(cell.leadership);
+    drawLeadership(cell.leadership, cell.cellSpec);
     const drift = $("drift"); drift.textContent = "";
     $("drift-count").textContent = `(${cell.drift.length})`;
     cell.drift.slice(0, 200).forEach((d) => linked(drift, `${d.ref}: ${d.kind}: ${d.message}`, "", serverOf(d.ref)));
@@ -536,18 +536,30 @@
   }
 
   // Active/standby (wired run --ha-etcd): who calls, and who watches. Hidden when alone.
-  function drawLeadership(l) {
+  function drawLeadership(l, cs) {
     const badge = $("leader");
     badge.hidden = !l;
     if (!l) return;
     const standby = (l.standby || []).join(", ") || "none";
     let text, state;
     if (!l.coordinationUp) {
-      text = `etcd unreachable: no member calls (${l.member})`; state = "drift";
+      text = `etcd unreachable: no member calls, edits wait for etcd (${l.member})`; state = "drift";
     } else if (l.leading) {
       text = `leader: ${l.member} (this member) · standby: ${standby}`; state = "ok";
     } else {
       text = `standby: ${l.member} · leader: ${l.leader || "none"}`; state = l.leader ? "standby" : "drift";
+    }
+    if (cs && cs.digest) {
+      // The cell follows the spec in etcd; say when this member's file (or another's) differs.
+      const out = cs.outOfSync || [];
+      if (!cs.inSync) {
+        text += ` · this member's file differs from the cell's spec (generation ${cs.generation})`;
+        state = "drift";
+      } else if (out.length) {
+        text += ` · out of sync: ${out.join(", ")}`;
+      } else {
+        text += ` · spec generation ${cs.generation} on every member`;
+      }
     }
     badge.textContent = text;
     badge.className = `leader ${state}`;
