@@ -171,9 +171,17 @@ def _target(path: Path, out: TextIO) -> Target | None:
 
 def _discoverer(spec: WiringSpec) -> Discoverer:
     timeout = max(parse_duration(s.timeout) for s in spec.servers.values())
+    identities = identities_of(spec)
     return Discoverer(
-        options=DiscoveryOptions(timeout=timeout), settings=settings_by_endpoint(spec)
+        options=DiscoveryOptions(timeout=timeout),
+        settings=settings_by_endpoint(spec),
+        identities={spec.servers[name].endpoint: uri for name, uri in identities.items()},
     )
+
+
+def identities_of(spec: WiringSpec) -> dict[str, str]:
+    """The ApplicationUri each server of the spec must state, where the spec pins one."""
+    return {name: s.application_uri for name, s in spec.servers.items() if s.application_uri}
 
 
 def silent_servers(cell: Cell, desired: Desired) -> list[Silent]:
@@ -646,6 +654,7 @@ class SpecInForce:
             {name: normalise_endpoint(s.endpoint) for name, s in spec.servers.items()},
             settings={name: connection_settings(s) for name, s in spec.servers.items()},
             timeouts={name: parse_duration(s.timeout) for name, s in spec.servers.items()},
+            identities=identities_of(spec),
         )
 
 

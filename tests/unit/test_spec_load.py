@@ -233,3 +233,18 @@ def test_yaml_merge_keys_load_with_positions() -> None:
     [error] = rejected(broken)
     assert error.startswith("spec.yaml:")
     assert "plotter2.suspend: must be true or false" in error
+
+
+def test_two_servers_pinned_to_one_application_uri_are_refused() -> None:
+    """Two servers with the same applicationUri are one machine under two names: refused
+    at the second, naming the first."""
+    text = ISSUE_EXAMPLE.replace(
+        'endpoint: "opc.tcp://127.0.0.1:4841"',
+        'endpoint: "opc.tcp://127.0.0.1:4841", applicationUri: "urn:wired:x"',
+    ).replace(
+        'endpoint: "opc.tcp://127.0.0.1:4843"',
+        'endpoint: "opc.tcp://127.0.0.1:4843", applicationUri: "urn:wired:x"',
+    )
+    errors = rejected(text)
+    assert len(errors) == 1, errors
+    assert "applicationUri: same applicationUri as server" in errors[0]

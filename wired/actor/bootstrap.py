@@ -108,6 +108,9 @@ async def new_server(
     await server.init(shelf_file=shelf)
     server.set_server_name(name)
     server.set_endpoint(f"opc.tcp://{host}:{port}/")
+    # Who the machine is (a daemon may pin it, ``servers.NAME.applicationUri``): the same
+    # URI its certificate names when it is secured (``wired.actor.pki.application_uri``).
+    await server.set_application_uri(f"urn:wired:{name}")
     # Anonymous only until the vendor enables users (ActorHost.attach(users=...) does).
     server.set_identity_tokens([ua.AnonymousIdentityToken])
     if certificate is None and private_key is None:

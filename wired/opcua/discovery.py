@@ -13,6 +13,8 @@ import asyncio
 import logging
 from collections.abc import Collection, Mapping, Sequence
 
+from asyncua import ua
+
 from wired.model import Cell, ServerScan, analyse
 from wired.model.addressing import normalise_endpoint
 from wired.opcua.browser import LimitsCache, ServerBrowser
@@ -32,10 +34,14 @@ class Discoverer:
         options: DiscoveryOptions | None = None,
         settings: Mapping[str, ConnectionSettings] | None = None,
         default_settings: ConnectionSettings | None = None,
+        identities: Mapping[str, str] | None = None,
     ) -> None:
+        """``identities``: the ApplicationUri each endpoint's server must state (the spec's
+        ``applicationUri``); a server that states another is not scanned."""
         self.options = options or DiscoveryOptions()
         self.settings = {normalise_endpoint(k): v for k, v in (settings or {}).items()}
         self.default_settings = default_settings or ConnectionSettings()
+        self.identities = {normalise_endpoint(k): v for k, v in (identities or {}).items()}
         self.limits = LimitsCache()
 
     def settings_for(self, endpoint: str) -> ConnectionSettings:
@@ -60,6 +66,13 @@ class Discoverer:
             return ServerScan(endpoint=endpoint, error=reason)
 
     async def _browse(self, endpoint: str, session: Session) -> ServerScan:
+        expected = self.identities.get(normalise_endpoint(endpoint))
+        if expected is not None:
+            stated = await _application_uri(session)
+            if stated != expected:
+                return ServerScan(
+                    endpoint=endpoint, error=identity_mismatch(endpoint, stated, expected)
+                )
         browser = ServerBrowser(session, options=self.options, limits=self.limits)
         return await browser.scan(endpoint)
 
@@ -104,3 +117,27 @@ async def discover(
     return await discoverer.discover(
         endpoints, sessions=sessions, compatible_types=compatible_types
     )
+
+
+IDENTITY_MISMATCH = "IdentityMismatch"
+
+
+def identity_mismatch(endpoint: str, stated: str | None, expected: str) -> str:
+    """The error of a scan whose server is not the one the spec names there."""
+    says = f"says it is {stated}" if stated else "states no ApplicationUri"
+    return f"{IDENTITY_MISMATCH}: the server at {endpoint} {says}; the spec expects {expected}"
+
+
+async def _application_uri(session: Session) -> str | None:
+    """The ApplicationUri the server states: the first entry of its ServerArray (OPC UA
+    Part 5: index 0 is the server itself)."""
+    node = ua.ReadValueId()
+    node.NodeId = ua.NodeId(ua.ObjectIds.Server_ServerArray)
+    node.AttributeId = ua.AttributeIds.Value
+    parameters = ua.ReadParameters()
+    parameters.NodesToRead = [node]
+    [value] = await session.read(parameters)
+    if not value.StatusCode.is_good() or value.Value is None:
+        return None
+    uris = value.Value.Value
+    return str(uris[0]) if isinstance(uris, list) and uris else None

@@ -56,6 +56,7 @@ class Informer:
         self._settings: dict[str, ConnectionSettings] = {}
         self._timeouts: dict[str, float] = {}
         self._endpoints: dict[str, str] = {}
+        self._identities: dict[str, str] = {}
         self.pool = SessionPool(
             settings=lambda name: self._settings.get(name, ConnectionSettings()),
             timeout=lambda name: self._timeouts.get(name, DEFAULT_TIMEOUT),
@@ -86,11 +87,14 @@ class Informer:
         *,
         settings: Mapping[str, ConnectionSettings],
         timeouts: Mapping[str, float],
+        identities: Mapping[str, str] | None = None,
     ) -> None:
         """Govern these servers (spec name: endpoint), with their connection settings.
 
         A server whose endpoint or settings changed gets a new session; a server that is
         no longer listed loses its own. Each new or changed server is scanned afresh.
+        ``identities``: the ApplicationUri a server must state (by spec name); one that
+        states another is reported down with ``IdentityMismatch``, nothing of it used.
         """
         changed = {
             name
@@ -98,7 +102,9 @@ class Informer:
             if self._endpoints.get(name) != endpoints[name]
             or self._settings.get(name) != settings.get(name)
             or self._timeouts.get(name) != timeouts.get(name)
+            or self._identities.get(name) != (identities or {}).get(name)
         }
+        self._identities = dict(identities or {})
         for name in changed & set(self._endpoints):
             self.pool.drop(name)
         self._settings, self._timeouts = dict(settings), dict(timeouts)
@@ -110,6 +116,7 @@ class Informer:
         self.discoverer = Discoverer(
             options=DiscoveryOptions(timeout=max(timeouts.values(), default=DEFAULT_TIMEOUT)),
             settings={endpoints[n]: s for n, s in settings.items() if n in endpoints},
+            identities={endpoints[n]: u for n, u in self._identities.items() if n in endpoints},
         )
         self._wake.set()
 

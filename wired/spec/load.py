@@ -203,6 +203,18 @@ def _cross_check(spec: WiringSpec, document: Document) -> Iterable[SpecError]:
                 f"same endpoint as server {endpoints[key]!r}: one server, one name",
             )
         endpoints.setdefault(key, name)
+    identities: dict[str, str] = {}
+    for name, entry in spec.servers.items():
+        uri = entry.application_uri
+        if uri is None:
+            continue
+        if uri in identities:
+            yield SpecError(
+                document.locate(("servers", name, "applicationUri")),
+                f"servers.{name}.applicationUri",
+                f"same applicationUri as server {identities[uri]!r}: one machine, one name",
+            )
+        identities.setdefault(uri, name)
 
     required_at: dict[str, int] = {}
     provided_by: dict[str, list[int]] = {}

@@ -112,6 +112,9 @@ class Server(_Strict):
     group: ServerName | None = None
     """The part of the line it belongs to (a cell, a station): the page draws a group as one
     box that collapses, and lays it out together. Nothing else reads it."""
+    application_uri: str | None = Field(default=None, alias="applicationUri", min_length=1)
+    """Who the server must be (its ApplicationUri): checked at every scan; a server at the
+    endpoint that says it is another is not touched (``IdentityMismatch``)."""
 
 
 class Wire(_Strict):
