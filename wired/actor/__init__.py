@@ -15,9 +15,10 @@ See docs/sdk.md for the whole API.
 
 from wired.actor.access import Account, UserDirectory, hash_password
 from wired.actor.bootstrap import endpoint_url, new_server, stop_server
+from wired.actor.capability import Capability, OnChange, WiringChange
 from wired.actor.definitions import CapabilityDefinition, DefinitionRegistry, Member, MemberKind
 from wired.actor.delay import WiringDelay
-from wired.actor.host import Actor, ActorHost, Capability, OnChange, WiringChange
+from wired.actor.host import Actor, ActorHost
 from wired.actor.pki import create_pki
 from wired.actor.remote import ActiveWire, RemoteCapability
 from wired.actor.security import SECURE_POLICIES, secure_server, wiring_client_setup

@@ -19,7 +19,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from asyncua import ua
+from asyncua import Server, ua
 from asyncua.common.utils import Buffer
 from asyncua.crypto.permission_rules import SimpleRoleRuleset, User, UserRole
 from asyncua.ua.ua_binary import struct_from_binary
@@ -127,6 +127,26 @@ class WiringAccessRule(SimpleRoleRuleset):  # type: ignore[misc]  # asyncua is u
         except Exception:  # unparseable: let asyncua's own parser answer it
             return False
         return any(item.MethodId in self.wiring_methods for item in request.MethodsToCall or [])
+
+
+def require_users(server: Server, users: UserDirectory) -> WiringAccessRule:
+    """Make ``server`` (not yet started) authenticate ``users`` and guard the wiring methods.
+
+    Returns the rule; the host guards each Wiring method with it as the method is added.
+    """
+    rule = WiringAccessRule(users)
+    server.iserver.set_user_manager(users)
+    tokens = [ua.UserNameIdentityToken]
+    if users.allow_anonymous:
+        tokens.append(ua.AnonymousIdentityToken)
+    server.set_identity_tokens(tokens)
+    # asyncua binds the ruleset into each endpoint's policy when the server starts, and
+    # takes it only with the list of security policies. asyncua 2.1 has no public getter
+    # of that list and no setter of the ruleset alone, and a vendor's own server may have
+    # set any list; so this is the one place the SDK reads asyncua's private
+    # ``_security_policy``, to hand the list back unchanged.
+    server.set_security_policy(server._security_policy, permission_ruleset=rule)
+    return rule
 
 
 def _copy(body: Any) -> Buffer:

@@ -2,44 +2,32 @@
 
 A vendor attaches one ``ActorHost`` to its server, marks actors (any node) and declares
 their required and provided capabilities, and enables the Wiring capability where the
-actor can be rewired. The host then answers SetWiring / ClearWiring (and the prototype
-dialect's SET_WIRING): it checks the remote end through the internal wiring client,
-records the wire, persists all wirings atomically, shows them under ``Wirings`` and tells
-the vendor's subsystem logic through the capability's callback. Calls on one capability
-are serialised; persisted wirings are restored and re-validated on start.
+actor can be rewired. The host adds their nodes (``markup``) and the Wiring methods
+(``methods``), and keeps them in its wiring book (``book``), which answers SetWiring /
+ClearWiring (and the prototype dialect's SET_WIRING): it checks the remote end, records
+the wire, persists all wirings atomically, has it shown under ``Wirings`` (``publishing``)
+and tells the vendor's subsystem logic through the capability's callback. Persisted
+wirings are restored and re-validated on start.
 """
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
-import logging
-from collections.abc import Awaitable, Callable, Collection, Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Collection, Iterable, Sequence
 from pathlib import Path
-from typing import Any
 
 from asyncua import Node, Server, ua
 
-from wired.actor import markup, methods, restore
-from wired.actor.access import UserDirectory, WiringAccessRule
+from wired.actor import markup, methods
+from wired.actor.access import UserDirectory, WiringAccessRule, require_users
+from wired.actor.book import WiringBook
 from wired.actor.calls import CallLog
+from wired.actor.capability import Capability, OnChange
 from wired.actor.definitions import CapabilityDefinition, DefinitionRegistry
 from wired.actor.delay import WiringDelay
-from wired.actor.remote import (
-    ActiveWire,
-    ClientSetup,
-    LocalCapability,
-    RemoteChecker,
-)
+from wired.actor.publishing import Publisher
+from wired.actor.remote import ClientSetup, RemoteChecker
 from wired.actor.store import StoreIssue, WiringStore
-from wired.actor.wire import (
-    Refused,
-    Wire,
-    check_endpoint,
-    check_node_id,
-    normalise_endpoint,
-)
+from wired.actor.wire import Wire
 from wired.contract import (
     CLEAR_WIRING_INPUTS,
     SET_WIRING_INPUTS,
@@ -49,73 +37,10 @@ from wired.contract import (
     Dialect,
     Native,
     Prototype,
-    Refusal,
     TypeIds,
 )
 
-log = logging.getLogger(__name__)
-
 STORE_FILE = "wirings.json"
-
-
-@dataclass(frozen=True, slots=True)
-class WiringChange:
-    """What the subsystem logic is told after a capability's wires changed: all of them."""
-
-    capability_id: str
-    provided: bool
-    wires: tuple[ActiveWire, ...]
-
-
-OnChange = Callable[[WiringChange], Awaitable[None]]
-
-
-class Capability:
-    """One capability instance exposed by the host, with its current wires."""
-
-    def __init__(
-        self,
-        *,
-        capability_id: str,
-        type_uri: str,
-        provided: bool,
-        role: str | None,
-        max_wirings: int | None,
-        dialect: Dialect,
-        scope: object,
-        nodes: markup.NativeNodes | markup.PrototypeNodes,
-        on_change: OnChange | None,
-    ) -> None:
-        self.id = capability_id
-        self.type = type_uri
-        self.provided = provided
-        self.role = role
-        self.max_wirings = max_wirings
-        self.dialect = dialect
-        self.scope = scope
-        self.nodes = nodes
-        self.on_change = on_change
-        self.wires: dict[tuple[str, str], ActiveWire] = {}
-        self.lock = asyncio.Lock()
-
-    @property
-    def node_id(self) -> str:
-        """The capability node's NodeId as a string: what a wire's RemoteNodeId names."""
-        return str(self.nodes.capability.nodeid.to_string())
-
-    @property
-    def local(self) -> LocalCapability:
-        """The facts the internal wiring client checks a remote against."""
-        return LocalCapability(id=self.id, type=self.type, provided=self.provided)
-
-    @property
-    def single_wire(self) -> bool:
-        """Whether a new wire replaces the old one (required; any prototype unit)."""
-        return not self.provided or self.dialect is Dialect.PROTOTYPE
-
-    def __repr__(self) -> str:
-        side = "provided" if self.provided else "required"
-        return f"<Capability {self.id} {side} {self.type} wires={len(self.wires)}>"
 
 
 class Actor:
@@ -179,22 +104,26 @@ class ActorHost:
         store: WiringStore | None,
         access: WiringAccessRule | None,
         wiring_delay: WiringDelay | None = None,
+        publisher: Publisher | None = None,
     ) -> None:
         self.server = server
         self.ns = ns
-        self.checker = checker
-        self.store = store
         self.access = access
-        self.capabilities: dict[str, Capability] = {}
+        self.publisher = publisher or Publisher(server, ns, None)
+        """Shows wires in the address space and announces each change."""
+        self.book = WiringBook(
+            checker=checker,
+            store=store,
+            display=self.publisher,
+            store_path=store.path if store is not None else Path(STORE_FILE),
+        )
+        """The capabilities and their wires: set, clear, commit, restore."""
         self.actors: list[Actor] = []
         self.issues: list[StoreIssue] = []
         self.calls = CallLog(server)
         """The last Wiring calls this server received, with the calling session."""
         self.wiring_delay = wiring_delay or WiringDelay()
         """A fault: how long Wiring calls wait before they are handled (normally 0)."""
-        self._persist_lock = asyncio.Lock()
-        self._revalidation: asyncio.Task[None] | None = None
-        self._model_change: Any = None
 
     @classmethod
     async def attach(
@@ -219,16 +148,7 @@ class ActorHost:
         by the hosts a restarted server gets; None: a new one, with no delay.
         """
         ns = await markup.types_namespace(server)
-        access = None
-        if users is not None:
-            access = WiringAccessRule(users)
-            server.iserver.set_user_manager(users)
-            tokens = [ua.UserNameIdentityToken]
-            if users.allow_anonymous:
-                tokens.append(ua.AnonymousIdentityToken)
-            server.set_identity_tokens(tokens)
-            # asyncua binds the ruleset into each endpoint's policy when the server starts.
-            server.set_security_policy(server._security_policy, permission_ruleset=access)
+        access = require_users(server, users) if users is not None else None
         checker = RemoteChecker(
             definitions=DefinitionRegistry(definitions),
             timeout=check_timeout,
@@ -236,18 +156,30 @@ class ActorHost:
             client_setup=client_setup,
         )
         store = WiringStore(state_dir / STORE_FILE) if state_dir is not None else None
-        host = cls(
-            server, ns, checker=checker, store=store, access=access, wiring_delay=wiring_delay
+        return cls(
+            server,
+            ns,
+            checker=checker,
+            store=store,
+            access=access,
+            wiring_delay=wiring_delay,
+            publisher=await Publisher.on(server, ns),
         )
-        # Clients learn of rewiring from the standard event, emitted by the Server object.
-        generator = await server.get_event_generator(ua.ObjectIds.GeneralModelChangeEventType)
-        # asyncua 2.1 leaves these unset or typed by DataType NodeId, which makes every
-        # subscriber's event filter fail; give them a Variant type and empty values.
-        generator.event.data_types["Changes"] = ua.VariantType.ExtensionObject
-        generator.event.ConditionClassName = ua.LocalizedText("")
-        generator.event.ConditionSubClassName = ua.LocalizedText("")
-        host._model_change = generator
-        return host
+
+    @property
+    def capabilities(self) -> dict[str, Capability]:
+        """The declared capabilities (not the Wiring ones) by Id, with their wires."""
+        return self.book.capabilities
+
+    @property
+    def checker(self) -> RemoteChecker:
+        """The internal wiring client, which checks a wire's remote end."""
+        return self.book.checker
+
+    @property
+    def store(self) -> WiringStore | None:
+        """Where the wirings persist (None: they do not survive a restart)."""
+        return self.book.store
 
     # ------------------------------------------------------------------ declaring
 
@@ -293,7 +225,9 @@ class ActorHost:
                 self.ns,
                 base,
                 Prototype.SET_WIRING,
-                methods.prototype_set_wiring(self, capability),
+                methods.prototype_set_wiring(
+                    self.book, capability_id, unit, calls=self.calls, delay=self.wiring_delay
+                ),
                 SET_WIRING_PROTOTYPE_INPUTS,
                 SET_WIRING_PROTOTYPE_OUTPUTS,
             )
@@ -360,7 +294,7 @@ class ActorHost:
             self.ns,
             base,
             Native.SET_WIRING,
-            methods.set_wiring(self, actor),
+            methods.set_wiring(self.book, actor, calls=self.calls, delay=self.wiring_delay),
             SET_WIRING_INPUTS,
         )
         clear_method = await markup.add_method(
@@ -368,7 +302,7 @@ class ActorHost:
             self.ns,
             base,
             Native.CLEAR_WIRING,
-            methods.clear_wiring(self, actor),
+            methods.clear_wiring(self.book, actor, calls=self.calls, delay=self.wiring_delay),
             CLEAR_WIRING_INPUTS,
         )
         await markup.add_property(
@@ -410,53 +344,11 @@ class ActorHost:
         """The declared capability with this Id (KeyError if there is none)."""
         return self.capabilities[capability_id]
 
-    def _local(self, capability_id: str, scope: object | None) -> Capability:
-        capability = self.capabilities.get(capability_id)
-        if capability is None or (scope is not None and capability.scope is not scope):
-            where = "this actor" if scope is not None else "this server"
-            raise Refused(
-                Refusal.INVALID_ARGUMENT, f"{capability_id!r} is not a capability of {where}", 0
-            )
-        return capability
-
     async def set_wiring(
         self, capability_id: str, wire: Wire, *, scope: object | None = None
     ) -> None:
         """Check ``wire``'s remote end, then record it on the capability; Refused if not."""
-        capability = self._local(capability_id, scope)
-        async with capability.lock:
-            present = wire.key in capability.wires
-            if (
-                not capability.single_wire
-                and not present
-                and capability.max_wirings is not None
-                and len(capability.wires) >= capability.max_wirings
-            ):
-                raise Refused(
-                    Refusal.TOO_MANY_OPERATIONS,
-                    f"{capability_id} already serves {len(capability.wires)} of at most"
-                    f" {capability.max_wirings} consumers",
-                    0,
-                )
-            remote = await self.checker.check(capability.local, wire)
-            same = capability.wires.get(wire.key)
-            unchanged = (
-                same is not None
-                and same.wire == wire
-                and same.remote is not None
-                and (not capability.single_wire or len(capability.wires) == 1)
-            )
-            if unchanged:
-                return  # idempotent: nothing stored again, no model change announced
-            active = ActiveWire(wire, remote)
-            if capability.single_wire:
-                wires = {wire.key: active}
-            else:
-                wires = {**capability.wires, wire.key: active}
-            await self.commit(capability, wires)
-        log.info(
-            "wired %s to %s at %s", capability_id, wire.remote_capability_id, wire.remote_endpoint
-        )
+        await self.book.set_wiring(capability_id, wire, scope=scope)
 
     async def clear_wiring(
         self,
@@ -467,104 +359,20 @@ class ActorHost:
         scope: object | None = None,
     ) -> None:
         """Remove the wire to ``endpoint``/``node_id``, or every wire when endpoint is empty."""
-        capability = self._local(capability_id, scope)
-        if endpoint:
-            check_endpoint(endpoint, argument=1)
-            check_node_id(node_id, argument=2)
-        async with capability.lock:
-            if endpoint:
-                key = (normalise_endpoint(endpoint), node_id)
-                wires = {k: v for k, v in capability.wires.items() if k != key}
-            else:
-                wires = {}
-            if wires.keys() != capability.wires.keys():
-                await self.commit(capability, wires)
-        log.info("cleared %s %s", capability_id, endpoint or "(all wires)")
-
-    async def commit(
-        self, capability: Capability, wires: dict[tuple[str, str], ActiveWire]
-    ) -> None:
-        """Persist, then show, then tell the subsystem: in that order, under the lock."""
-        await self.persist({capability.id: wires})
-        await self.show(capability)
-        await self.notify(capability)
-
-    async def persist(
-        self, changed: Mapping[str, Mapping[tuple[str, str], ActiveWire]] | None = None
-    ) -> None:
-        """Write every capability's wires, with ``changed`` applied, then apply ``changed``.
-
-        Under one lock, so that concurrent commits on different capabilities never write a
-        snapshot that misses another's change. A failed write changes nothing.
-        """
-        changed = changed or {}
-        async with self._persist_lock:
-            if self.store is not None:
-                snapshot = {cid: list(c.wires.values()) for cid, c in self.capabilities.items()}
-                for cid, wires in changed.items():
-                    snapshot[cid] = list(wires.values())
-                await asyncio.to_thread(
-                    self.store.save, {cid: [a.wire for a in ws] for cid, ws in snapshot.items()}
-                )
-            for cid, wires in changed.items():
-                self.capabilities[cid].wires = dict(wires)
-
-    async def show(self, capability: Capability) -> None:
-        rows = [
-            (
-                a.wire.remote_capability_id,
-                a.wire.remote_endpoint,
-                a.wire.remote_node_id,
-                a.wire.remote_role,
-            )
-            for a in capability.wires.values()
-        ]
-        if isinstance(capability.nodes, markup.NativeNodes):
-            await markup.replace_native_wires(
-                self.server, self.ns, capability.nodes, capability.id, rows
-            )
-        else:
-            await markup.write_prototype_wire(capability.nodes, rows[0] if rows else ("",) * 4)
-        await self.announce(capability)
-
-    async def announce(self, capability: Capability) -> None:
-        """Emit a GeneralModelChangeEvent naming the capability whose wires changed."""
-        if self._model_change is None:
-            return
-        change = ua.ModelChangeStructureDataType()
-        change.Affected = capability.nodes.capability.nodeid
-        change.AffectedType = ua.NodeId(TypeIds.CAPABILITY_TYPE, self.ns)
-        change.Verb = 0x04 | 0x08  # references added and deleted: the wire list changed
-        self._model_change.event.Changes = [change]
-        self._model_change.event.Message = ua.LocalizedText(f"wirings of {capability.id} changed")
-        try:
-            await self._model_change.trigger()
-        except Exception:  # an event nobody can receive must not undo a wire
-            log.exception("could not announce the change of %s", capability.id)
-
-    async def notify(self, capability: Capability) -> None:
-        if capability.on_change is None:
-            return
-        change = WiringChange(capability.id, capability.provided, tuple(capability.wires.values()))
-        try:
-            await capability.on_change(change)
-        except Exception:  # the vendor's logic failing must not undo a recorded wire
-            log.exception("subsystem callback of %s failed", capability.id)
+        await self.book.clear_wiring(capability_id, endpoint, node_id, scope=scope)
 
     # ------------------------------------------------------------------ lifecycle
 
     async def start(self) -> tuple[StoreIssue, ...]:
         """Restore persisted wirings, re-validating each; return what could not be used."""
-        issues = await restore.restore(self)
+        issues = await self.book.start()
         self.issues.extend(issues)
-        if any(a.remote is None for c in self.capabilities.values() for a in c.wires.values()):
-            self._revalidation = asyncio.create_task(restore.revalidate(self))
         return issues
 
     @property
     def store_path(self) -> Path:
         """The wirings file (a placeholder path when nothing persists)."""
-        return self.store.path if self.store is not None else Path(STORE_FILE)
+        return self.book.store_path
 
     async def stop(self) -> None:
         """Stop background re-validation and answer held calls BadShutdown.
@@ -572,11 +380,7 @@ class ActorHost:
         The vendor stops its server itself.
         """
         self.wiring_delay.abandon()
-        task, self._revalidation = self._revalidation, None
-        if task is not None:
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+        await self.book.stop()
 
 
 def _key(node: Node) -> str:

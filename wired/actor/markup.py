@@ -2,8 +2,8 @@
 
 Each function adds the nodes of one element of ``wired.contract`` under a node the vendor
 chose, with browse names and String NodeIds in the wired types namespace. Nothing here
-decides anything; ``wired.actor.host`` calls these when capabilities are declared and
-when wires change.
+decides anything; ``wired.actor.host`` calls these when capabilities are declared, and
+``wired.actor.publishing`` when wires change.
 """
 
 from __future__ import annotations

@@ -1,24 +1,25 @@
-"""The Wiring endpoint's OPC UA methods: String arguments in, host calls, status codes out.
+"""The Wiring endpoint's OPC UA methods: String arguments in, book calls, status codes out.
 
 asyncua calls a method handler as ``handler(parent_node_id, *variants)``. Each handler
-here checks the arguments, calls the host's ``set_wiring`` or ``clear_wiring``, and turns
+here checks the arguments, calls the wiring book's ``set_wiring`` or ``clear_wiring``, and turns
 a ``Refused`` into what the caller receives: a Bad status code with InputArgumentResults
 (native), or the refusal as text (the prototype's SET_WIRING). It never raises: asyncua
 would answer a raised exception with BadUnexpectedError and no reason. Each call first
-waits out the host's ``wiring_delay`` (a fault, normally none; see wired/actor/delay.py).
+waits out the host's ``wiring_delay`` (a fault, normally none; see wired/actor/delay.py)
+and is recorded in its call log.
 """
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Awaitable, Callable, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from asyncua import ua
 
 from wired.actor.calls import CallLog
 from wired.actor.delay import Abandoned, WiringDelay
-from wired.actor.wire import Refused, check_wire_arguments
+from wired.actor.wire import Refused, Wire, check_wire_arguments
 from wired.contract import (
     CLEAR_WIRING_INPUTS,
     SET_WIRING_INPUTS,
@@ -27,12 +28,27 @@ from wired.contract import (
     Refusal,
 )
 
-if TYPE_CHECKING:
-    from wired.actor.host import Actor, ActorHost, Capability
-
 log = logging.getLogger(__name__)
 
 Handler = Callable[..., Awaitable[Any]]
+
+
+class Book(Protocol):
+    """What the methods change: the wires of the server's capabilities (``book.WiringBook``)."""
+
+    async def set_wiring(
+        self, capability_id: str, wire: Wire, *, scope: object | None = None
+    ) -> None: ...
+
+    async def clear_wiring(
+        self,
+        capability_id: str,
+        endpoint: str = "",
+        node_id: str = "",
+        *,
+        scope: object | None = None,
+    ) -> None: ...
+
 
 #: What a call held by the wiring delay answers when its server stops.
 SHUTDOWN = "BadShutdown"
@@ -69,55 +85,55 @@ def _native(
     return handler
 
 
-def set_wiring(host: ActorHost, actor: Actor) -> Handler:
+def set_wiring(book: Book, actor: object, *, calls: CallLog, delay: WiringDelay) -> Handler:
     """SetWiring(LocalCapabilityId, RemoteCapabilityId, RemoteEndpoint, RemoteNodeId, Role)."""
 
     async def operation(args: list[str]) -> None:
         local_id, *remote = args
-        await host.set_wiring(local_id, check_wire_arguments(*remote), scope=actor)
+        await book.set_wiring(local_id, check_wire_arguments(*remote), scope=actor)
 
-    return _native("SetWiring", len(SET_WIRING_INPUTS), operation, host.calls, host.wiring_delay)
+    return _native("SetWiring", len(SET_WIRING_INPUTS), operation, calls, delay)
 
 
-def clear_wiring(host: ActorHost, actor: Actor) -> Handler:
+def clear_wiring(book: Book, actor: object, *, calls: CallLog, delay: WiringDelay) -> Handler:
     """ClearWiring(LocalCapabilityId, RemoteEndpoint, RemoteNodeId)."""
 
     async def operation(args: list[str]) -> None:
         local_id, endpoint, node_id = args
-        await host.clear_wiring(local_id, endpoint, node_id, scope=actor)
+        await book.clear_wiring(local_id, endpoint, node_id, scope=actor)
 
-    return _native(
-        "ClearWiring", len(CLEAR_WIRING_INPUTS), operation, host.calls, host.wiring_delay
-    )
+    return _native("ClearWiring", len(CLEAR_WIRING_INPUTS), operation, calls, delay)
 
 
-def prototype_set_wiring(host: ActorHost, capability: Capability) -> Handler:
-    """SET_WIRING of a prototype unit: "Wiring completed", or the refusal as text."""
+def prototype_set_wiring(
+    book: Book, capability_id: str, unit: object, *, calls: CallLog, delay: WiringDelay
+) -> Handler:
+    """SET_WIRING of the prototype unit ``unit``: "Wiring completed", or the refusal as text."""
 
     async def handler(parent: ua.NodeId, *args: ua.Variant) -> Any:
         try:
-            await host.wiring_delay.hold()
+            await delay.hold()
             local_id, *remote = strings(args, len(SET_WIRING_PROTOTYPE_INPUTS))
-            if local_id != capability.id:
+            if local_id != capability_id:
                 raise Refused(
                     Refusal.INVALID_ARGUMENT, f"{local_id!r} is not this unit's capability", 0
                 )
             if remote[1] == "":
-                await host.clear_wiring(capability.id, scope=capability.scope)
+                await book.clear_wiring(capability_id, scope=unit)
             else:
-                await host.set_wiring(capability.id, check_wire_arguments(*remote))
+                await book.set_wiring(capability_id, check_wire_arguments(*remote))
         except Abandoned:
-            host.calls.record("SET_WIRING", first_string(args), SHUTDOWN)
+            calls.record("SET_WIRING", first_string(args), SHUTDOWN)
             return [ua.Variant(f"{SHUTDOWN}: the server is stopping", ua.VariantType.String)]
         except Refused as refused:
             log.warning("SET_WIRING refused: %s", refused)
-            host.calls.record("SET_WIRING", first_string(args), refused.refusal.value)
+            calls.record("SET_WIRING", first_string(args), refused.refusal.value)
             return [ua.Variant(str(refused), ua.VariantType.String)]
         except Exception as exc:  # the prototype reports every failure as text
             log.exception("SET_WIRING failed")
-            host.calls.record("SET_WIRING", first_string(args), "BadInternalError")
+            calls.record("SET_WIRING", first_string(args), "BadInternalError")
             return [ua.Variant(f"BadInternalError: {exc}", ua.VariantType.String)]
-        host.calls.record("SET_WIRING", first_string(args), "Good")
+        calls.record("SET_WIRING", first_string(args), "Good")
         return [ua.Variant(Prototype.WIRING_COMPLETED, ua.VariantType.String)]
 
     return handler
