@@ -11,7 +11,7 @@ and ``nsu=<uri>;s=x`` are one node. The text as discovered is what calls send.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Protocol, TypeVar
@@ -142,6 +142,11 @@ class Actual:
     def resolve(self, remote: Remote) -> Ref | None:
         """The discovered capability a wire points at, by address; None if there is none."""
         return self._by_address.get(remote.address)
+
+    def resolve_address(self, address: tuple[str, str]) -> Ref | None:
+        """The discovered capability at an address (normalised endpoint, NodeId); None if
+        there is none."""
+        return self._by_address.get(address)
 
     def consumers(self, provider: Ref) -> frozenset[Ref]:
         """The required capabilities whose listed wire points at ``provider``."""
@@ -334,10 +339,84 @@ def _updated(mapping: Mapping[K, V], key: K, value: V) -> Mapping[K, V]:
     return Overlay(mapping, {key: value}, int(key not in mapping))
 
 
-def actual_from_cell(cell: Cell, desired: Desired) -> Actual:
-    """The ``Actual`` wiring of the servers ``desired`` lists, read off a discovered cell."""
+@dataclass(frozen=True, slots=True)
+class ServerWiring:
+    """One server's share of the wiring: its capabilities, their wires and their addresses.
+
+    The wiring of a cell is the union of its servers' shares (``actual_from_shares``), so a
+    controller that keeps each server's share rebuilds only the share of a server that
+    changed. A share depends on the server's scan and on the namespace arrays of the
+    endpoints in ``depends`` (its own, and those its wires point into: a wire's remote
+    NodeId is read through the remote server's array).
+    """
+
+    capabilities: Mapping[Ref, Facts]
+    wires: Mapping[Ref, tuple[Remote, ...]]
+    depends: Mapping[str, tuple[str, ...]]
+    """Each normalised endpoint whose namespace array was read, to the array as read."""
+    addresses: Mapping[tuple[str, str], Ref]
+    """The canonical address of each capability (the first capability of an address wins)."""
+    texts: Mapping[tuple[str, str], Ref]
+    """Each capability's address as discovered (endpoint and NodeId text): a wire into a
+    server that is down (its namespace array unknown) still finds it."""
+
+
+def server_wiring(
+    name: str, endpoint: str, actors: Iterable[Actor], namespaces: Mapping[str, tuple[str, ...]]
+) -> ServerWiring:
+    """The share of the server ``name`` at ``endpoint`` (reachable, with these actors);
+    ``namespaces``: each server's array, by normalised endpoint."""
     capabilities: dict[Ref, Facts] = {}
     wires: dict[Ref, tuple[Remote, ...]] = {}
+    read: dict[str, tuple[str, ...]] = {}
+
+    def array(at: str) -> tuple[str, ...]:
+        if at not in read:
+            read[at] = namespaces.get(at, ())
+        return read[at]
+
+    for actor in actors:
+        for ref, facts, listed in _capabilities(name, endpoint, actor, array):
+            if ref not in capabilities:  # a duplicate Id is a finding of discovery
+                capabilities[ref] = facts
+                wires[ref] = listed
+    addresses: dict[tuple[str, str], Ref] = {}
+    texts: dict[tuple[str, str], Ref] = {}
+    for ref, facts in capabilities.items():
+        address = facts.remote.address
+        addresses.setdefault(address, ref)
+        texts.setdefault((address[0], normalise_node_id(facts.node_id)), ref)
+    return ServerWiring(capabilities, wires, read, addresses, texts)
+
+
+NO_SHARE = ServerWiring({}, {}, {}, {}, {})
+"""The share of a server that does not answer (and is not remembered)."""
+
+
+def actual_from_shares(
+    shares: Iterable[ServerWiring], down: frozenset[str], remembered: frozenset[str]
+) -> Actual:
+    """The wiring of a cell from its servers' shares (in the cell's order), its address
+    index built from theirs: it costs a copy of each share, no lookup of any wire."""
+    parts = list(shares)
+    capabilities: dict[Ref, Facts] = {}
+    wires: dict[Ref, tuple[Remote, ...]] = {}
+    by_address: dict[tuple[str, str], Ref] = {}
+    for share in reversed(parts):  # earlier shares win an address, as ``setdefault`` would
+        by_address.update(share.texts)
+    for share in reversed(parts):  # a canonical address wins over any text
+        by_address.update(share.addresses)
+    for share in parts:  # shares are of different servers: no capability is in two
+        capabilities.update(share.capabilities)
+        wires.update(share.wires)
+    actual = Actual(capabilities=capabilities, wires=wires, down=down, remembered=remembered)
+    actual.__dict__["_by_address"] = by_address
+    return actual
+
+
+def actual_from_cell(cell: Cell, desired: Desired) -> Actual:
+    """The ``Actual`` wiring of the servers ``desired`` lists, read off a discovered cell."""
+    shares: list[ServerWiring] = []
     down: set[str] = set()
     seen: set[str] = set()
     namespaces = {normalise_endpoint(s.endpoint): s.namespaces for s in cell.servers}
@@ -349,13 +428,9 @@ def actual_from_cell(cell: Cell, desired: Desired) -> Actual:
         if not server.reachable:
             down.add(name)
             continue
-        for actor in server.all_actors():
-            for ref, facts, listed in _capabilities(name, server.endpoint, actor, namespaces):
-                if ref not in capabilities:  # a duplicate Id is a finding of discovery
-                    capabilities[ref] = facts
-                    wires[ref] = listed
+        shares.append(server_wiring(name, server.endpoint, server.all_actors(), namespaces))
     down.update(name for name in desired.endpoints if name not in seen)
-    return Actual(capabilities=capabilities, wires=wires, down=frozenset(down))
+    return actual_from_shares(shares, frozenset(down), frozenset())
 
 
 def remember(actual: Actual, previous: Actual | None, desired: Desired) -> Actual:
@@ -424,10 +499,10 @@ def _address(endpoint: str, node_id: str, canonical: str) -> tuple[str, str]:
 
 
 def _capabilities(
-    name: str, endpoint: str, actor: Actor, namespaces: Mapping[str, tuple[str, ...]]
+    name: str, endpoint: str, actor: Actor, namespaces: Callable[[str], tuple[str, ...]]
 ) -> Iterator[tuple[Ref, Facts, tuple[Remote, ...]]]:
-    """The capabilities of ``actor``; ``namespaces``: each server's array, by endpoint."""
-    own = namespaces.get(normalise_endpoint(endpoint), ())
+    """The capabilities of ``actor``; ``namespaces``: a server's array, by normalised endpoint."""
+    own = namespaces(normalise_endpoint(endpoint))
     wiring = actor.wiring
     wiring_node = None
     if wiring is not None:
@@ -463,7 +538,7 @@ def _capabilities(
                 w.remote_capability_id,
                 w.remote_role,
                 canonical_node_id(
-                    w.remote_node_id, namespaces.get(normalise_endpoint(w.remote_endpoint), ())
+                    w.remote_node_id, namespaces(normalise_endpoint(w.remote_endpoint))
                 ),
             )
             for w in capability.wires

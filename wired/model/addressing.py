@@ -9,6 +9,7 @@ name: the pure core touches no socket.
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Sequence
 from urllib.parse import urlsplit
@@ -28,6 +29,7 @@ _NAMESPACE_PREFIX = re.compile(
 )
 
 
+@functools.lru_cache(maxsize=65536)
 def normalise_endpoint(url: str) -> str:
     """``url`` in the form used for comparing: lower-case scheme and host, no trailing slash.
 

@@ -11,11 +11,10 @@ order: no exclusive provider ever has two consumers.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-
 from wired.model.actions import Action, Plan
 from wired.model.actual import Actual
 from wired.model.desired import Ref
+from wired.model.disjoint import Disjoint
 
 
 def touched(actual: Actual, action: Action) -> set[Ref]:
@@ -37,28 +36,11 @@ def touched(actual: Actual, action: Action) -> set[Ref]:
 def batches(actual: Actual, plan: Plan) -> list[tuple[Action, ...]]:
     """The plan's actions in independent batches, each in plan order, batches ordered by
     their first action."""
-    parent: dict[Ref, Ref] = {}
-
-    def find(ref: Ref) -> Ref:
-        root = parent.setdefault(ref, ref)
-        while root != parent[root]:
-            parent[root] = parent[parent[root]]
-            root = parent[root]
-        return root
-
-    def join(refs: Iterable[Ref]) -> Ref:
-        first, *rest = refs
-        root = find(first)
-        for ref in rest:
-            other = find(ref)
-            if other != root:
-                parent[other] = root
-        return root
-
+    joined: Disjoint[Ref] = Disjoint()
     touches = [touched(actual, action) for action in plan.actions]
     for refs in touches:
-        join(refs)
+        joined.join_all(refs)
     grouped: dict[Ref, list[Action]] = {}
     for action, refs in zip(plan.actions, touches, strict=True):
-        grouped.setdefault(find(next(iter(refs))), []).append(action)
+        grouped.setdefault(joined.root(next(iter(refs))), []).append(action)
     return [tuple(actions) for actions in grouped.values()]
