@@ -10,7 +10,7 @@ from xml.etree import ElementTree
 
 from tests.conformance.servers import station
 from tests.integration.sdk_cell import Gripper
-from wired.render.conformance_command import conformance_main
+from wired.commands.conformance import conformance_main
 
 
 async def test_command_writes_json_and_junit(tmp_path: Path, gripper: Gripper) -> None:

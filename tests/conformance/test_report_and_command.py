@@ -11,8 +11,8 @@ from xml.etree import ElementTree
 import pytest
 
 from tests.unit import test_layering
+from wired.commands.conformance import conformance_main, exit_code
 from wired.conformance.catalogue import Cases, Report, Verdict, failed, not_applicable, passed
-from wired.render.conformance_command import conformance_main, exit_code
 from wired.render.conformance_report import render_json, render_junit, render_table
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -104,7 +104,7 @@ def test_restart_cmd_without_write_is_a_usage_error() -> None:
 def test_cli_routes_conformance_to_the_kit(monkeypatch: pytest.MonkeyPatch) -> None:
     """``wired conformance ...`` calls conformance_main with the remaining arguments."""
     from wired import cli
-    from wired.render import conformance_command
+    from wired.commands import conformance as conformance_command
 
     seen: list[list[str]] = []
 

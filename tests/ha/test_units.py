@@ -11,7 +11,7 @@ from prometheus_client import CollectorRegistry
 
 from tests.ha.etcd_process import ETCD, Etcd, running_etcd
 from tests.ha.etcd_tls import create_etcd_pki
-from wired.cli import ha_settings
+from wired.commands.run import ha_settings
 from wired.ha.coordinator import HA_METRICS, HaMetrics
 from wired.ha.elector import Elector, HaSettings
 from wired.ha.etcd import EtcdClient

@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 
 from tests.integration.test_export import lab_cell
-from wired import app
-from wired.render.command import EXIT_FINDINGS, discover_main
+from wired.commands.connections import spec_settings
+from wired.commands.discover import EXIT_FINDINGS, discover_main, spec_document, spec_endpoints
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -29,9 +29,9 @@ async def discover(*argv: str) -> tuple[int, str]:
     code = await asyncio.to_thread(
         discover_main,
         list(argv),
-        spec_endpoints=app.spec_endpoints,
-        spec_settings=app.spec_settings,
-        spec_document=app.spec_document,
+        spec_endpoints=spec_endpoints,
+        spec_settings=spec_settings,
+        spec_document=spec_document,
         stdout=out,
         stderr=io.StringIO(),
     )

@@ -19,9 +19,10 @@ from pathlib import Path
 import pytest
 
 from tests.integration.sdk_cell import GRIPPER
-from wired import app
 from wired.actor import ActorHost, Capability, Wire, endpoint_url, new_server, stop_server
-from wired.render.export_command import EXIT_OK, EXIT_UNREACHABLE, export_main
+from wired.commands.apply import apply_once
+from wired.commands.export import EXIT_OK, EXIT_UNREACHABLE, export_main
+from wired.commands.plan import plan_once
 from wired.sim import Cell, start_cell
 from wired.spec import WiringSpec, load_spec
 
@@ -53,7 +54,7 @@ async def export(*argv: str) -> Exported:
 async def plan_exit(path: Path) -> tuple[int, str]:
     """``wired plan --detailed-exitcode`` on ``path``: the exit code and what it printed."""
     out = io.StringIO()
-    code = await app.plan_once(path, detailed_exitcode=True, out=out)
+    code = await plan_once(path, detailed_exitcode=True, out=out)
     return code, out.getvalue()
 
 
@@ -88,7 +89,7 @@ async def lab_cell(tmp_path: Path, *, omit: Sequence[str] = ()) -> AsyncIterator
             spec = tmp_path / "shipped.yaml"
             spec.write_text(shipped_spec_for(cell, omit=omit), encoding="utf-8")
             out = io.StringIO()
-            assert await app.apply_once(spec, out=out) == 0, out.getvalue()
+            assert await apply_once(spec, out=out) == 0, out.getvalue()
         yield cell
 
 

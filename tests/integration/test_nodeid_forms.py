@@ -13,7 +13,7 @@ from pathlib import Path
 from asyncua import Client, ua
 
 from tests.integration.sdk_cell import Gripper, call, gripper_server, robot_server, status_name
-from wired.app import plan_once
+from wired.commands.plan import plan_once
 from wired.model.actual import actual_from_cell
 from wired.model.desired import Desired, DesiredWire, Ref
 from wired.model.plan import plan

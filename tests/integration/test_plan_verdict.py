@@ -19,7 +19,8 @@ from asyncua import Client
 
 from tests.e2e.harness import running_daemon
 from tests.integration.sdk_cell import Gripper, Robot, gripper_server, robot_server, wire_gripper
-from wired import app
+from wired.commands.apply import Approval, apply_once
+from wired.commands.plan import plan_once
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -61,7 +62,7 @@ async def contradictory(tmp_path: Path) -> AsyncIterator[TwoRobots]:
 
 async def plan_of(spec: Path, **options: bool) -> tuple[int, str]:
     out = io.StringIO()
-    code = await app.plan_once(spec, out=out, **options)
+    code = await plan_once(spec, out=out, **options)
     return code, out.getvalue()
 
 
@@ -104,7 +105,7 @@ async def test_apply_does_what_it_safely_can_and_exits_1(contradictory: TwoRobot
     """apply moves robot1 to gripper A (the spec's first consumer), leaves robot2 unwired,
     and exits 1 saying the cell does not match."""
     out = io.StringIO()
-    code = await app.apply_once(contradictory.spec, approval=app.Approval(yes=True), out=out)
+    code = await apply_once(contradictory.spec, approval=Approval(yes=True), out=out)
     assert code == 1, out.getvalue()
     assert "Apply incomplete." in out.getvalue()
     assert "Apply complete" not in out.getvalue()

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from wired.app import plan_once
+from wired.commands.plan import plan_once
 from wired.sim.cell import start_cell
 from wired.sim.cli import wire_as_specified
 from wired.sim.topology import default_topology_path, load_topology

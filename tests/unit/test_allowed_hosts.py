@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from wired.cli import allowed_hosts
+from wired.commands.run import allowed_hosts
 from wired.observability.guard import (
     AllowedHosts,
     Authority,

@@ -89,7 +89,7 @@ def test_plan_json_is_versioned_and_complete() -> None:
 
 def test_discover_with_spec_uses_its_security_settings() -> None:
     """`wired discover --spec` gets each server's policy, certificate, trust list and user."""
-    from wired.app import spec_settings
+    from wired.commands.connections import spec_settings
 
     settings = spec_settings(str(CONFIG / "factory-in-a-box-secured.yaml"))
     one = settings["opc.tcp://127.0.0.1:4846"]

@@ -195,7 +195,7 @@ async def test_a_failed_write_leaves_the_old_file_whole_and_no_temporary_file(
     def broken(src: object, dst: object) -> None:
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr("wired.controller.memory.os.replace", broken)
+    monkeypatch.setattr("wired.durable.os.replace", broken)
     with capture_logs() as logs:
         assert not await saving.save(seen(down=frozenset()))
         assert not await saving.save(seen(down=frozenset()))
@@ -337,7 +337,7 @@ def test_state_dir_comes_from_the_option_or_the_environment(
         seen_options.append(options)
         return 0
 
-    monkeypatch.setattr("wired.app.run_daemon", fake_run)
+    monkeypatch.setattr("wired.commands.run.run_daemon", fake_run)
     monkeypatch.delenv("WIRED_STATE_DIR", raising=False)
     cli.main(["run", "spec.yaml"])
     monkeypatch.setenv("WIRED_STATE_DIR", "/from/env")

@@ -20,12 +20,17 @@ STDLIB = frozenset(sys.stdlib_module_names)
 RULES: dict[str, tuple[frozenset[str], frozenset[str]]] = {
     "contract": (frozenset(), frozenset()),
     # cryptography comes with asyncua; the SDK uses it for the test PKI and certificates.
-    "actor": (frozenset({"asyncua", "cryptography"}), frozenset({"contract", "actor"})),
+    "actor": (
+        frozenset({"asyncua", "cryptography"}),
+        frozenset({"contract", "actor", "durable", "session_close"}),
+    ),
     "sim": (
         frozenset({"asyncua", "ruamel", "pydantic"}),
         frozenset({"contract", "actor", "sim"}),
     ),
     "model": (frozenset({"pydantic"}), frozenset({"contract", "model"})),
+    "durable": (frozenset(), frozenset()),
+    "session_close": (frozenset({"asyncua"}), frozenset()),
 }
 IMPURE_STDLIB = {"model": frozenset({"asyncio", "socket", "time", "threading"})}
 

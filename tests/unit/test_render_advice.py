@@ -9,6 +9,7 @@ from typing import Any
 
 import pytest
 
+from wired.commands import discover as command
 from wired.contract import Dialect
 from wired.model.cell import (
     Actor,
@@ -21,7 +22,7 @@ from wired.model.cell import (
     Summary,
     WiringEndpoint,
 )
-from wired.render import command, json_schema, parse_json, render_json, render_tree
+from wired.render import json_schema, parse_json, render_json, render_tree
 from wired.render.cell_advice import compatible_providers
 from wired.spec import WiringSpec, load_spec_bytes
 

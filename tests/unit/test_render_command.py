@@ -9,10 +9,10 @@ from typing import Any
 
 import pytest
 
+from wired.commands import discover as command
 from wired.contract import Dialect, Native
 from wired.model import Cell, ServerScan, Value, analyse
 from wired.model.scan import ScannedActor, ScannedCapability
-from wired.render import command
 
 
 def cell_of(*, unreachable: bool = False, unwired: bool = False) -> Cell:

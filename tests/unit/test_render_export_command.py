@@ -10,10 +10,10 @@ from typing import Any
 
 import pytest
 
+from wired.commands import export as export_command
 from wired.contract import Dialect
 from wired.model.cell import Actor, Capability, Cell, Server, Summary
 from wired.opcua.settings import ConnectionSettings
-from wired.render import export_command
 from wired.spec import load_spec
 
 A, B = "opc.tcp://a:4840", "opc.tcp://b:4840"

@@ -19,12 +19,12 @@ from typing import Any
 
 import pytest
 
+from wired.commands import discover as command
 from wired.contract import WIRING_TYPE_URI, Dialect, Native
 from wired.model import Cell, ServerScan, Value, analyse
 from wired.model.scan import ScannedActor, ScannedCapability, ScannedWire
 from wired.render import (
     GraphvizError,
-    command,
     json_schema,
     parse_json,
     render_dot,

@@ -8,7 +8,7 @@ import socket
 import pytest
 
 from tests.unit.fake_cell import desired_of, lab
-from wired.app import status_command
+from wired.commands.status import status_command
 from wired.controller.reconciler import Reconciler
 from wired.controller.retries import RetryBook
 from wired.controller.status import StatusBook

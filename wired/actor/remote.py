@@ -22,6 +22,7 @@ from asyncua import Client, Node, ua
 from wired.actor.definitions import DefinitionRegistry, Member
 from wired.actor.wire import Refused, Wire, normalise_endpoint
 from wired.contract import Dialect, Native, Prototype, Refusal
+from wired.session_close import close_quietly
 
 SESSION_TIMEOUT_MS = 30_000
 """A check lasts seconds; a short session lifetime frees the server if we vanish."""
@@ -138,7 +139,7 @@ class RemoteChecker:
                 2,
             ) from None
         finally:
-            await _disconnect(client)
+            await close_quietly(client)
 
     async def _inspect(
         self, client: Client, local: LocalCapability, wire: Wire
@@ -281,15 +282,6 @@ async def _children(node: Node) -> dict[str, ua.ReferenceDescription]:
     for description in await node.get_children_descriptions():
         found.setdefault(description.BrowseName.Name, description)
     return found
-
-
-async def _disconnect(client: Client) -> None:
-    """Close the session, bounded; a remote that vanished mid-check must not hang us."""
-    try:
-        async with asyncio.timeout(1.0):
-            await client.disconnect()
-    except Exception:  # the check already has its answer; a failed goodbye changes nothing
-        client.disconnect_socket()
 
 
 def _describe(exc: BaseException) -> str:

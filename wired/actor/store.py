@@ -9,13 +9,12 @@ becomes a ``StoreIssue`` that the SDK reports, and the rest is kept.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from wired.actor.wire import Wire
+from wired.durable import write_durably
 
 STORE_VERSION = 1
 
@@ -95,18 +94,4 @@ class WiringStore:
         data = json.dumps(document, indent=2, sort_keys=True).encode("utf-8")
         folder = self.path.parent
         folder.mkdir(parents=True, exist_ok=True)
-        fd, temporary = tempfile.mkstemp(prefix=f".{self.path.name}.", dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                handle.write(data)
-                handle.flush()
-                os.fsync(handle.fileno())
-            os.replace(temporary, self.path)
-        except BaseException:
-            Path(temporary).unlink(missing_ok=True)
-            raise
-        directory = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(directory)
-        finally:
-            os.close(directory)
+        write_durably(self.path, data)

@@ -1,4 +1,4 @@
-"""``wired conformance``: parse the arguments, run the kit on each server, print the report.
+"""``wired conformance ENDPOINT...``: run the conformance kit on each server, print the report.
 
 ``wired conformance ENDPOINT... [--remote ENDPOINT ...] [--write] [--restart-cmd CMD]
 [--json] [--junit FILE]``. Read cases always run; write cases only with ``--write`` (the
@@ -7,7 +7,6 @@ the middle of the write cases; it must return once the server is restarting or b
 
 Exit codes: 0 no case failed; 2 a case failed; 3 a server could not be reached; 4 a
 server's wires could not be put back as they were (look at it); 1 bad arguments.
-``wired.cli`` calls ``conformance_main`` with its arguments.
 """
 
 from __future__ import annotations
@@ -15,11 +14,12 @@ from __future__ import annotations
 import argparse
 import asyncio
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TextIO
 
+from wired.commands.arguments import Parser, UsageError, command_parser
 from wired.conformance import Report, Restart, RunOptions, run_conformance
-from wired.render.arguments import Parser, UsageError
 from wired.render.conformance_report import render_json, render_junit, render_table
 
 EXIT_OK = 0
@@ -27,15 +27,17 @@ EXIT_ERROR = 1
 EXIT_FAILED = 2
 EXIT_UNREACHABLE = 3
 EXIT_NOT_RESTORED = 4
+SUMMARY = "check a server against the wiring model"
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``wired conformance``."""
-    parser = Parser(
-        prog="wired conformance",
-        description="Check that an OPC UA server implements the wiring model"
-        " (docs/conformance.md lists every case).",
-        epilog="Exit codes: 0 conformant, 2 a case failed, 3 unreachable, 4 not restored, 1 error.",
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """What ``wired conformance`` does and its options."""
+    parser.description = (
+        "Check that an OPC UA server implements the wiring model"
+        " (docs/conformance.md lists every case)."
+    )
+    parser.epilog = (
+        "Exit codes: 0 conformant, 2 a case failed, 3 unreachable, 4 not restored, 1 error."
     )
     parser.add_argument("endpoints", nargs="+", metavar="ENDPOINT", help="opc.tcp://host:port")
     parser.add_argument(
@@ -43,7 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="ENDPOINT",
-        help="a server with counterparts the server under test should accept (repeatable)",
+        help="a server with counterparts the server under test should accept"
+        " (repeatable; default: none)",
     )
     parser.add_argument(
         "--write", action="store_true", help="run the write cases (rewires, then restores)"
@@ -66,11 +69,24 @@ def build_parser() -> argparse.ArgumentParser:
         " (default: %(default)s)",
     )
     parser.add_argument(
-        "--timeout", type=float, default=10.0, metavar="S", help="seconds per request"
+        "--timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="seconds per request (default: %(default)s)",
     )
     parser.add_argument("--json", action="store_true", help="print the JSON document")
     parser.add_argument("--junit", metavar="FILE", help="also write JUnit XML here")
-    return parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``wired conformance``."""
+    return command_parser("conformance", add_arguments, parser_class=Parser)
+
+
+def main(argv: Sequence[str]) -> int:
+    """Run ``wired conformance`` with ``argv`` (without the command name); the exit code."""
+    return conformance_main(list(argv))
 
 
 def restart_command(command: str, *, wait: float) -> Restart:

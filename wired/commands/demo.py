@@ -1,4 +1,4 @@
-"""``make demo``: the simulated lab cell and the daemon, end to end, in about a minute.
+"""``wired demo`` (``make demo``): the simulated lab cell and the daemon, end to end.
 
 1. The cell starts with no wires (fixed ports 4840-4847): nothing is produced.
 2. ``wired run`` starts on a copy of ``config/factory-in-a-box.yaml``: it discovers the cell,
@@ -22,23 +22,25 @@ does (its own cell on ephemeral ports).
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import contextlib
 import logging
 import os
 import secrets
 import shutil
-import signal
-import socket
 import sys
 import tempfile
 import time
 import urllib.request
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TextIO
 
+from wired.commands.arguments import command_parser
 from wired.sim.cell import Cell, start_cell
 from wired.sim.cli import cannot_listen
+from wired.sim.processes import free_port, stop_process
 
 SPEC = Path(__file__).resolve().parent.parent / "config" / "factory-in-a-box.yaml"
 PLOTTER2_WIRE = "  - {required: turntable1/SOUTH_CLIENT, provided: plotter2/SyncServer}\n"
@@ -48,6 +50,24 @@ PLOTTER5_SERVER = 'plotter5:   {endpoint: "opc.tcp://127.0.0.1:4848"}'
 
 PAGE_PORT = 9464
 """The daemon's usual port (README): the demo's page is there unless something else is."""
+SUMMARY = "the embedded default, end to end"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``wired demo``."""
+    parser.add_argument("--keep-running", action="store_true", help="do not exit after the demo")
+    parser.add_argument(
+        "--scenario",
+        metavar="NAME",
+        help="run one moment of change instead, as `wired sim scenario NAME` does:"
+        " replace-plotter, add-turntable, move-plotter, variant-change or maintenance",
+    )
+
+
+def main(argv: Sequence[str]) -> int:
+    """Run ``wired demo`` with ``argv`` (without the command name); the exit code."""
+    args = command_parser("demo", add_arguments).parse_args(argv)
+    return asyncio.run(run_demo(keep_running=args.keep_running, scenario=args.scenario))
 
 
 async def run_demo(
@@ -78,7 +98,7 @@ async def run_demo(
             await asyncio.sleep(2.0)
             say.production(cell, "after 2 s without wires")
             ok &= cell.counters().finished == 0
-            port = _page_port()
+            port = free_port(PAGE_PORT)
             token = _edit_token(workdir / "edit-token")
             say(f"Starting the daemon: wired run {spec} --port {port} --allow-edit")
             say(
@@ -154,7 +174,7 @@ async def run_demo(
                     )
                     await asyncio.Event().wait()
             finally:
-                await _stop(daemon)
+                await stop_process(daemon)
     except* OSError as errors:
         if up:
             raise
@@ -219,16 +239,6 @@ def _fetch(url: str) -> str:
     return ""
 
 
-async def _stop(process: asyncio.subprocess.Process) -> None:
-    if process.returncode is None:
-        process.send_signal(signal.SIGTERM)
-        try:
-            await asyncio.wait_for(process.wait(), timeout=15)
-        except TimeoutError:
-            process.kill()
-            await process.wait()
-
-
 def _edit_token(path: Path) -> str:
     """A new token for this run's edits, in a file only this user reads (the daemon's
     --edit-token-file): the demo prints the page's link with it."""
@@ -237,15 +247,3 @@ def _edit_token(path: Path) -> str:
     with os.fdopen(descriptor, "w", encoding="utf-8") as out:
         out.write(token + "\n")
     return token
-
-
-def _page_port() -> int:
-    """9464 when nothing listens there, else a free port the OS picks."""
-    for wanted in (PAGE_PORT, 0):
-        with socket.socket() as probe:
-            try:
-                probe.bind(("127.0.0.1", wanted))
-            except OSError:
-                continue
-            return int(probe.getsockname()[1])
-    raise OSError("no free loopback port")

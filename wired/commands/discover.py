@@ -1,4 +1,4 @@
-"""``wired discover``: parse the arguments, discover the cell, print it, choose the exit code.
+"""``wired discover ENDPOINT... | --spec SPEC``: discover a cell, print it, choose the exit code.
 
 Every output names the servers (``Server.name``, ``wired.render.names``): with ``--spec``
 by the spec's names, else by the names ``wired export`` makes, else (a server that did
@@ -9,7 +9,8 @@ declared compatibility.
 
 Exit codes: 0 nothing is wrong; 2 the cell has findings; 3 at least one server could not
 be reached (it wins over 2); 1 the command itself failed (bad arguments, Graphviz
-missing for ``--format svg``). ``wired.cli`` calls ``discover_main`` with its arguments.
+missing for ``--format svg``). ``main`` is the command with the spec hooks of
+``wired.commands.connections``; ``discover_main`` takes them as parameters.
 """
 
 from __future__ import annotations
@@ -18,13 +19,16 @@ import argparse
 import asyncio
 import os
 import sys
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import TextIO
 
+from wired.commands import connections
+from wired.commands.arguments import Parser, UsageError, add_discovery_limits, command_parser
+from wired.commands.connections import SpecSettings
 from wired.model.cell import Cell, CompatibleProviders, FindingKind
 from wired.opcua.discovery import discover
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
-from wired.render.arguments import Parser, UsageError, add_discovery_limits
 from wired.render.cell_advice import compatible_providers
 from wired.render.dot import render_dot
 from wired.render.json_document import render_json
@@ -32,6 +36,7 @@ from wired.render.mermaid import render_mermaid
 from wired.render.names import name_servers
 from wired.render.svg import GraphvizError, render_svg
 from wired.render.tree import render_tree
+from wired.spec import SpecRejected, load_spec
 from wired.spec.schema import WiringSpec
 
 EXIT_OK = 0
@@ -40,23 +45,21 @@ EXIT_FINDINGS = 2
 EXIT_UNREACHABLE = 3
 _DEFAULTS = DiscoveryOptions()
 FORMATS = ("tree", "json", "dot", "mermaid", "svg")
+SUMMARY = "recover a cell's architecture"
 
 SpecEndpoints = Callable[[str], Sequence[str]]
 """Hook for ``--spec SPEC``: the endpoints of the servers a desired-state spec lists."""
-SpecSettings = Callable[[str], Mapping[str, ConnectionSettings]]
-"""Hook for ``--spec SPEC``: each listed endpoint's security and user settings."""
 SpecDocument = Callable[[str], WiringSpec]
 """Hook for ``--spec SPEC``: the spec itself, for its server names and compatibility."""
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``wired discover``."""
-    parser = Parser(
-        prog="wired discover",
-        description="Recover the actors, capabilities and wires of a cell from its OPC UA"
-        " servers, and say what is wrong.",
-        epilog="Exit codes: 0 nothing wrong, 2 findings, 3 a server unreachable, 1 error.",
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """What ``wired discover`` does and its options."""
+    parser.description = (
+        "Recover the actors, capabilities and wires of a cell from its OPC UA"
+        " servers, and say what is wrong."
     )
+    parser.epilog = "Exit codes: 0 nothing wrong, 2 findings, 3 a server unreachable, 1 error."
     parser.add_argument("endpoints", nargs="*", metavar="ENDPOINT", help="opc.tcp://host:port")
     parser.add_argument("--spec", metavar="SPEC", help="discover the servers a spec lists")
     parser.add_argument("--json", action="store_true", help="same as --format json")
@@ -69,7 +72,38 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="servers scanned at once (default: %(default)s)",
     )
-    return parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``wired discover``."""
+    return command_parser("discover", add_arguments, parser_class=Parser)
+
+
+def spec_endpoints(path: str) -> list[str]:
+    """The endpoints a spec lists (for ``wired discover --spec``); SpecRejected if invalid."""
+    return [server.endpoint for server in load_spec(Path(path)).spec.servers.values()]
+
+
+def spec_document(path: str) -> WiringSpec:
+    """The spec itself (for ``wired discover --spec``: its names and compatibility)."""
+    return load_spec(Path(path)).spec
+
+
+def main(argv: Sequence[str]) -> int:
+    """Run ``wired discover`` with ``argv`` (without the command name); the exit code.
+
+    A ``--spec`` that does not validate is printed with its errors, and exits 1.
+    """
+    try:
+        return discover_main(
+            list(argv),
+            spec_endpoints=spec_endpoints,
+            spec_settings=connections.spec_settings,
+            spec_document=spec_document,
+        )
+    except SpecRejected as rejection:
+        print(rejection)
+        return EXIT_ERROR
 
 
 def exit_code(cell: Cell) -> int:

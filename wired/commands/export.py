@@ -1,4 +1,4 @@
-"""``wired export``: discover a running cell and write a spec of its wiring as it is.
+"""``wired export ENDPOINT... [--spec SPEC] [-o FILE]``: a spec of the cell's wiring as it is.
 
 ``wired export ENDPOINT... [--spec SPEC] [-o FILE] [--name NAME]``. With ``--spec`` the
 spec's servers are discovered too, and its names, server settings, capability overrides and
@@ -8,7 +8,7 @@ compatibility are kept. The text is checked by the spec loader before it is writ
 Exit codes: 0 written; 3 a server did not answer (nothing is written: a spec missing a
 server would adopt the rest without it); 1 the command failed (bad arguments, a rejected
 ``--spec``, discovery cut short by the node limit, a file that cannot be written).
-``wired.cli`` calls ``export_main`` with its arguments.
+``main`` is the command with the spec hook of ``wired.commands.connections``.
 """
 
 from __future__ import annotations
@@ -18,14 +18,17 @@ import asyncio
 import os
 import re
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TextIO
 
+from wired.commands import connections
+from wired.commands.arguments import Parser, UsageError, add_discovery_limits, command_parser
+from wired.commands.connections import SpecSettings
+from wired.durable import write_durably
 from wired.model.cell import Cell
 from wired.opcua.discovery import discover
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
-from wired.render.arguments import Parser, UsageError, add_discovery_limits
 from wired.render.spec_export import render_spec_export
 from wired.spec import SpecRejected, WiringSpec, load_spec, load_spec_bytes
 from wired.spec.document import MAX_BYTES
@@ -36,19 +39,16 @@ EXIT_UNREACHABLE = 3
 DEFAULT_NAME = "cell"
 _DEFAULTS = DiscoveryOptions()
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
-
-SpecSettings = Callable[[str], Mapping[str, ConnectionSettings]]
-"""Hook for ``--spec SPEC``: each listed endpoint's security and user settings."""
+SUMMARY = "write a spec of the wiring as it is"
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``wired export``."""
-    parser = Parser(
-        prog="wired export",
-        description="Discover a running cell and write a spec of its wiring as it is"
-        " (prune off; unwired required capabilities listed with compatible providers).",
-        epilog="Exit codes: 0 written, 3 a server unreachable (nothing written), 1 error.",
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """What ``wired export`` does and its options."""
+    parser.description = (
+        "Discover a running cell and write a spec of its wiring as it is"
+        " (prune off; unwired required capabilities listed with compatible providers)."
     )
+    parser.epilog = "Exit codes: 0 written, 3 a server unreachable (nothing written), 1 error."
     parser.add_argument("endpoints", nargs="*", metavar="ENDPOINT", help="opc.tcp://host:port")
     parser.add_argument(
         "--spec", metavar="SPEC", help="also the servers of SPEC, keeping its names and settings"
@@ -56,7 +56,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-o", "--output", metavar="FILE", help="write here (default: stdout)")
     parser.add_argument("--name", metavar="NAME", help="metadata.name (default: SPEC's, or cell)")
     add_discovery_limits(parser)
-    return parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``wired export``."""
+    return command_parser("export", add_arguments, parser_class=Parser)
+
+
+def main(argv: Sequence[str]) -> int:
+    """Run ``wired export`` with ``argv`` (without the command name); the exit code."""
+    return export_main(list(argv), spec_settings=connections.spec_settings)
 
 
 def export_main(
@@ -160,19 +169,10 @@ def _write(text: str, output: str | None, out: TextIO) -> None:
         out.write(text)
         out.flush()
         return
-    target = Path(output)
-    temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    # os.open rather than mkstemp: the file gets the umask's mode (0644), not 0600.
-    fd = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    # The umask's mode (0644 as a rule), as a file written by the shell would have.
+    umask = os.umask(0)
+    os.umask(umask)
+    write_durably(Path(output), text.encode("utf-8"), mode=0o666 & ~umask)
 
 
 def _count(number: int, word: str) -> str:

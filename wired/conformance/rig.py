@@ -1,8 +1,8 @@
-"""The write cases' test bench: call, look at what is listed, and note each change's event.
+"""The write cases' test rig: call, look at what is listed, and note each change's event.
 
 Every call is followed by a reading of the capability's wire list (its ``Wirings``
 folder, or the unit's ``WIRING_INFO``: a few requests, not a scan); when it changed, the
-bench waits (bounded) for the GeneralModelChangeEvent naming it and records whether it
+rig waits (bounded) for the GeneralModelChangeEvent naming it and records whether it
 came. After two changes without an event it stops waiting, so a server that emits none
 costs two waits, not one per call.
 """
@@ -28,7 +28,7 @@ Restart = Callable[[], Awaitable[None]]
 
 
 class Probe(Protocol):
-    """What the bench needs of its client (``wired.opcua.conformance_probe``)."""
+    """What the rig needs of its client (``wired.opcua.conformance_probe``)."""
 
     subscribed: bool
 
@@ -70,7 +70,7 @@ class Refusal:
 
 
 @dataclass
-class Bench:
+class Rig:
     """One server under test, its probe, and what the cases observed so far."""
 
     probe: Probe

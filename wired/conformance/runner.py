@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 
 from wired.actor.definitions import CapabilityDefinition, published_definitions
 from wired.conformance.answers import WireValues, show, values_of
-from wired.conformance.bench import Bench, Restart
 from wired.conformance.catalogue import Cases, Report, Result, Side, ordered, skipped
 from wired.conformance.read_side import implemented_targets, judge_read_side
 from wired.conformance.reference import reference_server
+from wired.conformance.rig import Restart, Rig
 from wired.conformance.subjects import (
     Member,
     Remote,
@@ -227,9 +227,9 @@ async def _write_side(
     }
     plan = plan_reference(targets.all(), members)
     async with reference_server(plan, host=options.reference_host) as reference:
-        bench = Bench(own)
+        rig = Rig(own)
         run = WriteRun(
-            bench=bench,
+            rig=rig,
             targets=targets,
             reference=reference,
             counterparts=dict(plan.counterparts),
@@ -241,22 +241,22 @@ async def _write_side(
         try:
             results = await run_write_side(run)
         finally:
-            restored, note = await _restore(bench, original)
+            restored, note = await _restore(rig, original)
     return results, restored, note
 
 
 async def _restore(
-    bench: Bench, original: Mapping[str, tuple[WireValues, ...]]
+    rig: Rig, original: Mapping[str, tuple[WireValues, ...]]
 ) -> tuple[bool | None, str]:
     """Put back the wires each touched capability had; whether they are listed again."""
-    if not bench.touched:
+    if not rig.touched:
         return None, ""
-    bench.case_id = "restore"
+    rig.case_id = "restore"
     problems = []
-    for node_id, target in bench.touched.items():
+    for node_id, target in rig.touched.items():
         wanted = original.get(node_id, ())
         try:
-            listed = await _put_back(bench, target, wanted)
+            listed = await _put_back(rig, target, wanted)
         except Exception as exc:  # said in the report: the operator must look at it
             problems.append(f"{target.name}: {type(exc).__name__}: {exc}")
             continue
@@ -264,17 +264,17 @@ async def _restore(
             problems.append(f"{target.name} lists {show(listed)}, had {show(wanted)}")
     if problems:
         return False, "; ".join(problems)
-    return True, f"{len(bench.touched)} capabilities as found"
+    return True, f"{len(rig.touched)} capabilities as found"
 
 
 async def _put_back(
-    bench: Bench, target: Target, wanted: tuple[WireValues, ...]
+    rig: Rig, target: Target, wanted: tuple[WireValues, ...]
 ) -> tuple[WireValues, ...]:
-    listed = await bench.listed(target)
+    listed = await rig.listed(target)
     if sorted(listed) == sorted(wanted):
         return listed
-    listed = await bench.reset(target)
+    listed = await rig.reset(target)
     for capability_id, endpoint, node_id, role in wanted:
         with contextlib.suppress(Exception):
-            _, listed = await bench.set(target, Remote(capability_id, endpoint, node_id, role))
-    return await bench.listed(target)
+            _, listed = await rig.set(target, Remote(capability_id, endpoint, node_id, role))
+    return await rig.listed(target)

@@ -1,6 +1,6 @@
 """The write-side cases: rewire the server through its Wiring endpoint and judge each answer.
 
-Each case starts from a cleared capability, makes its calls through the ``Bench`` and
+Each case starts from a cleared capability, makes its calls through the ``Rig`` and
 returns one ``Result``. The good counterparts are the ``--remote`` servers' capabilities of
 the target's type and opposite direction, then the reference server's. When the server
 refuses even the first good counterpart, the cases that need an accepted wire are not
@@ -14,7 +14,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from wired.conformance.answers import Answer, WireValues, sent, show
-from wired.conformance.bench import Bench, Restart
 from wired.conformance.catalogue import (
     Case,
     Cases,
@@ -26,6 +25,7 @@ from wired.conformance.catalogue import (
 )
 from wired.conformance.observed import argument_results, model_change_events, refusal_status
 from wired.conformance.reference import ReferenceServer
+from wired.conformance.rig import Restart, Rig
 from wired.conformance.subjects import NO_SUCH_ID, Counterparts, Remote, Target, Targets
 
 RESTART_WAIT = 60.0
@@ -34,9 +34,9 @@ RESTART_WAIT = 60.0
 
 @dataclass
 class WriteRun:
-    """Everything the write cases need: bench, targets, counterparts."""
+    """Everything the write cases need: rig, targets, counterparts."""
 
-    bench: Bench
+    rig: Rig
     targets: Targets
     reference: ReferenceServer
     counterparts: dict[str, Counterparts]
@@ -61,9 +61,9 @@ class WriteRun:
         if key not in self.gate:
             first = self.good(target)[0]
             side = "required" if target.capability.provided else "provided"
-            await self.bench.reset(target)
-            answer, listed = await self.bench.set(target, first)
-            await self.bench.reset(target)
+            await self.rig.reset(target)
+            answer, listed = await self.rig.set(target, first)
+            await self.rig.reset(target)
             self.gate[key] = (
                 None
                 if answer.accepted and listed
@@ -99,14 +99,14 @@ async def run_write_side(run: WriteRun) -> list[Result]:
         (Cases.MAX_WIRINGS_ENFORCED, max_wirings),
         (Cases.RESTART, restart),
     ):
-        run.bench.case_id = case.id
+        run.rig.case_id = case.id
         try:
             results.append(await step(case, run))
         except Exception as exc:  # one case's trouble (a timeout, a lost session) is its result
             results.append(failed(case, "an answer to each call", f"{type(exc).__name__}: {exc}"))
-    results.append(model_change_events(run.bench))
-    results.append(refusal_status(run.bench, run.targets))
-    results.append(argument_results(run.bench))
+    results.append(model_change_events(run.rig))
+    results.append(refusal_status(run.rig, run.targets))
+    results.append(argument_results(run.rig))
     return results
 
 
@@ -123,10 +123,10 @@ async def required_replaces(case: Case, run: WriteRun) -> Result:
     if why:
         return not_applicable(case, why)
     first, second = run.good(target)[:2]
-    await run.bench.reset(target)
-    await run.bench.set(target, first)
-    answer, listed = await run.bench.set(target, second)
-    await run.bench.reset(target)
+    await run.rig.reset(target)
+    await run.rig.set(target, first)
+    answer, listed = await run.rig.set(target, second)
+    await run.rig.reset(target)
     expected = (sent(second.values),)
     if answer.accepted and listed == expected:
         return passed(case, subject=target.name)
@@ -147,10 +147,10 @@ async def provided_adds(case: Case, run: WriteRun) -> Result:
     if why:
         return not_applicable(case, why)
     first, second = run.good(target)[:2]
-    await run.bench.reset(target)
-    await run.bench.set(target, first)
-    answer, listed = await run.bench.set(target, second)
-    await run.bench.reset(target)
+    await run.rig.reset(target)
+    await run.rig.set(target, first)
+    answer, listed = await run.rig.set(target, second)
+    await run.rig.reset(target)
     expected = {sent(first.values), sent(second.values)}
     if answer.accepted and set(listed) == expected and len(listed) == 2:
         return passed(case, subject=target.name)
@@ -171,10 +171,10 @@ async def provided_idempotent(case: Case, run: WriteRun) -> Result:
     if why:
         return not_applicable(case, why)
     first = run.good(target)[0]
-    await run.bench.reset(target)
-    await run.bench.set(target, first)
-    answer, listed = await run.bench.set(target, first)
-    await run.bench.reset(target)
+    await run.rig.reset(target)
+    await run.rig.set(target, first)
+    answer, listed = await run.rig.set(target, first)
+    await run.rig.reset(target)
     if answer.accepted and listed == (sent(first.values),):
         return passed(case, subject=target.name)
     return failed(
@@ -201,12 +201,12 @@ async def endpoint_forms(case: Case, run: WriteRun) -> Result:
         return not_applicable(case, why)
     first = run.good(target)[0]
     variant = Remote(first.capability_id, other_form(first.endpoint), first.node_id, first.role)
-    await run.bench.reset(target)
-    await run.bench.set(target, first)
-    answer, listed = await run.bench.set(target, variant)
+    await run.rig.reset(target)
+    await run.rig.set(target, first)
+    answer, listed = await run.rig.set(target, variant)
     expected = (sent(first.values),)
     if not (answer.accepted and listed == expected):
-        await run.bench.reset(target)
+        await run.rig.reset(target)
         return failed(
             case,
             f"Good, one wire listed ({first.capability_id}) after setting it again as"
@@ -214,8 +214,8 @@ async def endpoint_forms(case: Case, run: WriteRun) -> Result:
             f"{answer.describe()}; {show(listed)}",
             subject=target.name,
         )
-    answer, listed = await run.bench.clear(target, variant)
-    await run.bench.reset(target)
+    answer, listed = await run.rig.clear(target, variant)
+    await run.rig.reset(target)
     if answer.accepted and not listed:
         return passed(case, subject=target.name)
     return failed(
@@ -243,14 +243,14 @@ async def _refused(
     target = run.targets.primary
     if target is None:
         return _no(case, "capability")
-    before = await run.bench.reset(target)
-    run.bench.at_fault = at_fault
+    before = await run.rig.reset(target)
+    run.rig.at_fault = at_fault
     if raw is not None:
-        answer, listed = await run.bench.set_raw(target, raw)
+        answer, listed = await run.rig.set_raw(target, raw)
     else:
         assert remote is not None
-        answer, listed = await run.bench.set(target, remote, local=local)
-    await run.bench.reset(target)
+        answer, listed = await run.rig.set(target, remote, local=local)
+    await run.rig.reset(target)
     return _judge_refusal(case, target, code, answer, before, listed)
 
 
@@ -341,10 +341,10 @@ async def refuse_missing_member(case: Case, run: WriteRun) -> Result:
             f"the kit knows no members of {target.capability.type}: pass --remote ENDPOINT of"
             " a server providing it with ImplementedBy",
         )
-    before = await run.bench.reset(target)
-    run.bench.at_fault = 3
-    answer, listed = await run.bench.set(target, run.reference.remote(bare))
-    await run.bench.reset(target)
+    before = await run.rig.reset(target)
+    run.rig.at_fault = 3
+    answer, listed = await run.rig.set(target, run.reference.remote(bare))
+    await run.rig.reset(target)
     return _judge_refusal(case, target, "BadTypeMismatch", answer, before, listed)
 
 
@@ -406,12 +406,12 @@ async def clear_one(case: Case, run: WriteRun) -> Result:
     if why:
         return not_applicable(case, why)
     good = run.good(target)
-    await run.bench.reset(target)
+    await run.rig.reset(target)
     wired = good[:2] if target.capability.provided else good[:1]
     for remote in wired:
-        await run.bench.set(target, remote)
-    answer, listed = await run.bench.clear(target, wired[0])
-    await run.bench.reset(target)
+        await run.rig.set(target, remote)
+    answer, listed = await run.rig.clear(target, wired[0])
+    await run.rig.reset(target)
     expected = tuple(sent(r.values) for r in wired[1:])
     if answer.accepted and listed == expected:
         return passed(case, subject=target.name)
@@ -432,10 +432,10 @@ async def clear_all(case: Case, run: WriteRun) -> Result:
     if why:
         return not_applicable(case, why)
     good = run.good(target)
-    await run.bench.reset(target)
+    await run.rig.reset(target)
     for remote in good[:2] if target.capability.provided else good[:1]:
-        await run.bench.set(target, remote)
-    answer, listed = await run.bench.clear(target)
+        await run.rig.set(target, remote)
+    answer, listed = await run.rig.clear(target)
     if answer.accepted and not listed:
         return passed(case, subject=target.name)
     return failed(
@@ -449,13 +449,13 @@ async def clear_missing(case: Case, run: WriteRun) -> Result:
     if target is None or not target.native:
         return _no(case, "native capability (the prototype has no ClearWiring)")
     good = run.good(target)
-    await run.bench.reset(target)
+    await run.rig.reset(target)
     kept: tuple[WireValues, ...] = ()
     if await run.usable(target) is None:
-        await run.bench.set(target, good[0])
+        await run.rig.set(target, good[0])
         kept = (sent(good[0].values),)
-    answer, listed = await run.bench.clear(target, good[1])
-    await run.bench.reset(target)
+    answer, listed = await run.rig.clear(target, good[1])
+    await run.rig.reset(target)
     if answer.accepted and listed == kept:
         return passed(case, subject=target.name)
     return failed(
@@ -480,12 +480,12 @@ async def max_wirings(case: Case, run: WriteRun) -> Result:
         return not_applicable(case, why)
     limit = target.capability.max_wirings or 0
     good = run.good(target)
-    await run.bench.reset(target)
+    await run.rig.reset(target)
     listed: tuple[WireValues, ...] = ()
     for index, remote in enumerate(good[:limit], start=1):
-        answer, listed = await run.bench.set(target, remote)
+        answer, listed = await run.rig.set(target, remote)
         if not answer.accepted:
-            await run.bench.reset(target)
+            await run.rig.reset(target)
             return failed(
                 case,
                 f"consumers 1 to {limit} accepted",
@@ -493,9 +493,9 @@ async def max_wirings(case: Case, run: WriteRun) -> Result:
                 subject=target.name,
             )
     before = listed
-    run.bench.at_fault = 0
-    answer, listed = await run.bench.set(target, good[limit])
-    await run.bench.reset(target)
+    run.rig.at_fault = 0
+    answer, listed = await run.rig.set(target, good[limit])
+    await run.rig.reset(target)
     if not answer.accepted and answer.code == "BadTooManyOperations" and listed == before:
         return passed(case, f"MaxWirings {limit}", subject=target.name)
     return failed(
@@ -517,19 +517,19 @@ async def restart(case: Case, run: WriteRun) -> Result:
     if why:
         return not_applicable(case, why)
     remote = run.good(target)[0]
-    await run.bench.reset(target)
-    _, before = await run.bench.set(target, remote)
+    await run.rig.reset(target)
+    _, before = await run.rig.set(target, remote)
     await run.restart()
-    run.bench.forget()
-    if not await run.bench.probe.reopen(within=run.restart_wait):
+    run.rig.forget()
+    if not await run.rig.probe.reopen(within=run.restart_wait):
         return failed(
             case,
             f"the server answers within {run.restart_wait:g} s of the restart",
             "no answer",
             subject=target.name,
         )
-    listed = await run.bench.listed(target)
-    await run.bench.reset(target)
+    listed = await run.rig.listed(target)
+    await run.rig.reset(target)
     if listed == before and before:
         return passed(case, subject=target.name)
     return failed(case, f"after the restart: {show(before)}", show(listed), subject=target.name)

@@ -1,7 +1,9 @@
 """Output formats of the discovered cell: tree, JSON, DOT, Mermaid and SVG.
 
 All but SVG are pure text functions of a ``wired.model.Cell``; SVG pipes the DOT text
-through Graphviz. ``wired.render.command`` is the ``wired discover`` command.
+through Graphviz. Also pure: the plan, the status, the conformance report and the spec
+export. The commands that print them are ``wired.commands``; nothing here talks to a
+server or writes a file.
 """
 
 from wired.render.dot import render_dot

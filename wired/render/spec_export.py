@@ -13,7 +13,7 @@ Rules it keeps (``wired export``, the way to adopt a running cell):
 * what discovery found wrong is repeated at the top, and so is why ``wired plan`` on the
   file may still show changes (the two ends of a wire disagree).
 
-Pure: text in, text out. The command (``wired.render.export_command``) checks the result
+Pure: text in, text out. The command (``wired.commands.export``) checks the result
 with the spec loader before writing it.
 """
 

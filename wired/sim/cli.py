@@ -39,7 +39,7 @@ from wired.actor.pki import Pki
 from wired.contract import WIRING_ROLE
 from wired.sim.blackhole import black_hole
 from wired.sim.cell import Cell, PortMode, start_cell
-from wired.sim.plan import PlannedWire
+from wired.sim.right_wiring import PlannedWire
 from wired.sim.security import CellSecurity
 from wired.sim.status import render
 from wired.sim.topology import Topology, TopologyError, default_topology_path, load_topology
@@ -72,9 +72,14 @@ class Options:
 
 def parser() -> argparse.ArgumentParser:
     """The argument parser of ``wired sim`` (every default in its help)."""
-    command = argparse.ArgumentParser(
-        prog="wired sim", description="Run the simulated production cell on this machine."
-    )
+    command = argparse.ArgumentParser(prog="wired sim")
+    add_arguments(command)
+    return command
+
+
+def add_arguments(command: argparse.ArgumentParser) -> None:
+    """What ``wired sim`` does and its options (``wired.cli`` shows them in its tree too)."""
+    command.description = "Run the simulated production cell on this machine."
     command.add_argument(
         "topology",
         nargs="?",
@@ -146,7 +151,6 @@ def parser() -> argparse.ArgumentParser:
         help="also listen on PORT (0: the OS picks), accept connections and never answer,"
         " like a stalled box (repeatable; default: none)",
     )
-    return command
 
 
 def parse(argv: list[str] | None = None) -> Options:

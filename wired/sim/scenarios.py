@@ -13,8 +13,6 @@ The simulator never imports the daemon: it is started as a program, as people st
 from __future__ import annotations
 
 import asyncio
-import signal
-import socket
 import sys
 import tempfile
 import time
@@ -26,6 +24,7 @@ from typing import TextIO
 
 from wired.sim import changes
 from wired.sim.cell import Cell, start_cell
+from wired.sim.processes import free_port, stop_process
 from wired.sim.topology import Timing, Topology, default_topology_path, load_topology
 
 Say = Callable[[str], None]
@@ -250,7 +249,7 @@ async def measure(name: str, *, say: Say, hold: Hold | None = None) -> Measured:
         async with start_cell(topology, timing=SCENARIO_TIMING, state_dir=workdir) as cell:
             spec = SpecFile(workdir / "spec.yaml", cell, resync="5s")
             spec.write()
-            port = _free_port()
+            port = free_port()
             say(
                 f"Cell up ({len(cell.machines)} machines); wired run, its live wiring page"
                 f" on http://127.0.0.1:{port}/"
@@ -281,7 +280,7 @@ async def measure(name: str, *, say: Say, hold: Hold | None = None) -> Measured:
                 if hold is not None:
                     await hold(port)
             finally:
-                await _stop(daemon)
+                await stop_process(daemon)
     return measured
 
 
@@ -344,19 +343,3 @@ def wiring_calls(port: int) -> int | None:
             if line.startswith("wired_wiring_calls_total{") and 'result="ok"' in line
         )
     )
-
-
-async def _stop(process: asyncio.subprocess.Process) -> None:
-    if process.returncode is None:
-        process.send_signal(signal.SIGTERM)
-        try:
-            await asyncio.wait_for(process.wait(), timeout=15)
-        except TimeoutError:
-            process.kill()
-            await process.wait()
-
-
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])

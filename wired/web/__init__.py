@@ -3,7 +3,7 @@
 ``page_routes`` gives ``ControlServer`` the page (``/``), its assets (shipped in the wheel:
 no CDN, plant networks are offline), its data (``/api/cell``), its live stream
 (``/api/stream``, Server-Sent Events) and wiring by pick (``/api/candidates``,
-``/api/preview``, ``/api/edit``). It sits above the controller and below ``wired.app``,
+``/api/preview``, ``/api/edit``). It sits above the controller and below ``wired.commands.run``,
 which lends it the daemon's state as callables (``CellSource``).
 """
 

@@ -19,13 +19,10 @@ Rules it keeps:
 
 from __future__ import annotations
 
-import contextlib
 import difflib
 import hashlib
 import io
-import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,6 +30,7 @@ from typing import Any
 from ruamel.yaml import YAML
 from ruamel.yaml.comments import CommentedMap, CommentedSeq
 
+from wired.durable import write_durably
 from wired.spec import SpecRejected
 from wired.spec.load import load_spec_bytes
 
@@ -178,22 +176,4 @@ def write_atomically(path: Path, text: str) -> None:
     """Replace the file at ``path`` (through a symlink) with ``text``, all or nothing."""
     target = path.resolve()
     mode = target.stat().st_mode & 0o7777
-    handle, temporary = tempfile.mkstemp(
-        dir=target.parent, prefix=f".{target.name}.", suffix=".tmp"
-    )
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as out:
-            out.write(text)
-            out.flush()
-            os.fsync(out.fileno())
-        os.chmod(temporary, mode)
-        os.replace(temporary, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(temporary)
-        raise
-    folder = os.open(target.parent, os.O_RDONLY)
-    try:
-        os.fsync(folder)
-    finally:
-        os.close(folder)
+    write_durably(target, text.encode("utf-8"), mode=mode)
