@@ -11,19 +11,41 @@ from __future__ import annotations
 import asyncio
 import inspect
 from collections.abc import Awaitable, Callable
-from typing import TypeVar
+from typing import Any, TypeVar, overload
 
 T = TypeVar("T")
 
 
+@overload
 async def eventually(
-    condition: Callable[[], T | Awaitable[T]],
+    condition: Callable[[], Awaitable[T]],
+    *,
+    within: float,
+    what: str,
+    interval: float = ...,
+    seen: Callable[[], object] | None = ...,
+) -> T: ...
+
+
+@overload
+async def eventually(
+    condition: Callable[[], T],
+    *,
+    within: float,
+    what: str,
+    interval: float = ...,
+    seen: Callable[[], object] | None = ...,
+) -> T: ...
+
+
+async def eventually(
+    condition: Callable[[], Any],
     *,
     within: float,
     what: str,
     interval: float = 0.05,
     seen: Callable[[], object] | None = None,
-) -> T:
+) -> Any:
     """The first truthy value of ``condition()`` within ``within`` seconds, or AssertionError
     ``"not within N s: WHAT"`` (with ``seen()`` appended, to show what was there instead)."""
     loop = asyncio.get_running_loop()

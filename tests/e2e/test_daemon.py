@@ -5,14 +5,18 @@ from __future__ import annotations
 import asyncio
 import json
 import signal
+import time
 from collections.abc import AsyncIterator
 from pathlib import Path
 
 import pytest
 
-from tests.e2e.harness import WIRED, running_daemon, spec_text, wires_of
+from tests.e2e.harness import WIRED, Daemon, running_daemon, spec_text, wires_of
+from tests.faults.support import when
+from tests.waits import eventually
 from wired.sim.cell import Cell, start_cell
-from wired.sim.plan import PlannedWire
+from wired.sim.right_wiring import PlannedWire
+from wired.sim.topology import Kind
 
 
 @pytest.fixture
@@ -34,6 +38,28 @@ async def produced(cell: Cell, more_than: int, *, within: float) -> bool:
     return await cell.wait_until(lambda: cell.counters().finished > more_than, within=within)
 
 
+async def ready(daemon: Daemon, *, within: float) -> None:
+    """Until the daemon's Ready condition is True (bounded), or AssertionError."""
+
+    async def is_ready() -> bool:
+        conditions = (await daemon.status())["conditions"]
+        return any(c["type"] == "Ready" and c["status"] == "True" for c in conditions)
+
+    await eventually(is_ready, within=within, interval=0.1, what="the daemon Ready")
+
+
+def calls_on(cell: Cell, machine: str) -> set[tuple[str, str]]:
+    """The (server, capability) of every call that wiring ``machine`` from nothing makes:
+    its required capabilities' wires, and its providers' listings of a turntable consumer."""
+    made = {(machine, p.local_capability_id) for p in cell.plan() if p.turntable == machine}
+    made |= {
+        (machine, p.remote_capability_id)
+        for p in cell.plan()
+        if p.remote_machine == machine and cell.machines[machine].kind is Kind.TURNTABLE
+    }
+    return made
+
+
 async def test_commissioning_from_zero_wires_to_production(cell: Cell, tmp_path: Path) -> None:
     """An unwired cell produces nothing; the daemon wires it from the spec and pallets flow."""
     assert not await produced(cell, 0, within=1.5)
@@ -44,7 +70,11 @@ async def test_commissioning_from_zero_wires_to_production(cell: Cell, tmp_path:
         assert wired_to(cell, "turntable1", "NORTH") == "plotter1"
         document = await daemon.status()
         assert document["observedGeneration"] == 1
-        assert len(daemon.named("wire.applied")) >= 8
+        await ready(daemon, within=30)
+        # Eight wires and the two turntables' listings of their neighbour: ten calls, once each.
+        applied = [(e["server"], e["capability"]) for e in daemon.named("wire.applied")]
+        assert len(applied) == 10, applied
+        assert len(set(applied)) == 10, applied
     assert cell.conflicts == 0
 
 
@@ -105,11 +135,26 @@ async def test_restarted_actor_that_forgot_its_wires_is_rewired(cell: Cell, tmp_
         assert await cell.wait_until(
             lambda: wired_to(cell, "turntable1", "WEST") == "input1", within=20
         )
+        restarted = time.time()
         await cell.restart_machine("turntable1", forget_wirings=True)
         assert await cell.wait_until(
             lambda: wired_to(cell, "turntable1", "WEST") == "input1", within=20
         )
-        assert daemon.named("server.down") or daemon.named("wire.applied")
+        # Every wire of the blank turntable was made again by the daemon, once each.
+        want = calls_on(cell, "turntable1")
+        assert len(want) == 5, want  # its four sides, and its listing of turntable2 (EAST_SERVER)
+
+        def remade() -> list[tuple[str, str]]:
+            return [
+                (e["server"], e["capability"])
+                for e in daemon.named("wire.applied")
+                if e["server"] == "turntable1" and when(e) >= restarted
+            ]
+
+        await eventually(
+            lambda: set(remade()) == want, within=20, what=f"{want} remade", seen=remade
+        )
+        assert sorted(remade()) == sorted(want)
         before = cell.counters().finished
         assert await produced(cell, before, within=30)
 
@@ -132,7 +177,13 @@ async def test_broken_spec_edit_keeps_the_wiring_and_is_applied_once_fixed(
         assert document["observedGeneration"] == 1
         assert wired_to(cell, "turntable1", "SOUTH") == "plotter2"
         spec.unlink()  # a vanished file unwires nothing either
-        await asyncio.sleep(1.5)
+        vanished = await daemon.wait_for_event(
+            "spec.rejected",
+            within=10,
+            where=lambda e: any("cannot read" in error for error in e["errors"]),
+        )
+        assert vanished["kept_generation"] == 1
+        assert "cannot read" in (await daemon.status())["specError"]
         assert wired_to(cell, "turntable1", "SOUTH") == "plotter2"
         spec.write_text(spec_text(cell, wires_of(cell, omit=["turntable1/SOUTH_CLIENT"])))
         assert await cell.wait_until(
@@ -163,7 +214,7 @@ async def test_plan_and_apply_exit_codes(cell: Cell, tmp_path: Path) -> None:
     assert f"Plan: 8 to wire, 0 to rewire, 0 to unwire, {told}." in out
     code, out = await wired("plan", str(spec), "--json")
     assert code == 0
-    assert json.loads(out)["summary"]["add"] >= 8
+    assert json.loads(out)["summary"] == {"add": 8, "change": 0, "remove": 0, "listings": 2}
     code, out = await wired("apply", str(spec), "--dry-run")
     assert code == 2, out
     assert wired_to(cell, "turntable1", "NORTH") is None
@@ -191,19 +242,24 @@ async def test_control_endpoints(cell: Cell, tmp_path: Path) -> None:
         assert await cell.wait_until(
             lambda: wired_to(cell, "turntable2", "EAST") == "output1", within=20
         )
-        await asyncio.sleep(0.5)
+        await ready(daemon, within=30)
         code, metrics = await daemon.get("/metrics")
         assert code == 200
         assert 'wired_server_up{server="turntable1"} 1.0' in metrics
-        assert "wired_wiring_calls_total" in metrics
+        # The ten calls of commissioning (eight wires, two listings), all answered Good.
+        assert 'wired_wiring_calls_total{method="SetWiring",result="ok"} 10.0' in metrics
+        for method in ("SetWiring", "ClearWiring"):
+            for result in ("retryable", "permanent"):
+                series = f'wired_wiring_calls_total{{method="{method}",result="{result}"}} 0.0'
+                assert series in metrics
         document = await daemon.status()
         assert document["kind"] == "WiringStatus"
-        assert {w["required"] for w in document["wires"]} >= {"turntable1/NORTH_CLIENT"}
+        assert {w["required"] for w in document["wires"]} == {r for r, _ in wires_of(cell)}
         status = await asyncio.create_subprocess_exec(
             WIRED, "status", "--url", daemon.url, stdout=asyncio.subprocess.PIPE
         )
         out, _ = await asyncio.wait_for(status.communicate(), timeout=30)
-        assert status.returncode in (0, 2)  # Ready, or a pass still settling
+        assert status.returncode == 0  # Ready
         assert "turntable1/NORTH_CLIENT" in out.decode()
         assert "Ready:" in out.decode()
         started = asyncio.get_running_loop().time()
