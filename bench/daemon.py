@@ -123,7 +123,7 @@ def _to(host: ActorHost, capability_id: str, endpoint: str) -> bool:
 
 
 async def fleet_memory(copies: int, *, workdir: Path) -> str:
-    from wired.sim.plan import correct_wiring
+    from wired.sim.right_wiring import correct_wiring
     from wired.sim.scale import Fleet, replicate
     from wired.sim.topology import default_topology_path, load_topology
 

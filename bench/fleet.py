@@ -44,8 +44,8 @@ from pathlib import Path
 from asyncua import Client, ua
 
 from tests.e2e.harness import Daemon, running_daemon
-from wired.sim.plan import correct_wiring
 from wired.sim.protocol import Side
+from wired.sim.right_wiring import correct_wiring
 from wired.sim.scale import Fleet, FleetReport, replicate
 from wired.sim.topology import Topology, default_topology_path, load_topology
 

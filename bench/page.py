@@ -35,7 +35,7 @@ import aiohttp
 from asyncua import Client, ua
 
 from tests.e2e.harness import running_daemon
-from wired.sim.plan import correct_wiring
+from wired.sim.right_wiring import correct_wiring
 from wired.sim.scale import Fleet, replicate
 from wired.sim.topology import default_topology_path, load_topology
 

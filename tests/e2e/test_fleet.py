@@ -16,7 +16,7 @@ import pytest
 from asyncua import Client, ua
 
 from tests.e2e.harness import Daemon, running_daemon
-from wired.sim.plan import correct_wiring
+from wired.sim.right_wiring import correct_wiring
 from wired.sim.scale import Fleet, FleetReport, replicate
 from wired.sim.topology import default_topology_path, load_topology
 

@@ -33,7 +33,7 @@ from tests.faults.support import (
     watching,
 )
 from wired.sim.cell import Cell, start_cell
-from wired.sim.plan import PlannedWire
+from wired.sim.right_wiring import PlannedWire
 
 SOAK_SECONDS = float(os.environ.get("WIRED_SOAK_SECONDS", "60"))
 SEED = int(os.environ.get("WIRED_SOAK_SEED", "7"))

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import pytest
 
+from wired.sim.deck import Reservation
 from wired.sim.incidents import IncidentLog
 from wired.sim.link import Link
 from wired.sim.physics import Physics
-from wired.sim.plan import PlannedWire, correct_wiring
 from wired.sim.protocol import Leg, Pallet, Side
+from wired.sim.right_wiring import PlannedWire, correct_wiring
 from wired.sim.routing import Layout, WiredSide, next_plotter, onward_route, route, wired_layout
 from wired.sim.scale import replicate
-from wired.sim.sides import Reservation
 from wired.sim.topology import Timing, default_topology_path, load_topology, pallet_routes_of
 from wired.sim.transport import Network, Transport
 from wired.sim.turntable import Turntable

@@ -15,8 +15,8 @@ See docs/simulator.md. ``python -m wired.sim`` runs a cell and prints its status
 from wired.sim.cell import Cell, Counters, WiringEndpoint, start_cell
 from wired.sim.faults import Malformation
 from wired.sim.incidents import Incident, IncidentKind
-from wired.sim.plan import PlannedWire, correct_wiring
 from wired.sim.protocol import SYNC, SYNC_SERVER_ID, SYNC_TYPE_URI, HandoverState, Side
+from wired.sim.right_wiring import PlannedWire, correct_wiring
 from wired.sim.sides import SideCondition
 from wired.sim.topology import Timing, Topology, TopologyError, default_topology_path, load_topology
 from wired.sim.wiring import apply_plan

@@ -27,9 +27,9 @@ from wired.sim import changes, faults
 from wired.sim.incidents import Incident, IncidentKind, IncidentLog
 from wired.sim.machine import Machine
 from wired.sim.physics import Physics
-from wired.sim.plan import PlannedWire, correct_wiring
 from wired.sim.plotter import Plotter
 from wired.sim.protocol import SYNC_SERVER_ID, Side, sync_type_uri
+from wired.sim.right_wiring import PlannedWire, correct_wiring
 from wired.sim.routing import Layout, WiredSide
 from wired.sim.runner import Runner, ServerFactory
 from wired.sim.security import CellSecurity

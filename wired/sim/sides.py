@@ -15,20 +15,18 @@ import asyncio
 import contextlib
 import enum
 import logging
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from asyncua import Node, Server
 
 from wired.actor import ActiveWire, WiringChange
+from wired.actor.remote import ClientSetup
 from wired.sim import nodes
-from wired.sim.incidents import IncidentKind
+from wired.sim.deck import Deck, Incoming, Reservation, Way
+from wired.sim.incidents import IncidentKind, IncidentLog
 from wired.sim.link import Link, LinkError
 from wired.sim.protocol import Direction, HandoverState, Outcome, Pallet, Reason, Reply, Side
 from wired.sim.routing import position
-
-if TYPE_CHECKING:
-    from wired.sim.turntable import Turntable
 
 log = logging.getLogger(__name__)
 
@@ -44,54 +42,16 @@ class SideCondition(enum.StrEnum):
     FAULT = "FAULT"
 
 
-@dataclass(eq=False, slots=True)
-class Reservation:
-    """A READY LOAD at an exit's neighbour, made before the pallet was taken in.
+class Owner(Protocol):
+    """The turntable a side belongs to, beside its deck: incidents, security, its panel."""
 
-    It keeps its link open (``Link.users``) until it is started, aborted or dropped, even
-    when the side is rewired meanwhile: a handover reserved on a wire is finished on it.
-    """
+    client_setup: ClientSetup | None
+    """How the side's link to its neighbour is secured (read when the link is made)."""
+    incidents: IncidentLog
 
-    link: Link
-    token: str
-    consumer: str
-    deadline: float
-    done: bool = False
-
-    def __post_init__(self) -> None:
-        self.link.users += 1
-
-    async def start(self) -> Reply:
-        """Start the reserved handover (LinkError when the outcome is unknown)."""
-        try:
-            return await self.link.start(self.token, self.consumer)
-        finally:
-            self.drop()
-
-    async def abort(self) -> None:
-        """Give the reservation back (the provider lets it expire if this fails)."""
-        if not self.done:
-            self.drop()
-            await self.link.abort(self.consumer, self.token)
-
-    def drop(self) -> None:
-        """Forget the reservation without telling the provider (it expires there)."""
-        if not self.done:
-            self.done = True
-            self.link.users -= 1
-
-
-@dataclass(frozen=True, slots=True)
-class Incoming:
-    """A pallet whose intake was started but whose outcome the deck has not seen yet."""
-
-    pallet: Pallet
-    """Its record as the neighbour offered it (not yet advanced past this turntable's leg)."""
-    exit: Side
-    source: str
-    """The machine it comes from."""
-    until: float
-    """When to stop expecting it while it is still at ``source``."""
+    async def refresh(self) -> None:
+        """Show the deck and every provided side's state."""
+        ...
 
 
 _FAULT_KINDS = {
@@ -104,10 +64,11 @@ _FAULT_KINDS = {
 class SideWorker:
     """The requiring side of one turntable side."""
 
-    def __init__(self, turntable: Turntable, side: Side) -> None:
-        self.turntable = turntable
+    def __init__(self, deck: Deck, side: Side, owner: Owner) -> None:
+        self.deck = deck
+        self.owner = owner
         self.side = side
-        self.position = position(turntable.id, side)
+        self.position = position(deck.id, side)
         self.wire: ActiveWire | None = None
         self.condition = SideCondition.UNWIRED
         self.detail = "waiting for a wire"
@@ -180,10 +141,10 @@ class SideWorker:
             await self.close()
 
     async def _step(self) -> float | None:
-        platform = self.turntable.platform
-        timing = self.turntable.timing
-        if self.turntable.sense_deck():
-            await self.turntable.refresh()
+        platform = self.deck.platform
+        timing = self.deck.timing
+        if self.deck.sense():
+            await self.owner.refresh()
         if platform.pallet is not None and platform.exit is self.side and platform.holder is None:
             return await self._deliver()
         link = await self._current_link()
@@ -221,8 +182,8 @@ class SideWorker:
                 self._link = Link(
                     endpoint=wire.wire.remote_endpoint,
                     members=wire.members,
-                    timeout=self.turntable.timing.call_timeout,
-                    client_setup=self.turntable.client_setup,
+                    timeout=self.deck.timing.call_timeout,
+                    client_setup=self.owner.client_setup,
                 )
         for old in [link for link in self._retired if link.users == 0]:
             self._retired.remove(old)
@@ -246,7 +207,7 @@ class SideWorker:
             return None
         if reply.status is Outcome.READY:
             # Start well before the provider's own deadline, or reserve again.
-            deadline = loop.time() + self.turntable.timing.reservation / 2
+            deadline = loop.time() + self.deck.timing.reservation / 2
             return Reservation(link, reply.token, self.position, deadline)
         if reply.waiting:
             await self._say(SideCondition.WAITING, f"{reply.reason}: {reply.message}")
@@ -256,8 +217,8 @@ class SideWorker:
 
     async def _deliver(self) -> float | None:
         """Hand the platform's pallet to this side's neighbour."""
-        turntable = self.turntable
-        platform = turntable.platform
+        deck = self.deck
+        platform = deck.platform
         pallet = platform.pallet
         assert pallet is not None
         platform.holder = f"delivering {self.side.value}"
@@ -270,70 +231,70 @@ class SideWorker:
                 platform.reservation = None
                 reservation = await self.reserve(pallet)
                 if reservation is None:
-                    await turntable.reroute_deck()
-                    return turntable.timing.poll
+                    await deck.reroute()
+                    return deck.timing.poll
                 platform.reservation = reservation
-            await turntable.turn(self.side)
+            await deck.turn(self.side)
             try:
                 reply: Reply | None = await reservation.start()
             except LinkError as exc:
                 reply = None
-                if turntable.physics.holder(pallet.id) == turntable.id:  # the platform's sensor
+                if deck.physics.holder(pallet.id) == deck.id:  # the platform's sensor
                     platform.reservation = None
                     await self.fault(IncidentKind.UNREACHABLE, str(exc))
-                    return turntable.timing.retry
+                    return deck.timing.retry
             if reply is not None and reply.status is not Outcome.COMPLETE:
                 platform.reservation = None
                 if reply.reason is Reason.UNKNOWN_TOKEN:
                     return 0.0  # the reservation expired: reserve again
                 await self.refused(reply)
-                return turntable.timing.retry
+                return deck.timing.retry
             platform.clear()
             await self._say(SideCondition.IDLE, f"handed {pallet.id} on")
             return 0.0
         finally:
             if platform.holder == f"delivering {self.side.value}":
                 platform.holder = None
-            await turntable.refresh()
+            await self.owner.refresh()
 
     async def _intake(self, link: Link) -> None:
         """Take the pallet the neighbour offers, once the way out is reserved."""
-        turntable = self.turntable
-        platform = turntable.platform
+        deck = self.deck
+        platform = deck.platform
         holder = f"intake {self.side.value}"
         if not platform.claim(holder):
             return
         reservation: Reservation | None = None
-        exit_worker = self
+        exit_worker: Way = self
         try:
             reply = await link.initiate(Direction.UNLOAD, self.position)
             if reply.status is not Outcome.READY or reply.pallet is None:
                 if not reply.waiting:
                     await self.refused(reply)
                 return
-            offered = turntable.transport.onward(turntable.id, self.side, reply.pallet)
+            offered = deck.transport.onward(deck.id, self.side, reply.pallet)
             if offered is None:  # no wired way on (yet): not a fault, wait for the wiring
                 await link.abort(self.position, reply.token)
                 await self.pause(f"no wired way on for {reply.pallet.id} ({reply.pallet.plotter})")
                 return
             exit_side = offered.route[0].exit
-            exit_worker = turntable.sides[exit_side]
+            exit_worker = deck.ways[exit_side]
             reservation = await exit_worker.reserve(offered.advanced())
             if reservation is None:
                 await link.abort(self.position, reply.token)
                 return
-            await turntable.turn(self.side)
+            await deck.turn(self.side)
             loop = asyncio.get_running_loop()
             # The neighbour finishes its half even when our call times out: expect the
             # pallet as long as that can take, twice over.
-            timing = turntable.timing
+            timing = deck.timing
             until = loop.time() + 2 * (timing.call_timeout + timing.rotate + timing.transfer)
-            source = turntable.physics.holder(offered.id) or ""
+            source = deck.physics.holder(offered.id) or ""
             platform.incoming = Incoming(offered, exit_side, source, until)
             try:
                 done = await link.start(reply.token, self.position)
             except LinkError as exc:
-                if turntable.physics.holder(offered.id) != turntable.id:  # the platform's sensor
+                if deck.physics.holder(offered.id) != deck.id:  # the platform's sensor
                     await self.fault(IncidentKind.UNREACHABLE, str(exc))
                     return
                 done = Reply(Outcome.COMPLETE, pallet=offered)
@@ -351,7 +312,7 @@ class SideWorker:
                 with contextlib.suppress(LinkError):  # it expires by itself if unreachable
                     await reservation.abort()
             platform.release(holder)
-            await turntable.refresh()
+            await self.owner.refresh()
 
     # ------------------------------------------------------------------ status
 
@@ -363,14 +324,14 @@ class SideWorker:
 
     async def pause(self, message: str) -> None:
         """Wait ``retry`` seconds before the next try, without a fault: nothing is wrong."""
-        self._cool_until = asyncio.get_running_loop().time() + self.turntable.timing.retry
+        self._cool_until = asyncio.get_running_loop().time() + self.deck.timing.retry
         await self._say(SideCondition.WAITING, message)
 
     async def fault(self, kind: IncidentKind | None, message: str) -> None:
         """Show a fault, report it (unless the provider did), and pause for ``retry``."""
-        self._cool_until = asyncio.get_running_loop().time() + self.turntable.timing.retry
+        self._cool_until = asyncio.get_running_loop().time() + self.deck.timing.retry
         if kind is not None:
-            self.turntable.incidents.report(kind, self.turntable.id, self.side.value, message)
+            self.owner.incidents.report(kind, self.deck.id, self.side.value, message)
         if kind is IncidentKind.UNREACHABLE:
             message = f"unreachable: {message}"
         await self._say(SideCondition.FAULT, message)

@@ -5,18 +5,19 @@ and provides ``<SIDE>_SERVER`` (another turntable drives handovers there), both 
 pallet-sync type with the role ``<SIDE>``. Its capabilities live under
 ``Turntable/Controller``, with a Wiring endpoint; each side's members (State, Initiate,
 Start) and status live under ``Turntable/Sides/<SIDE>`` and are named by ImplementedBy.
+The pallet on board, its reservations, sensing, rerouting and turning are the deck's
+(``wired.sim.deck``); the turntable builds the deck and the sides and shows them.
 """
 
 from __future__ import annotations
 
 import asyncio
-import logging
-from dataclasses import dataclass
 
 from asyncua import Node, Server
 
 from wired.actor import ActorHost, OnChange, WiringChange
 from wired.sim import nodes
+from wired.sim.deck import Deck, Onward, Platform
 from wired.sim.handover import Denied, Handover, HandoverServer
 from wired.sim.incidents import IncidentLog
 from wired.sim.machine import Machine
@@ -33,61 +34,9 @@ from wired.sim.protocol import (
     server_capability_id,
 )
 from wired.sim.routing import SIDES, position
-from wired.sim.sides import Incoming, Reservation, SideWorker
+from wired.sim.sides import SideWorker
 from wired.sim.topology import Kind, Timing
 from wired.sim.transport import Transport
-
-log = logging.getLogger(__name__)
-
-
-class Platform:
-    """The rotating deck: at most one pallet, and who is using the deck right now."""
-
-    def __init__(self) -> None:
-        self.pallet: Pallet | None = None
-        """The record of the pallet on board, already advanced past this turntable's leg."""
-        self.exit: Side | None = None
-        self.reservation: Reservation | None = None
-        self.facing = Side.NORTH
-        self.holder: str | None = None
-        """What is using the deck: ``intake WEST``, ``serving WEST``, ``delivering EAST``."""
-        self.incoming: Incoming | None = None
-        """Kept across a switch-off, like a PLC's retained memory: see ``Turntable.sense_deck``."""
-
-    @property
-    def free(self) -> bool:
-        """No pallet on board (or on its way in) and nobody using the deck."""
-        return self.pallet is None and self.holder is None and self.incoming is None
-
-    def claim(self, holder: str) -> bool:
-        """Take the free deck for ``holder``; False if it is not free."""
-        if not self.free:
-            return False
-        self.holder = holder
-        return True
-
-    def release(self, holder: str) -> None:
-        """``holder`` is done with the deck."""
-        if self.holder == holder:
-            self.holder = None
-
-    def load(self, pallet: Pallet, exit_side: Side, reservation: Reservation | None) -> None:
-        """A pallet came on board; it leaves at ``exit_side``."""
-        self.pallet, self.exit, self.reservation = pallet, exit_side, reservation
-
-    def clear(self) -> None:
-        """The pallet left."""
-        self.pallet, self.exit, self.reservation = None, None, None
-
-
-@dataclass(frozen=True, slots=True)
-class Onward:
-    """Where an admitted pallet goes next, and the reservation made there."""
-
-    exit: Side
-    reservation: Reservation
-    pallet: Pallet
-    """Its record routed from here (this turntable's leg first)."""
 
 
 class SideProvider:
@@ -137,7 +86,7 @@ class SideProvider:
     async def execute(self, handover: Handover) -> Pallet:
         turntable = self.turntable
         platform = turntable.platform
-        await turntable.turn(self.side)
+        await turntable.deck.turn(self.side)
         await asyncio.sleep(turntable.timing.transfer)
         other = machine_of(handover.consumer)
         if handover.direction is Direction.LOAD:
@@ -186,8 +135,9 @@ class Turntable(Machine):
     ) -> None:
         super().__init__(machine_id=machine_id, timing=timing, physics=physics, incidents=incidents)
         self.transport = transport
-        self.platform = Platform()
-        self.sides = {side: SideWorker(self, side) for side in SIDES}
+        self.deck = Deck(machine_id=machine_id, timing=timing, physics=physics, transport=transport)
+        self.sides = {side: SideWorker(self.deck, side, self) for side in SIDES}
+        self.deck.ways = self.sides
         self.servers = {
             side: HandoverServer(
                 machine=machine_id,
@@ -256,80 +206,14 @@ class Turntable(Machine):
             await server.reset()
         await super().switched_off()
 
-    def sense_deck(self) -> bool:
-        """Make the deck's record agree with its sensor (where physics says each pallet is).
-
-        A handover whose Start was cut off (the turntable was switched off or the call timed
-        out) may still have completed at the neighbour: a delivered pallet whose record is
-        still on board has left, and an incoming pallet that arrived is taken on board with
-        the record kept in ``Platform.incoming``. Without this a restart mid-handover leaves
-        a ghost record that blocks the deck, or an unknown pallet on it. True if the record
-        changed (the deck's State should be shown again).
-        """
-        platform = self.platform
-        if platform.holder is not None:
-            return False  # a handover is under way: its own outcome decides
-        changed = False
-        pallet = platform.pallet
-        if pallet is not None and self.physics.holder(pallet.id) != self.id:
-            log.info("%s: %s left the deck while its handover was cut off", self.id, pallet.id)
-            if platform.reservation is not None:
-                platform.reservation.drop()
-            platform.clear()
-            changed = True
-        incoming = platform.incoming
-        if incoming is None:
-            return changed
-        holder = self.physics.holder(incoming.pallet.id)
-        if holder == self.id and platform.pallet is None:
-            log.info("%s: %s arrived while its handover was cut off", self.id, incoming.pallet.id)
-            platform.load(incoming.pallet.advanced(), incoming.exit, None)
-            platform.incoming = None
-            return True
-        if holder != incoming.source or asyncio.get_running_loop().time() > incoming.until:
-            platform.incoming = None
-            return True
-        return changed
+    @property
+    def platform(self) -> Platform:
+        """The deck's platform: the pallet on board and who is using it."""
+        return self.deck.platform
 
     async def reroute_deck(self) -> bool:
-        """Send the pallet on board another way when its exit cannot take it now.
-
-        Called from delivery when no reservation is held there: a rewire, a
-        plotter moved or removed. While the preferred way is still its exit, it waits there.
-        Otherwise the deck takes the first other way whose neighbour accepts the pallet
-        now, reserved before the exit changes: a turntable never holds a pallet it cannot
-        hand on. Without that a pallet for a removed plotter, sent to a plotter that holds
-        a drawn pallet waiting for this very deck, stalled both for good. True if the exit
-        changed (the new exit side is woken).
-        """
-        platform = self.platform
-        pallet = platform.pallet
-        if pallet is None or platform.reservation is not None or pallet.leg <= 0:
-            return False
-        leg = pallet.route[pallet.leg - 1]
-        if leg.turntable != self.id:
-            return False
-        for routed in self.transport.options(self.id, leg.entry, pallet):
-            exit_side = routed.route[0].exit
-            if exit_side is platform.exit:
-                return False  # its way is still that exit: wait for it there
-            reservation = await self.sides[exit_side].reserve(routed.advanced())
-            if reservation is None:
-                continue
-            if platform.pallet is not pallet:  # it left meanwhile (sensed): give the way back
-                await reservation.abort()
-                return False
-            log.info("%s: %s now leaves by %s", self.id, pallet.id, exit_side.value)
-            platform.load(routed.advanced(), exit_side, reservation)
-            self.sides[exit_side].wake()
-            return True
-        return False
-
-    async def turn(self, side: Side) -> None:
-        """Turn the deck to face ``side``."""
-        if self.platform.facing is not side:
-            await asyncio.sleep(self.timing.rotate)
-            self.platform.facing = side
+        """Send the pallet on board another way when its exit cannot take it now."""
+        return await self.deck.reroute()
 
     async def refresh(self) -> None:
         """Show the deck and every provided side's state."""

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from asyncua import Client, ua
 
 from wired.sim.cell import Cell
-from wired.sim.plan import PlannedWire
+from wired.sim.right_wiring import PlannedWire
 
 
 @dataclass(frozen=True, slots=True)
