@@ -6,6 +6,13 @@ again before its backoff (jittered, doubling to 30 s; to 2 s in the two minutes 
 session was lost, so a restarted machine is seen again at once) has passed. Each session also
 carries a subscription to the server's GeneralModelChangeEvents, whose notifications
 call ``on_change(name)``: a wire removed behind the daemon's back wakes it at once.
+
+The subscription is also what proves an idle session alive: the server answers a
+publish request at least every ``KEEPALIVE`` seconds (a keep-alive when nothing
+happened), and asyncua's subscription watchdog declares the link lost when those answers
+stop (a cable pulled, a box that froze), which ends the session here like any loss. No
+other probe of a quiet session is made: with one, every server cost a request every few
+seconds twice over.
 """
 
 from __future__ import annotations
@@ -25,11 +32,15 @@ from wired.opcua.settings import ConnectionSettings
 
 PUBLISHING_INTERVAL_MS = 50
 """How often a server may report model changes: the floor of the repair latency."""
-WATCHDOG_INTERVAL = 5.0
-"""Seconds between asyncua's probes of a quiet session (a Read of ServerState). A closed
-connection is seen at once without it; the probe finds one that died silently (a cable
-pulled). asyncua's default, 1 s, costs a Read per second per server: 1,000 a second on a
-plant of 1,000 machines, the daemon's whole idle CPU."""
+KEEPALIVE = 10.0
+"""Seconds at most between a server's answers to the subscription's publish requests when
+nothing happens (its keep-alives). A link that went silent is declared lost about 1.5
+keep-alives later, plus the request timeout of the watchdog's last try; a closed
+connection is seen at once. Each keep-alive costs one small exchange per server: 100 a
+second on a plant of 1,000 machines."""
+NO_PROBE = 24 * 3600.0
+"""asyncua's own probe of a quiet session (a Read of ServerState every so many seconds):
+off, for the subscription's keep-alive proves the same (asyncua's default is every 1 s)."""
 RECONNECT_BASE = 0.5
 RECONNECT_CAP = 30.0
 RECENT = 120.0
@@ -69,9 +80,12 @@ class SessionPool:
         rng: random.Random | None = None,
         subscribe: bool = True,
         client_name: str = "wired",
+        keepalive: float = KEEPALIVE,
     ) -> None:
-        """``client_name``: the application and session name servers see (``wired box-a``)."""
+        """``client_name``: the application and session name servers see (``wired box-a``);
+        ``keepalive``: seconds between the servers' keep-alives (``KEEPALIVE``)."""
         self.subscribe = subscribe
+        self.keepalive = keepalive
         self.client_name = client_name
         self.settings = settings
         self.timeout = timeout
@@ -156,10 +170,18 @@ class SessionPool:
 
     async def _connect(self, name: str) -> None:
         link = self._links[name]
-        client = Client(
-            link.endpoint, timeout=self.timeout(name), watchdog_intervall=WATCHDOG_INTERVAL
-        )
+        # Without a subscription, nothing else would see a link that went silent.
+        probe = NO_PROBE if self.subscribe else self.keepalive
+        client = Client(link.endpoint, timeout=self.timeout(name), watchdog_intervall=probe)
         client.session_timeout = SESSION_TIMEOUT_MS
+
+        async def connection_lost(exc: Exception) -> None:
+            # asyncua's watchdogs saw the link die (the socket closed, or the keep-alives
+            # stopped and the subscription could not be made again).
+            if self._links.get(name) is link and link.client is client:
+                self.lost(name, f"the link to the server was lost ({describe(exc)})")
+
+        client.connection_lost_callback = connection_lost
         # What a server's session list (and an actor's call record) shows: who is connected.
         client.name = client.description = self.client_name
         try:
@@ -194,7 +216,18 @@ class SessionPool:
             def status_change_notification(self, status: Any) -> None:
                 pool.lost(name, "the subscription reported a status change")
 
-        subscription = await client.create_subscription(PUBLISHING_INTERVAL_MS, Handler())
+        parameters = ua.CreateSubscriptionParameters(
+            RequestedPublishingInterval=PUBLISHING_INTERVAL_MS,
+            RequestedLifetimeCount=10_000,
+            RequestedMaxKeepAliveCount=max(
+                1, round(self.keepalive * 1000 / PUBLISHING_INTERVAL_MS)
+            ),
+            MaxNotificationsPerPublish=10_000,
+            PublishingEnabled=True,
+            Priority=0,
+        )
+        subscription = await client.create_subscription(parameters, Handler())
+        await self._keep_alive_every(subscription)
         if self._event_filter is None:
             # Built from the standard event type's definition (namespace 0, the same on every
             # server): browsed once, not once per server (a handful of requests each).
@@ -207,6 +240,26 @@ class SessionPool:
             evfilter=self._event_filter,
         )
         return subscription
+
+    async def _keep_alive_every(self, subscription: Any) -> None:
+        """Ask again for a keep-alive every ``keepalive`` seconds if the server revised the
+        publishing interval (asyncua then stretches the keep-alive to most of the session's
+        lifetime, and a silent link would be seen only after a minute)."""
+        asked = subscription.parameters
+        interval = float(asked.RequestedPublishingInterval) or PUBLISHING_INTERVAL_MS
+        count = max(1, round(self.keepalive * 1000 / interval))
+        if asked.RequestedMaxKeepAliveCount == count:
+            return
+        await subscription.update(
+            ua.ModifySubscriptionParameters(
+                SubscriptionId=subscription.subscription_id,
+                RequestedPublishingInterval=interval,
+                RequestedLifetimeCount=max(3 * count, int(asked.RequestedLifetimeCount)),
+                RequestedMaxKeepAliveCount=count,
+                MaxNotificationsPerPublish=asked.MaxNotificationsPerPublish,
+                Priority=asked.Priority,
+            )
+        )
 
     def lost(self, name: str, reason: str) -> None:
         """Mark ``name``'s session broken: it is closed and reconnected on the next pass."""
