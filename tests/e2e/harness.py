@@ -11,6 +11,7 @@ import asyncio
 import contextlib
 import json
 import os
+import re
 import signal
 import socket
 import sys
@@ -115,6 +116,15 @@ class Daemon:
                     return line.rsplit(" ", 1)[-1]
             await asyncio.sleep(0.05)
         raise AssertionError(f"no page link within {within} s: {self.lines[-10:]}")
+
+    async def scans(self) -> dict[str, float]:
+        """``wired_discovery_scans_total`` by server, scraped now: how often each was browsed."""
+        code, metrics = await self.get("/metrics")
+        assert code == 200, metrics
+        found = re.findall(
+            r'^wired_discovery_scans_total\{server="([^"]+)"\} (\S+)$', metrics, re.M
+        )
+        return {server: float(value) for server, value in found}
 
     def named(self, name: str) -> list[dict[str, Any]]:
         """The events called ``name`` so far."""

@@ -12,6 +12,7 @@ calls in any 60 s window.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import time
 from collections.abc import AsyncIterator
 from pathlib import Path
@@ -29,8 +30,10 @@ from tests.faults.support import (
     opcua_listing,
     spec_for,
     watching,
+    when,
     wired_part,
 )
+from tests.waits import eventually
 from wired.sim.cell import Cell, start_cell
 
 CONVERGE_WITHIN = 60.0
@@ -46,13 +49,22 @@ async def cell() -> AsyncIterator[Cell]:
 
 async def ready(daemon: Daemon, *, within: float) -> None:
     """Until the daemon's Ready condition is True (bounded), or AssertionError."""
-    deadline = time.monotonic() + within
-    while time.monotonic() < deadline:
+
+    async def is_ready() -> bool:
         conditions = {c["type"]: c for c in (await daemon.status())["conditions"]}
-        if conditions.get("Ready", {}).get("status") == "True":
-            return
-        await asyncio.sleep(0.1)
-    raise AssertionError(f"not Ready within {within} s")
+        return bool(conditions.get("Ready", {}).get("status") == "True")
+
+    await eventually(is_ready, within=within, interval=0.1, what="the daemon Ready")
+
+
+def failed_calls(daemon: Daemon, ref: str) -> list[dict[str, object]]:
+    """The daemon's failed wiring calls on ``ref`` (``server/capability``), in order."""
+    server, capability = ref.split("/")
+    return [
+        e
+        for e in daemon.named("wire.failed")
+        if e["server"] == server and e["capability"] == capability
+    ]
 
 
 async def settled(cell: Cell, daemon: Daemon, *, ended: float) -> float:
@@ -63,10 +75,12 @@ async def settled(cell: Cell, daemon: Daemon, *, ended: float) -> float:
     took = time.monotonic() - ended
     # The daemon also finishes the provider-side listings (the turntables' neighbour link).
     want = wired_part(expected_listing(cell))
-    for _ in range(30):
-        if wired_part(await opcua_listing(cell)) == want:
-            break
-        await asyncio.sleep(0.5)
+
+    async def listed_as_wanted() -> bool:
+        return wired_part(await opcua_listing(cell)) == want
+
+    with contextlib.suppress(AssertionError):  # the assertion below names what differs
+        await eventually(listed_as_wanted, within=15, interval=0.5, what="the listings")
     got = wired_part(await opcua_listing(cell))
     extra = {k: v for k, v in got.items() if want.get(k) != v}
     missing = {k: v for k, v in want.items() if got.get(k) != v}
@@ -75,6 +89,7 @@ async def settled(cell: Cell, daemon: Daemon, *, ended: float) -> float:
     assert exclusive_violations(cell) == []
     busiest = busiest_minute(calls(daemon))
     assert max(busiest.values(), default=0) <= CALL_BOUND, busiest
+    assert took <= CONVERGE_WITHIN
     return took
 
 
@@ -92,13 +107,18 @@ async def test_turntable_dying_while_the_daemon_applies_is_rewired(
         await daemon.wait_for_event(
             "wire.applied", within=20, where=lambda e: e["server"] == "turntable1"
         )
+        stopped = time.time()
         await cell.stop_machine("turntable1", forget_wirings=forget)
         assert not converged(cell)
-        await asyncio.sleep(2)
+        # The fault lasts until the daemon has seen it: turntable1 down in its view.
+        await daemon.wait_for_event(
+            "server.down",
+            within=20,
+            where=lambda e: e["server"] == "turntable1" and when(e) >= stopped,
+        )
         cell.set_latency("turntable1", 0)
         await cell.start_machine("turntable1")
-        took = await settled(cell, daemon, ended=time.monotonic())
-        print(f"converged {took:.1f} s after the fault ended")
+        await settled(cell, daemon, ended=time.monotonic())
     assert watch.violations == []
     assert cell.conflicts == 0
 
@@ -115,17 +135,30 @@ async def test_plotter_stopped_during_the_turntables_check_is_wired_once_back(
             lambda: len(calls(daemon)) >= 9, within=20
         )  # the other wires, so the next call is the one to plotter1
         cell.set_latency("plotter1", 0.4)  # the turntable's check of plotter1 takes seconds
+        arrived = cell.slow_wiring("turntable1", None)  # its next Wiring call is held
+        arrived.entered.clear()
         spec.write_text(spec_for(cell, wires_of(cell), timeout="5s"))
         await daemon.wait_for_event(
             "drift.detected", within=10, where=lambda e: e["capability"] == "NORTH_CLIENT"
         )
-        await asyncio.sleep(0.5)  # the SetWiring is in flight, the check is connecting
+        # The SetWiring has arrived at turntable1; let it go on to its check of plotter1
+        # (seconds of round trips at 0.4 s each) and stop plotter1 while it connects.
+        await asyncio.wait_for(arrived.entered.wait(), timeout=10)
+        cell.slow_wiring("turntable1", 0)
         await cell.stop_machine("plotter1")
-        await asyncio.sleep(2)
+        # That call, and only it, fails: the other wires stay as they were.
+        await eventually(
+            lambda: failed_calls(daemon, "turntable1/NORTH_CLIENT"),
+            within=15,
+            what="the SetWiring of turntable1/NORTH_CLIENT failed",
+            seen=lambda: daemon.named("wire.failed"),
+        )
+        assert {(e["server"], e["capability"]) for e in daemon.named("wire.failed")} == {
+            ("turntable1", "NORTH_CLIENT")
+        }
         cell.set_latency("plotter1", 0)
         await cell.start_machine("plotter1")
-        took = await settled(cell, daemon, ended=time.monotonic())
-        print(f"converged {took:.1f} s after the fault ended")
+        await settled(cell, daemon, ended=time.monotonic())
     assert watch.violations == []
     assert cell.conflicts == 0
 
@@ -134,7 +167,8 @@ async def test_server_slower_than_the_call_timeout_is_not_hammered(
     cell: Cell, tmp_path: Path
 ) -> None:
     """A plotter answering 1.5 s late (timeout 1 s) costs its wire only: the rest of the cell is
-    wired, the turntable is called calmly, and the wire is made once the plotter is quick."""
+    wired, the turntable gets no call for it while the plotter counts as down (over two
+    resyncs), and the wire is made once the plotter is quick."""
     cell.set_latency("plotter2", 1.5)
     spec = tmp_path / "spec.yaml"
     spec.write_text(spec_for(cell, wires_of(cell)))
@@ -147,12 +181,21 @@ async def test_server_slower_than_the_call_timeout_is_not_hammered(
             ),
             within=20,
         )
-        await asyncio.sleep(20)
-        slow = calls(daemon, since=time.time() - 20)
-        assert len([c for c in slow if c["server"] == "turntable1"]) <= 20, slow
+        # plotter2 is down in the daemon's view (it answers later than the timeout): its
+        # wire is not called at all, over two resyncs that scan turntable1 again.
+        await daemon.wait_for_event(
+            "server.down", within=10, where=lambda e: e["server"] == "plotter2"
+        )
+        began, before = time.time(), (await daemon.scans())["turntable1"]
+
+        async def two_resyncs() -> bool:
+            return (await daemon.scans())["turntable1"] >= before + 2
+
+        await eventually(two_resyncs, within=30, interval=0.2, what="two scans of turntable1")
+        assert [c for c in calls(daemon, since=began) if c["server"] == "turntable1"] == []
+        assert [e for e in daemon.named("server.up") if e["server"] == "plotter2"] == []
         cell.set_latency("plotter2", 0)
-        took = await settled(cell, daemon, ended=time.monotonic())
-        print(f"converged {took:.1f} s after the fault ended")
+        await settled(cell, daemon, ended=time.monotonic())
     assert watch.violations == []
     assert cell.conflicts == 0
 
@@ -172,6 +215,7 @@ async def test_flapping_servers_for_30_seconds_do_not_make_the_daemon_thrash(
         began = time.time()
 
         async def flap(machine: str, offset: float) -> None:
+            # These sleeps are the fault under test (down 1 s, up 1 s, for 30 s), not a wait.
             await asyncio.sleep(offset)
             stop_at = time.monotonic() + 30
             while time.monotonic() < stop_at:
@@ -182,13 +226,12 @@ async def test_flapping_servers_for_30_seconds_do_not_make_the_daemon_thrash(
 
         async with asyncio.timeout(45):
             await asyncio.gather(flap("plotter3", 0), flap("turntable2", 0.5))
-        took = await settled(cell, daemon, ended=time.monotonic())
+        await settled(cell, daemon, ended=time.monotonic())
         during = calls(daemon, since=began)
         busiest = busiest_minute(during)
         assert max(busiest.values(), default=0) <= CALL_BOUND, busiest
         # turntable1 never went down and its wires stayed right: nothing of it is touched
         # (it once lost its listing of turntable2 on every one of turntable2's reboots).
         assert [c for c in during if c["server"] == "turntable1"] == []
-        print(f"flapping: {len(during)} calls, busiest minute {busiest}, converged in {took:.1f} s")
     assert watch.violations == []
     assert cell.conflicts == 0
