@@ -38,16 +38,21 @@ def command(name: str) -> ModuleType:
     return importlib.import_module(f"wired.commands.{name}")
 
 
-def parser() -> argparse.ArgumentParser:
-    """The argument parser of ``wired`` and every command (tested on its own)."""
+def parser(*, options: bool = True) -> argparse.ArgumentParser:
+    """The argument parser of ``wired`` and every command (tested on its own).
+
+    ``options=False``: the commands by name and summary only, without importing them
+    (enough for ``wired --help``, ``--version`` and an unknown command, and quick).
+    """
     top = argparse.ArgumentParser(
         prog="wired", description="Keeps the wiring of a production cell right."
     )
     top.add_argument("--version", action="version", version=f"wired {__version__}")
     commands = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in COMMANDS:
-        module = command(name)
-        module.add_arguments(commands.add_parser(name, help=module.SUMMARY))
+    for name, summary in COMMANDS.items():
+        sub = commands.add_parser(name, help=summary)
+        if options:
+            command(name).add_arguments(sub)
     return top
 
 
@@ -57,7 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args and args[0] in COMMANDS:
         exit_code: int = command(args[0]).main(args[1:])
         return exit_code
-    parser().parse_args(args)  # no command: --help, --version or a usage error; each exits
+    parser(options=False).parse_args(args)  # no command: --help, --version or a usage error
     raise AssertionError(f"argparse let through {args}")
 
 

@@ -35,7 +35,6 @@ from wired.spec import parse_duration
 from wired.spec.schema import WiringSpec
 
 EXIT_OK, EXIT_ERROR, EXIT_CHANGES = 0, 1, 2
-SUMMARY = "plan, then call the Wiring endpoints"
 QUESTION = (
     "Do you want to perform these actions?\n"
     "  Only 'yes' will be accepted to approve.\n\n"

@@ -14,8 +14,6 @@ from pathlib import Path
 from wired.actor.pki import create_pki
 from wired.commands.arguments import command_parser
 
-SUMMARY = "make a test PKI (CA, certificates, trust list)"
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """What ``wired certs`` does and its options."""

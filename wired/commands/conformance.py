@@ -27,7 +27,6 @@ EXIT_ERROR = 1
 EXIT_FAILED = 2
 EXIT_UNREACHABLE = 3
 EXIT_NOT_RESTORED = 4
-SUMMARY = "check a server against the wiring model"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

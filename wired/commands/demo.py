@@ -42,7 +42,7 @@ from wired.sim.cell import Cell, start_cell
 from wired.sim.cli import cannot_listen
 from wired.sim.processes import free_port, stop_process
 
-SPEC = Path(__file__).resolve().parent.parent / "config" / "factory-in-a-box.yaml"
+SPEC = Path(__file__).resolve().parents[2] / "config" / "factory-in-a-box.yaml"
 PLOTTER2_WIRE = "  - {required: turntable1/SOUTH_CLIENT, provided: plotter2/SyncServer}\n"
 PLOTTER2_SERVER = 'plotter2:   {endpoint: "opc.tcp://127.0.0.1:4843"}'
 PLOTTER5_SERVER = 'plotter5:   {endpoint: "opc.tcp://127.0.0.1:4848"}'
@@ -50,7 +50,6 @@ PLOTTER5_SERVER = 'plotter5:   {endpoint: "opc.tcp://127.0.0.1:4848"}'
 
 PAGE_PORT = 9464
 """The daemon's usual port (README): the demo's page is there unless something else is."""
-SUMMARY = "the embedded default, end to end"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -45,7 +45,6 @@ EXIT_FINDINGS = 2
 EXIT_UNREACHABLE = 3
 _DEFAULTS = DiscoveryOptions()
 FORMATS = ("tree", "json", "dot", "mermaid", "svg")
-SUMMARY = "recover a cell's architecture"
 
 SpecEndpoints = Callable[[str], Sequence[str]]
 """Hook for ``--spec SPEC``: the endpoints of the servers a desired-state spec lists."""

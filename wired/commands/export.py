@@ -39,7 +39,6 @@ EXIT_UNREACHABLE = 3
 DEFAULT_NAME = "cell"
 _DEFAULTS = DiscoveryOptions()
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
-SUMMARY = "write a spec of the wiring as it is"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

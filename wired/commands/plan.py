@@ -32,7 +32,6 @@ from wired.spec import LoadedSpec, SpecRejected, load_spec
 from wired.spec.desired import desired_from_loaded
 
 EXIT_OK, EXIT_ERROR, EXIT_CHANGES = 0, 1, 2
-SUMMARY = "discover and show what apply would do"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

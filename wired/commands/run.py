@@ -69,7 +69,6 @@ from wired.web import (
 )
 
 EXIT_OK, EXIT_ERROR = 0, 1
-SUMMARY = "the reconciliation daemon"
 STATE_DIR_ENV = "WIRED_STATE_DIR"
 ALLOWED_HOSTS_ENV = "WIRED_ALLOWED_HOSTS"
 HA_ETCD_ENV = "WIRED_HA_ETCD"

@@ -12,8 +12,6 @@ from collections.abc import Sequence
 
 from wired.sim import cli as simulator
 
-SUMMARY = "run the simulated production cell"
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """What ``wired sim`` does and its options."""

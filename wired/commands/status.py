@@ -13,7 +13,6 @@ from wired.commands.arguments import DEFAULT_DAEMON_URL, command_parser
 from wired.render.status_text import no_daemon, status_text
 
 EXIT_OK, EXIT_ERROR, EXIT_NOT_READY = 0, 1, 2
-SUMMARY = "ask a running daemon for its status"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

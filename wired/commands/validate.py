@@ -12,7 +12,6 @@ from wired.commands.arguments import command_parser
 from wired.spec import SpecRejected, load_spec
 
 EXIT_OK, EXIT_ERROR = 0, 1
-SUMMARY = "check a spec file"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
