@@ -12,6 +12,7 @@ from collections.abc import AsyncIterator
 
 import pytest
 
+from tests.waits import eventually
 from wired.sim import Cell, IncidentKind, PlannedWire, Timing, start_cell
 
 FAST = Timing(transfer=0.02, rotate=0.02, plot=0.1, feed=0.02, count=0.01, poll=0.02, retry=0.3)
@@ -47,11 +48,26 @@ def finished(cell: Cell, plotter: str) -> int:
 async def test_an_unwired_side_gets_no_work_and_a_rewire_brings_it_back(cell: Cell) -> None:
     """Routing follows the wiring: plotter2 unwired gets nothing, the others go on."""
     await cell.clear_wire("turntable1", "SOUTH_CLIENT")
-    await asyncio.sleep(1.5)  # a pallet already reserved for plotter2 finishes
-    before, total = finished(cell, "plotter2"), cell.counters().finished
-    await asyncio.sleep(2.0)
-    assert finished(cell, "plotter2") == before
-    assert cell.counters().finished > total + 3
+    unwired = finished(cell, "plotter2")
+    # A pallet on plotter2 or already reserved for it still finishes there; after it, the
+    # cell finishes four pallets in a row and plotter2 none of them.
+    last = {"plotter2": unwired, "total": cell.counters().finished}
+
+    def four_finished_without_plotter2() -> bool:
+        now, total = finished(cell, "plotter2"), cell.counters().finished
+        if now != last["plotter2"]:
+            last.update(plotter2=now, total=total)
+        return total > last["total"] + 3
+
+    await eventually(
+        four_finished_without_plotter2,
+        within=15,
+        interval=0.01,
+        what="four pallets finished in a row, none by the unwired plotter2",
+        seen=cell.counters,
+    )
+    before = finished(cell, "plotter2")
+    assert before - unwired <= 2  # only what it held or had reserved when it was unwired
     assert cell.incidents(IncidentKind.NO_ROUTE) == []
     await cell.set_wire(PlannedWire("turntable1", "SOUTH_CLIENT", "plotter2", "SyncServer"))
     assert await cell.wait_until(lambda: finished(cell, "plotter2") > before, within=10)
