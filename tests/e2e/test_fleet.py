@@ -7,8 +7,6 @@ the daemon's own metrics must show that only that turntable's server was browsed
 
 from __future__ import annotations
 
-import asyncio
-import re
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -16,6 +14,7 @@ import pytest
 from asyncua import Client, ua
 
 from tests.e2e.harness import Daemon, running_daemon
+from tests.waits import eventually
 from wired.sim.right_wiring import correct_wiring
 from wired.sim.scale import Fleet, FleetReport, replicate
 from wired.sim.topology import default_topology_path, load_topology
@@ -38,20 +37,27 @@ def fleet() -> Iterator[tuple[FleetReport, list[tuple[str, str]]]]:
         yield running.start(within=180), wires
 
 
-def scans(metrics: str) -> dict[str, float]:
-    """wired_discovery_scans_total by server, from an exposition."""
-    found = re.findall(r'^wired_discovery_scans_total\{server="([^"]+)"\} (\S+)$', metrics, re.M)
-    return {server: float(value) for server, value in found}
-
-
 async def ready(daemon: Daemon, *, within: float) -> None:
-    deadline = asyncio.get_running_loop().time() + within
-    while True:
+    """Until the daemon's Ready condition is True (bounded), or AssertionError."""
+
+    async def is_ready() -> bool:
         conditions = (await daemon.status())["conditions"]
-        if any(c["type"] == "Ready" and c["status"] == "True" for c in conditions):
-            return
-        assert asyncio.get_running_loop().time() < deadline, conditions
-        await asyncio.sleep(0.2)
+        return any(c["type"] == "Ready" and c["status"] == "True" for c in conditions)
+
+    await eventually(is_ready, within=within, interval=0.2, what="the daemon Ready")
+
+
+async def quiet_scans(daemon: Daemon, *, within: float) -> dict[str, float]:
+    """The scan counts once two scrapes half a second apart agree: every scan the daemon
+    had begun (a call's confirming scan) is counted."""
+    last: list[dict[str, float]] = [await daemon.scans()]
+
+    async def unchanged() -> dict[str, float]:
+        now = await daemon.scans()
+        same, last[0] = now == last[0], now
+        return now if same else {}
+
+    return await eventually(unchanged, within=within, interval=0.5, what="the scans quiet")
 
 
 async def listed(client: Client, capability: str) -> int:
@@ -73,8 +79,7 @@ async def test_a_repair_rescans_only_the_changed_server(
     spec.write_text(text)
     async with running_daemon(spec, ready_within=120) as daemon:
         await ready(daemon, within=120)
-        await asyncio.sleep(0.5)  # the confirming scans of the last calls are counted
-        before = scans((await daemon.get("/metrics"))[1])
+        before = await quiet_scans(daemon, within=30)
         assert set(before) == set(report.endpoints)
         async with Client(report.endpoints[VICTIM]) as client:
             wiring = client.get_node("ns=2;s=capability/Wiring")
@@ -82,12 +87,17 @@ async def test_a_repair_rescans_only_the_changed_server(
             args = [ua.Variant(x, ua.VariantType.String) for x in ("NORTH_CLIENT", "", "")]
             await wiring.call_method(method, *args)
             assert await listed(client, "NORTH_CLIENT") == 0
-            deadline = asyncio.get_running_loop().time() + 30
-            while await listed(client, "NORTH_CLIENT") != 1:
-                assert asyncio.get_running_loop().time() < deadline, "not repaired"
-                await asyncio.sleep(0.02)
-        await asyncio.sleep(0.5)
-        after = scans((await daemon.get("/metrics"))[1])
+
+            async def repaired() -> bool:
+                return await listed(client, "NORTH_CLIENT") == 1
+
+            await eventually(repaired, within=30, interval=0.02, what="NORTH_CLIENT rewired")
+
+        async def victim_rescanned() -> bool:
+            return (await daemon.scans())[VICTIM] > before[VICTIM]
+
+        await eventually(victim_rescanned, within=10, what=f"{VICTIM} scanned again")
+        after = await quiet_scans(daemon, within=30)
     rescanned = {server for server in after if after[server] > before[server]}
     assert rescanned == {VICTIM}
 
