@@ -9,7 +9,6 @@ daemon must report all that, keep the eight correct wires of the cell, and stay 
 
 from __future__ import annotations
 
-import asyncio
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ from asyncua import Server, ua
 from tests.e2e.harness import running_daemon, wires_of
 from tests.faults.support import calls, converged, rss_kib, spec_for
 from tests.integration.test_discovery_garbage import add_objects, capability
+from tests.waits import eventually
 from wired.actor import ActorHost, endpoint_url, new_server, stop_server
 from wired.sim.cell import start_cell
 from wired.sim.faults import Malformation
@@ -27,6 +27,8 @@ from wired.sim.faults import Malformation
 TYPE = "urn:test:t:1"
 RSS_LIMIT_KIB = 300 * 1024
 """The daemon's resident memory with the garbage server governed: bounded, not growing."""
+PASSES = 6
+"""Scans of the garbage server (one per 2 s resync) that the daemon is watched for."""
 
 
 async def garbage_server(tmp_path: Path) -> Server:
@@ -90,7 +92,8 @@ class Seen:
 
 
 async def governed_garbage(tmp_path: Path) -> Seen:
-    """Run the daemon for ~12 s over the cell (two plotters malformed) and the garbage server."""
+    """Run the daemon for ``PASSES`` scans of the garbage server (~12 s) beside the cell (two
+    plotters malformed)."""
     server = await garbage_server(tmp_path)
     try:
         async with start_cell() as cell:
@@ -109,8 +112,17 @@ async def governed_garbage(tmp_path: Path) -> Seen:
             spec.write_text(text)
             async with running_daemon(spec) as daemon:
                 assert await cell.wait_until(lambda: converged(cell), within=30)
-                began = time.time()
-                await asyncio.sleep(12)  # several passes over the garbage
+                began, scanned = time.time(), (await daemon.scans())["garbage"]
+
+                async def passes_over_the_garbage() -> bool:
+                    return (await daemon.scans())["garbage"] >= scanned + PASSES
+
+                await eventually(
+                    passes_over_the_garbage,
+                    within=PASSES * 2 * 3,
+                    interval=0.2,
+                    what=f"{PASSES} more scans of the garbage server (resync 2 s)",
+                )
                 seen = Seen(
                     alive=daemon.process.returncode is None,
                     healthz=(await daemon.get("/healthz"))[0],
@@ -126,7 +138,6 @@ async def governed_garbage(tmp_path: Path) -> Seen:
                 )
     finally:
         await stop_server(server)
-    print(f"bad servers: {seen}")
     return seen
 
 
@@ -147,6 +158,6 @@ async def test_set_wiring_that_answers_text_and_does_nothing_is_not_called_each_
     tmp_path: Path,
 ) -> None:
     """A SetWiring with the wrong signature answering text is not called again and again:
-    at most 6 calls in 12 s (the backoff of 0.5, 1, 2, 4 s)."""
+    at most 6 calls over six passes, 2 s apart (the backoff of 0.5, 1, 2, 4 s)."""
     seen = await governed_garbage(tmp_path)
     assert seen.garbage_calls <= 6
