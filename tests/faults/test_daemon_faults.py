@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import time
 from collections.abc import AsyncIterator
 from pathlib import Path
@@ -22,6 +23,7 @@ from tests.faults.support import (
     when,
     wired_part,
 )
+from tests.waits import eventually
 from wired.sim.cell import Cell, start_cell
 
 
@@ -64,7 +66,6 @@ async def test_sigkill_in_the_middle_of_a_plan_leaves_no_duplicate_or_half_made_
             assert await _listing_becomes(cell, want, within=15)
             assert len(want) == 10
             assert len(second.named("wire.applied")) == 10 - in_place
-    print(f"sigkill: killed with {in_place} of 10 wires made; the restart made the others")
     assert watch.violations == []
     assert exclusive_violations(cell) == []
     assert cell.conflicts == 0
@@ -72,24 +73,26 @@ async def test_sigkill_in_the_middle_of_a_plan_leaves_no_duplicate_or_half_made_
 
 async def _settled_listing(cell: Cell, *, quiet: float, within: float) -> Listing:
     """The cell's wired listing once it has not changed for ``quiet`` seconds (bounded)."""
-    deadline = time.monotonic() + within
     listing, since = wired_part(sdk_listing(cell)), time.monotonic()
-    while time.monotonic() < deadline:
-        await asyncio.sleep(0.05)
+
+    def unchanged_for_quiet() -> bool:
+        nonlocal listing, since
         now = wired_part(sdk_listing(cell))
         if now != listing:
             listing, since = now, time.monotonic()
-        elif time.monotonic() - since >= quiet:
-            return listing
-    raise AssertionError(f"the cell kept changing for {within} s after the kill")
+            return False
+        return time.monotonic() - since >= quiet
+
+    await eventually(unchanged_for_quiet, within=within, what="the cell still after the kill")
+    return listing
 
 
 async def _listing_becomes(cell: Cell, want: object, *, within: float) -> bool:
-    deadline = time.monotonic() + within
-    while time.monotonic() < deadline:
-        if wired_part(await opcua_listing(cell)) == want:
-            return True
-        await asyncio.sleep(0.5)
+    async def listed() -> bool:
+        return wired_part(await opcua_listing(cell)) == want
+
+    with contextlib.suppress(AssertionError):
+        return await eventually(listed, within=within, interval=0.5, what="the listing")
     return False
 
 
@@ -97,11 +100,26 @@ OTHERS = ("input1", "output1", "plotter1", "plotter2", "plotter3", "plotter4")
 
 
 async def _outage(cell: Cell, daemon: Daemon) -> tuple[list[float], float]:
-    """Stop the six non-turntable machines at once for 6 s, start them at once; return the
-    times (seconds after the restart) of each one's server.up, and the seconds to converge."""
+    """Stop the six non-turntable machines at once until the daemon saw each down, start
+    them at once; return the times (seconds after the restart) of each one's server.up, and
+    the seconds to converge."""
     assert await cell.wait_until(lambda: converged(cell), within=20)
+    stopped = time.time()
     await asyncio.gather(*(cell.stop_machine(m) for m in OTHERS))
-    await asyncio.sleep(6)
+
+    def down() -> set[str]:
+        return {
+            str(e["server"])
+            for e in daemon.named("server.down")
+            if e["server"] in OTHERS and when(e) >= stopped
+        }
+
+    await eventually(
+        lambda: down() == set(OTHERS),
+        within=30,
+        what="all six down in the daemon's view",
+        seen=down,
+    )
     restarted = time.time()
     await asyncio.gather(*(cell.start_machine(m) for m in OTHERS))
     began = time.monotonic()
@@ -114,6 +132,7 @@ async def _outage(cell: Cell, daemon: Daemon) -> tuple[list[float], float]:
     assert await cell.wait_until(lambda: len({e["server"] for e in back()}) == 6, within=40)
     assert await cell.wait_until(lambda: converged(cell), within=10)
     took = time.monotonic() - began
+    assert took <= 50
     first: dict[str, float] = {}
     for event in back():
         first.setdefault(str(event["server"]), when(event) - restarted)
@@ -126,8 +145,9 @@ async def test_many_servers_back_at_once_are_all_recovered(cell: Cell, tmp_path:
     spec = tmp_path / "spec.yaml"
     spec.write_text(spec_for(cell, wires_of(cell)))
     async with watching(cell) as watch, running_daemon(spec) as daemon:
-        ups, took = await _outage(cell, daemon)
-    print(f"outage: server.up at {[round(u, 3) for u in ups]} s, converged in {took:.1f} s")
+        ups, _ = await _outage(cell, daemon)
+    assert len(ups) == 6
+    assert all(0 <= up <= 40 for up in ups), ups
     assert watch.violations == []
     assert cell.conflicts == 0
 
