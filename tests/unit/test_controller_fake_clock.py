@@ -12,8 +12,6 @@ import asyncio
 import random
 from dataclasses import dataclass
 
-import pytest
-
 from tests.unit.fake_cell import FakeInformer, FakeWorld, desired_of, lab
 from tests.waits import idle_turns, turns_until
 from wired.controller.cache import CellCache
@@ -207,12 +205,6 @@ async def test_the_loop_on_a_fake_clock_swaps_two_plotters_and_retries_on_its_ba
         await asyncio.wait_for(running, 5)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="wired/controller/retries.py: a capability has one retry entry, and the hold of"
-    " the plan's next action on it (its SetWiring, another fingerprint) deletes the failed"
-    " ClearWiring's backoff, so the rescan that follows retries the ClearWiring at once",
-)
 async def test_a_failed_clear_followed_by_a_set_of_the_same_side_waits_for_its_backoff() -> None:
     """A ClearWiring that fails, in a plan that then sets the same side, is not called again
     before its backoff ends, however many scans land meanwhile."""

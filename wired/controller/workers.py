@@ -272,9 +272,18 @@ class Controller:
         for ref in [r for r in self.steps if r in component]:
             del self.steps[ref]  # what the plan no longer names has no reason to show
         steps: list[Step] = []
+        blocked: dict[Ref, Hold] = {}
+        """Capabilities whose earlier action in this plan was not made (held or failed):
+        their later actions wait for it, and never ask the retry book, whose entry is that
+        earlier action's (a later action's other fingerprint would erase its backoff)."""
         for action in the_plan.actions:
             if self._stopping:
                 break
+            if action.target in blocked:
+                step = Step(action, hold=blocked[action.target], reconcile_id=reconcile_id)
+                steps.append(step)
+                self.on_step(step)
+                continue
             self._no_effect(action, model)
             step = await take_step(
                 part,
@@ -289,6 +298,14 @@ class Controller:
                 clock=self.clock,
             )
             step = replace(step, reconcile_id=reconcile_id)
+            if step.hold is not None:
+                blocked[action.target] = step.hold
+            elif step.outcome is not None and not step.outcome.ok:
+                blocked[action.target] = Hold(
+                    "WaitingForEarlierCall",
+                    f"waits for {action.describe()}, which failed",
+                    self.retries.until(action.target),
+                )
             steps.append(step)
             self.steps[action.target] = step
             self.on_step(step)

@@ -30,7 +30,16 @@ from wired.observability.console import sentence_of
 from wired.spec import LoadedSpec
 from wired.web.recent import LatestPlan, RecentEvents
 
-HOLDS = frozenset({"PermanentFailure", "BackingOff", "WaitingForRoom", "RateLimited", "DryRun"})
+HOLDS = frozenset(
+    {
+        "PermanentFailure",
+        "BackingOff",
+        "WaitingForRoom",
+        "WaitingForEarlierCall",
+        "RateLimited",
+        "DryRun",
+    }
+)
 CALL_EVENTS = frozenset({"wire.applied", "wire.failed"})
 
 
