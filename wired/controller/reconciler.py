@@ -25,7 +25,7 @@ from wired.model.actions import room_for
 from wired.model.actual import Actual, actual_from_cell, recall, remember
 from wired.model.batches import batches
 from wired.model.cell import Cell
-from wired.model.desired import Desired
+from wired.model.desired import Desired, Ref
 from wired.model.plan import Action, Op, Plan, apply, plan
 from wired.opcua.actuator import Outcome
 
@@ -192,10 +192,16 @@ class Reconciler:
                 self._running[id(batch)] = began
                 model = actual
                 try:
+                    blocked: dict[Ref, Hold] = {}
                     for action in batch:
-                        step = await self._step(
-                            desired, model, action, generation=generation, dry_run=dry_run
-                        )
+                        if action.target in blocked:
+                            step = Step(action, hold=blocked[action.target])
+                        else:
+                            step = await self._step(
+                                desired, model, action, generation=generation, dry_run=dry_run
+                            )
+                            if (waits := later_wait(step, self.queue)) is not None:
+                                blocked[action.target] = waits
                         step = replace(step, reconcile_id=reconcile_id)
                         done[id(action)] = step
                         self.on_step(step)
@@ -314,6 +320,23 @@ async def take_step(
             permanent=outcome.permanent,
         )
     return Step(action, outcome=outcome, duration=took)
+
+
+def later_wait(step: Step, retries: RetryBook) -> Hold | None:
+    """What the later actions of ``step``'s capability in the same plan wait for: the hold
+    of a step that was held, the backoff of one that failed; None when it was made.
+
+    They are not asked of the retry book: its entry for the capability is this step's, and
+    a later action's other fingerprint would erase its backoff."""
+    if step.hold is not None:
+        return step.hold
+    if step.outcome is not None and not step.outcome.ok:
+        return Hold(
+            "WaitingForEarlierCall",
+            f"waits for {step.action.describe()}, which failed",
+            retries.until(step.action.target),
+        )
+    return None
 
 
 def _memory(model: Actual, steps: list[Step]) -> Actual:

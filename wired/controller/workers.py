@@ -33,6 +33,7 @@ from wired.controller.reconciler import (
     Step,
     _fingerprint,
     _identity,
+    later_wait,
     take_step,
 )
 from wired.controller.retries import Hold, RetryBook
@@ -272,10 +273,7 @@ class Controller:
         for ref in [r for r in self.steps if r in component]:
             del self.steps[ref]  # what the plan no longer names has no reason to show
         steps: list[Step] = []
-        blocked: dict[Ref, Hold] = {}
-        """Capabilities whose earlier action in this plan was not made (held or failed):
-        their later actions wait for it, and never ask the retry book, whose entry is that
-        earlier action's (a later action's other fingerprint would erase its backoff)."""
+        blocked: dict[Ref, Hold] = {}  # capabilities whose earlier action was not made
         for action in the_plan.actions:
             if self._stopping:
                 break
@@ -298,14 +296,8 @@ class Controller:
                 clock=self.clock,
             )
             step = replace(step, reconcile_id=reconcile_id)
-            if step.hold is not None:
-                blocked[action.target] = step.hold
-            elif step.outcome is not None and not step.outcome.ok:
-                blocked[action.target] = Hold(
-                    "WaitingForEarlierCall",
-                    f"waits for {action.describe()}, which failed",
-                    self.retries.until(action.target),
-                )
+            if (waits := later_wait(step, self.retries)) is not None:
+                blocked[action.target] = waits
             steps.append(step)
             self.steps[action.target] = step
             self.on_step(step)
