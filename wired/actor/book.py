@@ -32,10 +32,22 @@ REVALIDATE_MAX_DELAY = 30.0
 Wires = Mapping[tuple[str, str], ActiveWire]
 
 
-class Display(Protocol):
-    """Where a capability's wires are shown once they changed (``publishing.Publisher``)."""
+class Steps(Protocol):
+    """The steps of a change: ``ActorHost``, whose subclass may change any of them.
+
+    The conformance kit's broken servers (tests/conformance/servers.py) are such subclasses,
+    so the book takes each step through this; the host's steps call the book's own.
+    """
+
+    async def commit(
+        self, capability: Capability, wires: dict[tuple[str, str], ActiveWire]
+    ) -> None: ...
+
+    async def persist(self, changed: Mapping[str, Wires] | None = None) -> None: ...
 
     async def show(self, capability: Capability) -> None: ...
+
+    async def notify(self, capability: Capability) -> None: ...
 
 
 class WiringBook:
@@ -46,12 +58,12 @@ class WiringBook:
         *,
         checker: RemoteChecker,
         store: WiringStore | None,
-        display: Display,
+        steps: Steps,
         store_path: Path,
     ) -> None:
         self.checker = checker
         self.store = store
-        self.display = display
+        self.steps = steps
         self.store_path = store_path
         """The wirings file, named in store issues (a placeholder when nothing persists)."""
         self.capabilities: dict[str, Capability] = {}
@@ -104,7 +116,7 @@ class WiringBook:
                 wires = {wire.key: active}
             else:
                 wires = {**capability.wires, wire.key: active}
-            await self.commit(capability, wires)
+            await self.steps.commit(capability, wires)
         log.info(
             "wired %s to %s at %s", capability_id, wire.remote_capability_id, wire.remote_endpoint
         )
@@ -129,14 +141,14 @@ class WiringBook:
             else:
                 wires = {}
             if wires.keys() != capability.wires.keys():
-                await self.commit(capability, wires)
+                await self.steps.commit(capability, wires)
         log.info("cleared %s %s", capability_id, endpoint or "(all wires)")
 
     async def commit(self, capability: Capability, wires: Wires) -> None:
         """Persist, then show, then tell the subsystem: in that order, under the lock."""
-        await self.persist({capability.id: wires})
-        await self.display.show(capability)
-        await self.notify(capability)
+        await self.steps.persist({capability.id: wires})
+        await self.steps.show(capability)
+        await self.steps.notify(capability)
 
     async def persist(self, changed: Mapping[str, Wires] | None = None) -> None:
         """Write every capability's wires, with ``changed`` applied, then apply ``changed``.
@@ -231,10 +243,10 @@ class WiringBook:
         for capability_id, actives in restored.items():
             self.capabilities[capability_id].wires = {a.wire.key: a for a in actives}
         if restored or issues:
-            await self.persist()
+            await self.steps.persist()
         for capability_id in restored:
-            await self.display.show(self.capabilities[capability_id])
-            await self.notify(self.capabilities[capability_id])
+            await self.steps.show(self.capabilities[capability_id])
+            await self.steps.notify(self.capabilities[capability_id])
         for issue in issues:
             log.warning("wiring store: %s", issue)
         return tuple(issues)
@@ -266,5 +278,5 @@ class WiringBook:
                             continue
                         del wires[active.wire.key]
                         log.warning("restored wire of %s dropped: %s", capability.id, refused)
-                    await self.commit(capability, wires)
+                    await self.steps.commit(capability, wires)
             delay = min(delay * 2, REVALIDATE_MAX_DELAY)

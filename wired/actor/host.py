@@ -12,7 +12,7 @@ wirings are restored and re-validated on start.
 
 from __future__ import annotations
 
-from collections.abc import Collection, Iterable, Sequence
+from collections.abc import Collection, Iterable, Mapping, Sequence
 from pathlib import Path
 
 from asyncua import Node, Server, ua
@@ -25,7 +25,7 @@ from wired.actor.capability import Capability, OnChange
 from wired.actor.definitions import CapabilityDefinition, DefinitionRegistry
 from wired.actor.delay import WiringDelay
 from wired.actor.publishing import Publisher
-from wired.actor.remote import ClientSetup, RemoteChecker
+from wired.actor.remote import ActiveWire, ClientSetup, RemoteChecker
 from wired.actor.store import StoreIssue, WiringStore
 from wired.actor.wire import Wire
 from wired.contract import (
@@ -114,7 +114,7 @@ class ActorHost:
         self.book = WiringBook(
             checker=checker,
             store=store,
-            display=self.publisher,
+            steps=self,
             store_path=store.path if store is not None else Path(STORE_FILE),
         )
         """The capabilities and their wires: set, clear, commit, restore."""
@@ -226,7 +226,7 @@ class ActorHost:
                 base,
                 Prototype.SET_WIRING,
                 methods.prototype_set_wiring(
-                    self.book, capability_id, unit, calls=self.calls, delay=self.wiring_delay
+                    self, capability_id, unit, calls=self.calls, delay=self.wiring_delay
                 ),
                 SET_WIRING_PROTOTYPE_INPUTS,
                 SET_WIRING_PROTOTYPE_OUTPUTS,
@@ -294,7 +294,7 @@ class ActorHost:
             self.ns,
             base,
             Native.SET_WIRING,
-            methods.set_wiring(self.book, actor, calls=self.calls, delay=self.wiring_delay),
+            methods.set_wiring(self, actor, calls=self.calls, delay=self.wiring_delay),
             SET_WIRING_INPUTS,
         )
         clear_method = await markup.add_method(
@@ -302,7 +302,7 @@ class ActorHost:
             self.ns,
             base,
             Native.CLEAR_WIRING,
-            methods.clear_wiring(self.book, actor, calls=self.calls, delay=self.wiring_delay),
+            methods.clear_wiring(self, actor, calls=self.calls, delay=self.wiring_delay),
             CLEAR_WIRING_INPUTS,
         )
         await markup.add_property(
@@ -360,6 +360,34 @@ class ActorHost:
     ) -> None:
         """Remove the wire to ``endpoint``/``node_id``, or every wire when endpoint is empty."""
         await self.book.clear_wiring(capability_id, endpoint, node_id, scope=scope)
+
+    # The steps of a change (book.Steps), each a method so that a subclass may change one
+    # (the conformance kit's broken servers do): the book takes every step through here.
+
+    async def commit(
+        self, capability: Capability, wires: dict[tuple[str, str], ActiveWire]
+    ) -> None:
+        """Persist, then show, then tell the subsystem: in that order, under the lock."""
+        await self.book.commit(capability, wires)
+
+    async def persist(
+        self, changed: Mapping[str, Mapping[tuple[str, str], ActiveWire]] | None = None
+    ) -> None:
+        """Write every capability's wires, with ``changed`` applied, then apply ``changed``."""
+        await self.book.persist(changed)
+
+    async def show(self, capability: Capability) -> None:
+        """List the capability's wires in the address space, then announce the change."""
+        await self.publisher.list_wires(capability)
+        await self.announce(capability)
+
+    async def announce(self, capability: Capability) -> None:
+        """Emit a GeneralModelChangeEvent naming the capability whose wires changed."""
+        await self.publisher.announce(capability)
+
+    async def notify(self, capability: Capability) -> None:
+        """Hand the capability's wires to the vendor's callback; its failure undoes nothing."""
+        await self.book.notify(capability)
 
     # ------------------------------------------------------------------ lifecycle
 

@@ -41,6 +41,11 @@ class Publisher:
 
     async def show(self, capability: Capability) -> None:
         """Write the capability's current wires into the address space, then announce it."""
+        await self.list_wires(capability)
+        await self.announce(capability)
+
+    async def list_wires(self, capability: Capability) -> None:
+        """Write the capability's current wires into the address space."""
         rows = [
             (
                 a.wire.remote_capability_id,
@@ -56,7 +61,6 @@ class Publisher:
             )
         else:
             await markup.write_prototype_wire(capability.nodes, rows[0] if rows else ("",) * 4)
-        await self.announce(capability)
 
     async def announce(self, capability: Capability) -> None:
         """Emit a GeneralModelChangeEvent naming the capability whose wires changed."""
