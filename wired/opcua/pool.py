@@ -27,8 +27,9 @@ from typing import Any
 from asyncua import Client, ua
 
 from wired.opcua.errors import describe
-from wired.opcua.session import SESSION_TIMEOUT_MS, close_quietly, configure
+from wired.opcua.session import SESSION_TIMEOUT_MS, configure
 from wired.opcua.settings import ConnectionSettings
+from wired.session_close import close_quietly
 
 PUBLISHING_INTERVAL_MS = 50
 """How often a server may report model changes: the floor of the repair latency."""

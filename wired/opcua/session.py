@@ -10,7 +10,6 @@ and the actors apply the same checks.
 
 from __future__ import annotations
 
-import asyncio
 import contextlib
 from collections.abc import AsyncIterator
 from typing import Any, Protocol
@@ -20,6 +19,7 @@ from asyncua import Client
 from wired.actor.pki import certificate_uri
 from wired.actor.security import trust_validator
 from wired.opcua.settings import ConnectionSettings, SettingsError
+from wired.session_close import close_quietly
 
 SESSION_TIMEOUT_MS = 60_000
 """Asked of the server: a discovery lasts seconds, so a session we lose is freed soon."""
@@ -79,12 +79,3 @@ async def open_session(
         yield client.uaclient
     finally:
         await close_quietly(client)
-
-
-async def close_quietly(client: Client) -> None:
-    """Close session and socket; a server that vanished must not hang or fail us here."""
-    try:
-        async with asyncio.timeout(1.0):
-            await client.disconnect()
-    except Exception:  # the scan already has its answer; a failed goodbye changes nothing
-        client.disconnect_socket()
