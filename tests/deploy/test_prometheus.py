@@ -33,6 +33,7 @@ ALERTS = {
     "WiredEventLoopBlocked",
     "WiredNoLeader",
     "WiredSpecOutOfSync",
+    "WiredServerIdentityMismatch",
 }
 
 

@@ -53,7 +53,8 @@ async def test_the_daemon_wires_nothing_to_a_machine_that_is_not_the_one_named(
 ) -> None:
     """With plotter1's and plotter2's endpoints swapped, the daemon reports both down with
     IdentityMismatch and wires nothing to them (turntable1's NORTH and SOUTH stay unwired),
-    while the rest of the cell is wired as the spec says."""
+    while the rest of the cell is wired as the spec says; Ready is False for that reason,
+    naming both servers, and the metric marks both."""
     spec = tmp_path / "spec.yaml"
     spec.write_text(pinned_and_swapped(cell))
     async with running_daemon(spec) as daemon:
@@ -81,3 +82,15 @@ async def test_the_daemon_wires_nothing_to_a_machine_that_is_not_the_one_named(
         status = await daemon.status()
         assert status["servers"]["plotter1"]["up"] is False
         assert status["servers"]["plotter2"]["up"] is False
+        ready = next(c for c in status["conditions"] if c["type"] == "Ready")
+        assert (ready["status"], ready["reason"]) == ("False", "IdentityMismatch"), ready
+        assert "says it is urn:wired:plotter2; the spec expects urn:wired:plotter1" in (
+            ready["message"]
+        )
+        assert "says it is urn:wired:plotter1; the spec expects urn:wired:plotter2" in (
+            ready["message"]
+        )
+        code, metrics = await daemon.get("/metrics")
+        assert code == 200
+        for name, bad in (("plotter1", 1), ("plotter2", 1), ("turntable1", 0)):
+            assert f'wired_server_identity_mismatch{{server="{name}"}} {bad}.0' in metrics

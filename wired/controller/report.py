@@ -302,8 +302,12 @@ class Reporter:
                 if facts.provided and observed.consumers(ref)
             }
         )
+        misidentified = {s.endpoint for s in report.cell.servers if s.misidentified}
         return StateSnapshot(
             servers_up={name: up.get(ep, False) for name, ep in desired.endpoints.items()},
+            servers_misidentified={
+                name: ep in misidentified for name, ep in desired.endpoints.items()
+            },
             drift=drift_counts,
             wires={
                 "desired": len(wanted),

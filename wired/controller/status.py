@@ -15,6 +15,7 @@ from typing import Any
 
 from wired.controller.reconciler import PassReport, Step
 from wired.model.actual import Actual
+from wired.model.cell import IDENTITY_MISMATCH
 from wired.model.desired import Desired, Ref
 from wired.model.plan import REPAIRABLE, DriftKind, name_of
 from wired.model.verdict import Reason, Verdict, judge
@@ -160,7 +161,20 @@ class StatusBook:
         if not failed:
             self.last_success_time = now
         pending = sum(1 for c in governed if c.status != "True")
-        if not ready and verdict.reason not in {Reason.CONVERGED, Reason.CHANGES}:
+        misidentified = [s for s in report.cell.servers if s.misidentified]
+        if misidentified:
+            # Before any other reason: the cell may be wired to the wrong machines.
+            self.set(
+                self.conditions,
+                "Ready",
+                "False",
+                IDENTITY_MISMATCH,
+                "; ".join(
+                    (s.error or "").removeprefix(f"{IDENTITY_MISMATCH}: ") for s in misidentified
+                ),
+                now,
+            )
+        elif not ready and verdict.reason not in {Reason.CONVERGED, Reason.CHANGES}:
             self.set(
                 self.conditions,
                 "Ready",

@@ -79,6 +79,10 @@ class Actor(_Model):
             yield from child.walk()
 
 
+IDENTITY_MISMATCH = "IdentityMismatch"
+"""The reason, first word of a server's error, when it is not the server the spec pins."""
+
+
 class Server(_Model):
     """One server asked: reachable with its actor trees, or the reason it was not."""
 
@@ -106,6 +110,12 @@ class Server(_Model):
         """Every actor of this server, roots first, depth first."""
         for actor in self.actors:
             yield from actor.walk()
+
+    @property
+    def misidentified(self) -> bool:
+        """Whether it is down because it said it is another server than the spec pins at
+        its endpoint (``servers.NAME.applicationUri``)."""
+        return not self.reachable and (self.error or "").startswith(IDENTITY_MISMATCH)
 
 
 class ReportedBy(enum.StrEnum):

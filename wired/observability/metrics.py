@@ -43,13 +43,22 @@ class StateSnapshot:
     """
 
     servers_up: Mapping[str, bool] = field(default_factory=dict)
+    servers_misidentified: Mapping[str, bool] = field(default_factory=dict)
+    """Servers whose endpoint answers as another server than the spec pins there."""
     drift: Mapping[str, int] = field(default_factory=dict)
     wires: Mapping[str, int] = field(default_factory=dict)
     provider_consumers: Mapping[str, int] = field(default_factory=dict)
     provider_capacity: Mapping[str, int | None] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("servers_up", "drift", "wires", "provider_consumers", "provider_capacity"):
+        for name in (
+            "servers_up",
+            "servers_misidentified",
+            "drift",
+            "wires",
+            "provider_consumers",
+            "provider_capacity",
+        ):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
 
     def only_servers(self, servers: Iterable[str]) -> StateSnapshot:
@@ -61,6 +70,9 @@ class StateSnapshot:
 
         return StateSnapshot(
             servers_up={s: up for s, up in self.servers_up.items() if s in keep},
+            servers_misidentified={
+                s: bad for s, bad in self.servers_misidentified.items() if s in keep
+            },
             drift=self.drift,
             wires=self.wires,
             provider_consumers={p: n for p, n in self.provider_consumers.items() if ours(p)},
@@ -84,9 +96,12 @@ class _StateCollector(Collector):
         """The families with one sample per known label value, from the latest snapshot."""
         snapshot = self.snapshot  # one read: a snapshot swapped mid-scrape is not mixed in
         families = self._families()
-        server_up, drift, wires, consumers, capacity = families
+        server_up, misidentified, drift, wires, consumers, capacity = families
         for server in _union(self.servers, snapshot.servers_up):
             server_up.add_metric([server], 1.0 if snapshot.servers_up.get(server) else 0.0)
+        for server in _union(self.servers, snapshot.servers_misidentified):
+            bad = snapshot.servers_misidentified.get(server)
+            misidentified.add_metric([server], 1.0 if bad else 0.0)
         for kind in _union(self.drift_kinds, snapshot.drift):
             drift.add_metric([kind], snapshot.drift.get(kind, 0))
         for state in _union(WIRE_STATES, snapshot.wires):
@@ -106,6 +121,12 @@ class _StateCollector(Collector):
             GaugeMetricFamily(
                 "wired_server_up",
                 "Whether the OPC UA server answers (1) or not (0).",
+                labels=["server"],
+            ),
+            GaugeMetricFamily(
+                "wired_server_identity_mismatch",
+                "Whether the server at the spec's endpoint says it is another server than the"
+                " applicationUri the spec pins (1): nothing of it is called.",
                 labels=["server"],
             ),
             GaugeMetricFamily(

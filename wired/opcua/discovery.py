@@ -17,6 +17,7 @@ from asyncua import ua
 
 from wired.model import Cell, ServerScan, analyse
 from wired.model.addressing import normalise_endpoint
+from wired.model.cell import IDENTITY_MISMATCH
 from wired.opcua.browser import LimitsCache, ServerBrowser
 from wired.opcua.errors import describe
 from wired.opcua.session import Session, open_session
@@ -117,9 +118,6 @@ async def discover(
     return await discoverer.discover(
         endpoints, sessions=sessions, compatible_types=compatible_types
     )
-
-
-IDENTITY_MISMATCH = "IdentityMismatch"
 
 
 def identity_mismatch(endpoint: str, stated: str | None, expected: str) -> str:

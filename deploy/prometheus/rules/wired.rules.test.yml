@@ -316,6 +316,32 @@ tests:
               description: "wired on edge1 (cell c1) cannot reach the OPC UA server gripper for 2 minutes. Its wires are neither checked nor repaired until it answers again."
               runbook_url: "file:///usr/share/doc/wired/operations.md#wiredserverdown"
 
+  # ------------------------------------------------------------ WiredServerIdentityMismatch
+  - name: a server that is another machine for a minute alerts; the right one does not
+    interval: 1m
+    input_series:
+      - series: 'wired_server_identity_mismatch{job="wired",instance="edge1",cell="c1",server="plotter1"}'
+        values: "0 0 1x10"
+      - series: 'wired_server_identity_mismatch{job="wired",instance="edge1",cell="c1",server="plotter3"}'
+        values: "0x12"
+    alert_rule_test:
+      - eval_time: 2m
+        alertname: WiredServerIdentityMismatch
+        exp_alerts: []
+      - eval_time: 4m
+        alertname: WiredServerIdentityMismatch
+        exp_alerts:
+          - exp_labels:
+              severity: critical
+              job: wired
+              instance: edge1
+              cell: c1
+              server: plotter1
+            exp_annotations:
+              summary: "the server at plotter1's endpoint is another machine"
+              description: "wired on edge1 (cell c1) finds a server at the endpoint of plotter1 that says it is another machine than the applicationUri the spec pins. Nothing of it is called or rewired until the endpoint or the pin is right."
+              runbook_url: "file:///usr/share/doc/wired/operations.md#wiredserveridentitymismatch"
+
   # ------------------------------------------------------------ WiredDriftPersists
   - name: drift that stays 10 minutes alerts; repaired, suspended, ungoverned and unreachable drift does not
     interval: 1m

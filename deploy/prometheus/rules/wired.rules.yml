@@ -131,6 +131,21 @@ groups:
             repaired until it answers again.
           runbook_url: "file:///usr/share/doc/wired/operations.md#wiredserverdown"
 
+      - alert: WiredServerIdentityMismatch
+        # The spec pins the server's applicationUri and another server answers there.
+        expr: wired_server_identity_mismatch == 1
+        for: 1m
+        labels:
+          severity: critical
+        annotations:
+          summary: "the server at {{ $labels.server }}'s endpoint is another machine"
+          description: >-
+            wired on {{ $labels.instance }} (cell {{ $labels.cell }}) finds a server at the
+            endpoint of {{ $labels.server }} that says it is another machine than the
+            applicationUri the spec pins. Nothing of it is called or rewired until the
+            endpoint or the pin is right.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wiredserveridentitymismatch"
+
       - alert: WiredDriftPersists
         # Repairable drift is gone within seconds; what stays needs people. Suspended wires
         # and wires the spec does not name (prune off) are left alone on purpose, and an
