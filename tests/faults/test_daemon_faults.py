@@ -96,13 +96,15 @@ async def _listing_becomes(cell: Cell, want: object, *, within: float) -> bool:
     return False
 
 
+OUTAGE = 6.0
+"""Seconds the six machines stay off."""
 OTHERS = ("input1", "output1", "plotter1", "plotter2", "plotter3", "plotter4")
 
 
 async def _outage(cell: Cell, daemon: Daemon) -> tuple[list[float], float]:
-    """Stop the six non-turntable machines at once until the daemon saw each down, start
-    them at once; return the times (seconds after the restart) of each one's server.up, and
-    the seconds to converge."""
+    """Stop the six non-turntable machines at once for ``OUTAGE`` seconds (and until the
+    daemon saw each down), start them at once; return the times (seconds after the restart)
+    of each one's server.up, and the seconds to converge."""
     assert await cell.wait_until(lambda: converged(cell), within=20)
     stopped = time.time()
     await asyncio.gather(*(cell.stop_machine(m) for m in OTHERS))
@@ -120,6 +122,9 @@ async def _outage(cell: Cell, daemon: Daemon) -> tuple[list[float], float]:
         what="all six down in the daemon's view",
         seen=down,
     )
+    # The outage's length is the fault under test, not a wait: over it the daemon's
+    # reconnect attempts back off, and how they spread when all come back depends on it.
+    await asyncio.sleep(max(0.0, OUTAGE - (time.time() - stopped)))
     restarted = time.time()
     await asyncio.gather(*(cell.start_machine(m) for m in OTHERS))
     began = time.monotonic()
