@@ -84,11 +84,13 @@ async def test_the_daemon_wires_nothing_to_a_machine_that_is_not_the_one_named(
         assert status["servers"]["plotter2"]["up"] is False
         ready = next(c for c in status["conditions"] if c["type"] == "Ready")
         assert (ready["status"], ready["reason"]) == ("False", "IdentityMismatch"), ready
-        assert "says it is urn:wired:plotter2; the spec expects urn:wired:plotter1" in (
-            ready["message"]
+        assert (
+            "says it is urn:wired:plotter2; the spec expects urn:wired:plotter1"
+            in (ready["message"])
         )
-        assert "says it is urn:wired:plotter1; the spec expects urn:wired:plotter2" in (
-            ready["message"]
+        assert (
+            "says it is urn:wired:plotter1; the spec expects urn:wired:plotter2"
+            in (ready["message"])
         )
         code, metrics = await daemon.get("/metrics")
         assert code == 200

@@ -130,7 +130,8 @@ async def test_lab_cell_wired_as_shipped_exports_to_a_spec_that_plans_no_changes
 async def test_exporting_with_the_spec_keeps_its_names_and_gives_back_its_wires(
     tmp_path: Path,
 ) -> None:
-    """With --spec the shipped names stay, the wires are the spec's own, and plan exits 0."""
+    """With --spec the shipped names stay, the wires are the spec's own, each server is
+    pinned to the ApplicationUri it states, and plan exits 0."""
     async with lab_cell(tmp_path) as cell:
         shipped = tmp_path / "shipped.yaml"
         exported = await export("--spec", str(shipped), "--name", "adopted")
@@ -139,7 +140,12 @@ async def test_exporting_with_the_spec_keeps_its_names_and_gives_back_its_wires(
         target.write_text(exported.text, encoding="utf-8")
         spec, original = load_spec(target).spec, load_spec(shipped).spec
         assert spec.metadata.name == "adopted"
-        assert spec.servers == original.servers
+        assert {
+            n: s.model_copy(update={"application_uri": None}) for n, s in spec.servers.items()
+        } == original.servers
+        assert {n: s.application_uri for n, s in spec.servers.items()} == {
+            n: f"urn:wired:{n}" for n in original.servers
+        }
         assert {(w.required, w.provided) for w in spec.wires} == {
             (w.required, w.provided) for w in original.wires
         }

@@ -237,3 +237,22 @@ def test_a_base_spec_gives_names_settings_and_compatibility() -> None:
     assert spec.compatibility == base.compatibility
     assert (spec.policy.prune, spec.policy.resync) == (False, "1m")
     assert [w.required for w in spec.wires] == ["tt/NORTH_CLIENT"]
+
+
+def test_each_server_is_pinned_to_the_uri_it_states_unless_another_states_it_too() -> None:
+    """A server stating its own ApplicationUri is exported with it (``applicationUri``); two
+    that state the same one (a stack's default URI) are not pinned, and the comment says so."""
+    t1, p1, p2 = lab().servers
+    found = cell(
+        t1.model_copy(update={"application_uri": "urn:line:turntable1"}),
+        p1.model_copy(update={"application_uri": "urn:stack:default"}),
+        p2.model_copy(update={"application_uri": "urn:stack:default"}),
+    )
+    text = render_spec_export(found, name="lab")
+    spec = loaded(text)
+    assert {n: s.application_uri for n, s in spec.servers.items()} == {
+        "turntable": "urn:line:turntable1",
+        "plotter": None,
+        "plotter-2": None,
+    }
+    assert text.count("not pinned: 2 servers state urn:stack:default") == 2

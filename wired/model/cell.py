@@ -105,6 +105,10 @@ class Server(_Model):
         default=(),
         description="The server's NamespaceArray: the URI of each ns=<index> (empty: unknown).",
     )
+    application_uri: str | None = Field(
+        default=None,
+        description="The ApplicationUri the server states (added within v1; None: unknown).",
+    )
 
     def all_actors(self) -> Iterator[Actor]:
         """Every actor of this server, roots first, depth first."""

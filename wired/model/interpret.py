@@ -346,6 +346,7 @@ def interpret(scan: ServerScan) -> Interpreted:
             "truncated": scan.truncated,
             "requests": scan.requests,
             "namespaces": scan.namespaces,
+            "application_uri": scan.application_uri,
         }
     )
     return result

@@ -92,3 +92,6 @@ class ServerScan:
     namespaces: tuple[str, ...] = ()
     """The server's NamespaceArray (i=2255): the URI behind each ``ns=<index>``; empty when
     it could not be read, and then NodeIds compare only as written."""
+    application_uri: str | None = None
+    """The ApplicationUri the server states (its ServerArray's first entry, i=2254); None
+    when it could not be read."""

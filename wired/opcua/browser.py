@@ -28,6 +28,7 @@ from wired.opcua.settings import DiscoveryOptions
 
 ROOT = ua.NodeId(ua.ObjectIds.RootFolder)
 _NAMESPACE_ARRAY = ua.NodeId(ua.ObjectIds.Server_NamespaceArray)
+_SERVER_ARRAY = ua.NodeId(ua.ObjectIds.Server_ServerArray)
 _HIERARCHICAL = ua.NodeId(ua.ObjectIds.HierarchicalReferences)
 _STRUCTURE = ua.NodeClass.Object | ua.NodeClass.Method
 _EVERYTHING = _STRUCTURE | ua.NodeClass.Variable
@@ -96,8 +97,9 @@ def _status_name(status: ua.StatusCode) -> str:
         return f"0x{int(status.value):08X}"
 
 
-def _namespaces(value: Value | None) -> tuple[str, ...]:
-    """The NamespaceArray as read; empty when unreadable or not an array of strings."""
+def _uris(value: Value | None) -> tuple[str, ...]:
+    """An array of URIs as read (the NamespaceArray, the ServerArray); empty when
+    unreadable or not an array of strings."""
     if value is None or not value.array or not isinstance(value.value, tuple):
         return ()
     if not all(isinstance(uri, str) for uri in value.value):
@@ -259,9 +261,12 @@ class ServerBrowser:
                     break
             frontier, frontier_ids = next_frontier, next_ids
         namespace_array = str(_NAMESPACE_ARRAY.to_string())
+        server_array = str(_SERVER_ARRAY.to_string())
         self._ids.setdefault(namespace_array, _NAMESPACE_ARRAY)  # Server is never browsed
-        values = await self.read([*variables_to_read(tree), namespace_array], limits)
-        namespaces = _namespaces(values.get(namespace_array))
+        self._ids.setdefault(server_array, _SERVER_ARRAY)
+        values = await self.read([*variables_to_read(tree), namespace_array, server_array], limits)
+        namespaces = _uris(values.get(namespace_array))
+        stated = _uris(values.get(server_array))  # index 0 is the server itself
         scan = assemble(
             endpoint,
             tree,
@@ -270,4 +275,4 @@ class ServerBrowser:
             max_nodes=self.options.max_nodes,
             requests=self.requests,
         )
-        return replace(scan, namespaces=namespaces)
+        return replace(scan, namespaces=namespaces, application_uri=stated[0] if stated else None)

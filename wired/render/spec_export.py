@@ -273,6 +273,10 @@ def _count(number: int, one: str, many: str = "") -> str:
 
 def _servers(cell: Cell, names: Mapping[str, str], base: WiringSpec | None) -> list[str]:
     entries = {normalise_endpoint(s.endpoint): s for s in base.servers.values()} if base else {}
+    stating: dict[str, int] = {}
+    for server in cell.servers:
+        if server.application_uri:
+            stating[server.application_uri] = stating.get(server.application_uri, 0) + 1
     rows: list[tuple[str, str, str]] = []
     for server in _in_order(cell.servers, base):
         key = normalise_endpoint(server.endpoint)
@@ -282,7 +286,15 @@ def _servers(cell: Cell, names: Mapping[str, str], base: WiringSpec | None) -> l
             if entry is not None
             else {"endpoint": server.endpoint}
         )
-        rows.append((_scalar(names[key]) + ":", _flow(fields), _about(server)))
+        about = _about(server)
+        uri = server.application_uri
+        if uri and "applicationUri" not in fields:
+            # Pinned from the first day: a server that later answers as another is refused.
+            if stating[uri] == 1:
+                fields = {"endpoint": fields.pop("endpoint"), "applicationUri": uri, **fields}
+            else:
+                about += f"; not pinned: {stating[uri]} servers state {uri}"
+        rows.append((_scalar(names[key]) + ":", _flow(fields), about))
     width = max(len(key) for key, _, _ in rows)
     lines = ["servers:"]
     lines += [f"  {key.ljust(width)} {value}  # {_comment(about)}" for key, value, about in rows]
