@@ -226,7 +226,7 @@ class Reconciler:
             self._last_seen = _memory(model, steps)
         if self.memory is not None:
             await self.memory.save(self._last_seen)
-        self._streaks = _streaks(self._streaks, steps)
+        self._streaks = streaks_after(self._streaks, steps)
         structlog.contextvars.unbind_contextvars("reconcile_id")
         return PassReport(
             reconcile_id=reconcile_id,
@@ -363,10 +363,11 @@ def _identity(action: Action) -> tuple[object, ...]:
     return (action.op, action.target, action.remote)
 
 
-def _streaks(
+def streaks_after(
     previous: dict[tuple[object, ...], int], steps: list[Step]
 ) -> dict[tuple[object, ...], int]:
-    """The streaks after a pass: +1 for a Good answer, kept while held, gone otherwise."""
+    """The streaks of ``steps``' actions after them: +1 for a Good answer, kept while held,
+    gone otherwise (a call answered Good and planned again is counted, see ``_no_effect``)."""
     streaks = {}
     for step in steps:
         key = _identity(step.action)

@@ -34,6 +34,7 @@ from wired.controller.reconciler import (
     _fingerprint,
     _identity,
     later_wait,
+    streaks_after,
     take_step,
 )
 from wired.controller.retries import Hold, RetryBook
@@ -371,12 +372,7 @@ def _streaks(
     streaks = {
         k: n for k, n in previous.items() if _target(k) not in component or pending(_target(k))
     }
-    for step in steps:
-        key = _identity(step.action)
-        if step.outcome is not None and step.outcome.ok:
-            streaks[key] = previous.get(key, 0) + 1
-        elif step.outcome is None and key in previous:
-            streaks[key] = previous[key]
+    streaks.update(streaks_after(previous, steps))
     return streaks
 
 
