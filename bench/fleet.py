@@ -224,7 +224,14 @@ async def until(check: Callable[[], Awaitable[bool]], *, within: float, poll: fl
 
 
 async def measure(
-    copies: int, *, repairs: int, processes: int, seed: int, sim_poll: float, workdir: Path
+    copies: int,
+    *,
+    repairs: int,
+    processes: int,
+    seed: int,
+    sim_poll: float,
+    workdir: Path,
+    sim_nice: int = 10,
 ) -> Result:
     rng = random.Random(seed)
     result = Result(copies)
@@ -235,7 +242,7 @@ async def measure(
     topologies = replicate(topology, copies)
     wires = wiring_of(topologies)
     turntables = sorted({w.turntable for t in topologies for w in correct_wiring(t)})
-    with Fleet(topology, copies=copies, processes=processes) as fleet:
+    with Fleet(topology, copies=copies, processes=processes, niceness=sim_nice) as fleet:
         report: FleetReport = fleet.start(within=900)
         endpoints = report.endpoints
         result.servers, result.wires = len(endpoints), len(wires)
@@ -472,6 +479,13 @@ async def main() -> int:
     parser.add_argument("--processes", type=int, default=4, help="sim worker processes")
     parser.add_argument("--seed", type=int, default=11)
     parser.add_argument(
+        "--sim-nice",
+        type=int,
+        default=10,
+        help="niceness added to the simulator's processes, so that the daemon's figures are"
+        " the daemon's where the fleet would take its cores (0: as the daemon)",
+    )
+    parser.add_argument(
         "--sim-poll",
         type=float,
         default=1.0,
@@ -496,6 +510,7 @@ async def main() -> int:
                 processes=args.processes,
                 seed=args.seed,
                 sim_poll=args.sim_poll,
+                sim_nice=args.sim_nice,
                 workdir=Path(folder),
             )
             results.append(measured)

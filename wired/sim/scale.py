@@ -109,13 +109,17 @@ class Fleet:
         ports: PortMode = "ephemeral",
         base_port: int | None = None,
         proxies: bool = False,
+        niceness: int = 0,
     ) -> None:
+        """``niceness``: added to the workers' scheduling niceness (``os.nice``), so that a
+        process measured beside the fleet (a daemon under benchmark) gets the cores first."""
         if processes < 1:
             raise ValueError("processes must be at least 1")
         self.cells = replicate(topology, copies, base_port=base_port)
         self.processes = min(processes, copies)
         self.ports: PortMode = "fixed" if base_port is not None else ports
         self.proxies = proxies
+        self.niceness = niceness
         self._workers: list[tuple[Any, Connection]] = []
 
     def start(self, *, within: float = 300.0) -> FleetReport:
@@ -126,7 +130,9 @@ class Fleet:
             share = [t.model_dump(mode="json") for t in self.cells[index :: self.processes]]
             parent, child = context.Pipe()
             process = context.Process(
-                target=_worker, args=(share, self.ports, self.proxies, child), daemon=True
+                target=_worker,
+                args=(share, self.ports, self.proxies, child, self.niceness),
+                daemon=True,
             )
             process.start()
             child.close()
@@ -162,10 +168,19 @@ class Fleet:
         self.stop()
 
 
-def _worker(share: list[dict[str, Any]], ports: PortMode, proxies: bool, pipe: Connection) -> None:
+def _worker(
+    share: list[dict[str, Any]],
+    ports: PortMode,
+    proxies: bool,
+    pipe: Connection,
+    niceness: int = 0,
+) -> None:
     """A worker process: start its cells, report, wait for "stop", stop them."""
     import logging
+    import os
 
+    if niceness:
+        os.nice(niceness)
     logging.getLogger("asyncua").setLevel(logging.CRITICAL)
     try:
         asyncio.run(_serve(share, ports, proxies, pipe))
