@@ -190,7 +190,34 @@ def measure(copies: int, keys: bool) -> dict[str, float]:
         row["incremental_component"] = best_ms(
             lambda: plan_component(desired, broken, refs, context=index.context)
         )
+        row["refresh_changed"], row["refresh_whole"] = refresh_after_one_scan(desired, cell)
     return row
+
+
+def refresh_after_one_scan(desired: Desired, cell: Cell) -> tuple[float, float]:
+    """The controller cache's refresh after one server's scan landed (ms): as it is made
+    (what changed: that server's share, the components it reaches), and derived whole
+    (``actual_from_cell`` and ``component_index``, which every refresh cost before)."""
+    from wired.controller.cache import CellCache
+    from wired.model.keys import component_index
+
+    cache = CellCache()
+    cache.set_desired(desired)
+    names = list(desired.endpoints)
+    for name, server in zip(names, cell.servers, strict=True):
+        cache.update(name, server)
+    cache.refresh()
+    scanned = names[len(names) // 2]
+    again = cell.servers[len(names) // 2]
+
+    def changed() -> None:
+        cache.update(scanned, again.model_copy())  # a new scan: another object, same content
+        cache.refresh()
+
+    def whole() -> None:
+        component_index(desired, actual_from_cell(cell, desired))
+
+    return best_ms(changed), best_ms(whole)
 
 
 def main() -> None:
@@ -207,7 +234,8 @@ def main() -> None:
     header = (
         "| servers | actual_from_cell ms | plan from zero ms (actions) | per-server ratio"
         " | judge ms | advise ms | plan converged ms | one wire removed: whole-cell plan ms"
-        " | component index ms | component plan ms (refs) |"
+        " | component index ms | component plan ms (refs)"
+        " | cache refresh after one scan ms (derived whole) |"
     )
     print(header)
     print("|" + "---|" * header.count(" | ") + "---|")
@@ -217,8 +245,9 @@ def main() -> None:
         component = (
             f"{row['component_index']:.1f} | {row['incremental_component']:.2f}"
             f" ({row['component_size']:.0f})"
+            f" | {row['refresh_changed']:.2f} ({row['refresh_whole']:.1f})"
             if keys
-            else "n/a | n/a"
+            else "n/a | n/a | n/a"
         )
         print(
             f"| {row['servers']:.0f} | {row['actual_from_cell']:.1f}"
