@@ -9,6 +9,12 @@ keys of work.
 A server is scanned again when it is dirty: it announced a model change (its event,
 through the pool), its session was (re)made, a call of ours was made on it, or the resync
 (``invalidate``) asks. A scan asked for while one runs is made once that one ends.
+
+The resync is the safety net for a change no event announced. A server that has shown it
+announces its wiring changes (a model-change event came within ``PROOF_WINDOW`` of a call
+of ours on it) is rescanned by it only every ``ANNOUNCER_RESYNC``-th time, when
+no other scan saw it meanwhile; every other server at each resync. At plant scale the
+resync is otherwise the daemon's whole idle cost: a thousand full browses every 30 s.
 Connecting is bounded (``connect_limit`` at once), so a cold start of a thousand servers
 makes steady progress instead of collapsing under its own handshakes.
 """
@@ -16,14 +22,14 @@ makes steady progress instead of collapsing under its own handshakes.
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Container, Iterable, Mapping
 
 from asyncua import Client
 
 from wired.model.cell import Server
 from wired.model.interpret import interpret
 from wired.model.plan import Action
-from wired.opcua.actuator import Actuator, Outcome
+from wired.opcua.actuator import Actuator, CallOutcome
 from wired.opcua.discovery import Discoverer
 from wired.opcua.pool import SessionPool
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
@@ -38,6 +44,12 @@ RESYNC_AT_ONCE = 4
 """Resync scans under way at once. The resync is the safety net, not a repair: it goes on
 beside the scans that events and calls ask for, which never wait behind it."""
 DEFAULT_TIMEOUT = 5.0
+ANNOUNCER_RESYNC = 20
+"""A server that announces its changes is rescanned by every this-many-th resync (10 min
+at the default ``policy.resync`` of 30 s), unless another scan saw it in between."""
+PROOF_WINDOW = 5.0
+"""Seconds after a call of ours within which its model-change event proves the server
+announces its changes."""
 
 
 class Informer:
@@ -63,7 +75,16 @@ class Informer:
             on_change=self.changed,
             subscribe=subscribe,
             client_name=client_name,
+            on_event=self.announced,
         )
+        self.announcers: set[str] = set()
+        """Servers that have shown they announce their wiring changes (see the module)."""
+        self._called: dict[str, float] = {}
+        """When a call of ours on each server last began (its event is awaited)."""
+        self._round = 0
+        """Resyncs asked for so far."""
+        self._seen_round: dict[str, int] = {}
+        """The resync round in which each server's last scan landed."""
         self.discoverer = Discoverer()
         self.actuator = actuator or Actuator()
         self._connect_bound = asyncio.Semaphore(max(1, connect_limit))
@@ -107,6 +128,7 @@ class Informer:
         self._identities = dict(identities or {})
         for name in changed & set(self._endpoints):
             self.pool.drop(name)
+        self.announcers -= changed  # another server, or the same one otherwise reached
         self._settings, self._timeouts = dict(settings), dict(timeouts)
         self._endpoints = dict(endpoints)
         self.pool.set_servers(self._endpoints)
@@ -126,10 +148,19 @@ class Informer:
             self._dirty.add(name)
             self._wake.set()
 
+    def announced(self, name: str) -> None:
+        """``name`` sent a model-change event: one that follows a call of ours proves it
+        announces its changes."""
+        called = self._called.pop(name, None)
+        if called is not None and self.pool.clock() - called <= PROOF_WINDOW:
+            self.announcers.add(name)
+
     def invalidate(self) -> None:
-        """Scan every server again (the periodic resync: the safety net), a few at a time
-        and after every scan an event or a call asks for."""
-        self._resync |= set(self._endpoints)
+        """The periodic resync (the safety net): scan the servers again, a few at a time
+        and after every scan an event or a call asks for; a server that announces its
+        changes only every ``ANNOUNCER_RESYNC``-th time unless another scan saw it."""
+        self._round += 1
+        self._resync |= resync_due(self._endpoints, self.announcers, self._seen_round, self._round)
         self._wake.set()
 
     def busy(self) -> int:
@@ -214,6 +245,8 @@ class Informer:
         server = interpret(scan).server
         if not server.reachable and self.pool.client(name) is client:
             self.pool.lost(name, server.error or "discovery failed")
+        if server.reachable:
+            self._seen_round[name] = self._round
         self.on_server(name, server, scan.requests)
 
     def _report_down(self, name: str) -> None:
@@ -223,15 +256,16 @@ class Informer:
 
     # ------------------------------------------------------------------ calls
 
-    async def execute(self, action: Action) -> Outcome:
+    async def execute(self, action: Action) -> CallOutcome:
         """Run ``action`` on its server's session; the server is scanned again afterwards."""
         name = action.target.server
         client = self.pool.client(name)
         method = self.actuator.method_name(action)
         if client is None:
             reason = self.pool.error(name) or "no session"
-            return Outcome(False, method, "ServerUnreachable", reason)
+            return CallOutcome(False, method, "ServerUnreachable", reason)
         self._calls[name] = self._calls.get(name, 0) + 1
+        self._called[name] = self.pool.clock()  # its event may come before its answer
         try:
             outcome = await self.actuator.execute(client, action)
         finally:
@@ -241,3 +275,17 @@ class Informer:
             self.actuator.forget(client)
             self.pool.lost(name, outcome.message)
         return outcome
+
+
+def resync_due(
+    names: Iterable[str], announcers: Container[str], seen: Mapping[str, int], round_: int
+) -> set[str]:
+    """The servers resync ``round_`` scans again: every one that has not shown it announces
+    its changes, and an announcer whose last scan landed ``ANNOUNCER_RESYNC`` or more rounds
+    ago (``seen``: the round of each server's last scan)."""
+    return {
+        name
+        for name in names
+        if name not in announcers
+        or round_ - seen.get(name, round_ - ANNOUNCER_RESYNC) >= ANNOUNCER_RESYNC
+    }

@@ -82,10 +82,13 @@ class SessionPool:
         subscribe: bool = True,
         client_name: str = "wired",
         keepalive: float = KEEPALIVE,
+        on_event: Callable[[str], None] | None = None,
     ) -> None:
         """``client_name``: the application and session name servers see (``wired box-a``);
-        ``keepalive``: seconds between the servers' keep-alives (``KEEPALIVE``)."""
+        ``keepalive``: seconds between the servers' keep-alives (``KEEPALIVE``);
+        ``on_event``: told of each model-change event (before ``on_change``)."""
         self.subscribe = subscribe
+        self.on_event = on_event
         self.keepalive = keepalive
         self.client_name = client_name
         self.settings = settings
@@ -212,6 +215,8 @@ class SessionPool:
 
         class Handler:
             def event_notification(self, event: Any) -> None:
+                if pool.on_event is not None:
+                    pool.on_event(name)
                 pool.on_change(name)
 
             def status_change_notification(self, status: Any) -> None:

@@ -1,0 +1,65 @@
+"""A server proves it announces its wiring changes by the model-change event that follows
+a call of ours; the resync then leaves it alone while it is seen otherwise."""
+
+from __future__ import annotations
+
+import asyncio
+
+from tests.integration.sdk_cell import gripper_server, robot_server
+from tests.waits import eventually
+from wired.model.actual import actual_from_cell
+from wired.model.addressing import normalise_endpoint
+from wired.model.cell import Server, scanned_cell
+from wired.model.desired import Desired, DesiredWire, Ref
+from wired.model.plan import plan
+from wired.opcua.informer import Informer
+from wired.opcua.settings import ConnectionSettings
+
+
+async def test_the_event_after_a_call_makes_its_server_an_announcer() -> None:
+    """Robot and gripper are scanned; neither has proven anything yet. Once the robot is
+    wired to the gripper by calls of ours, every server a call was made on announces the
+    change by a model-change event and counts as an announcer, and no other does."""
+    async with gripper_server() as gripper, robot_server() as robot:
+        endpoints = {"robot": robot.url, "gripper": gripper.url}
+        seen: dict[str, Server] = {}
+        both = asyncio.Event()
+
+        def on_server(name: str, server: Server, requests: int) -> None:
+            seen[name] = server
+            if len(seen) == 2 and all(s.reachable for s in seen.values()):
+                both.set()
+
+        informer = Informer(on_server=on_server)
+        informer.follow(
+            endpoints,
+            settings={n: ConnectionSettings() for n in endpoints},
+            timeouts={n: 2.0 for n in endpoints},
+        )
+        running = asyncio.create_task(informer.run())
+        try:
+            await asyncio.wait_for(both.wait(), 20)
+            assert informer.announcers == set()
+            desired = Desired(
+                endpoints={n: normalise_endpoint(u) for n, u in endpoints.items()},
+                wires=(DesiredWire(Ref("robot", "GripperClient"), Ref("gripper", "GripServer")),),
+            )
+            cell = scanned_cell(tuple(seen[n] for n in endpoints))
+            actions = plan(desired, actual_from_cell(cell, desired)).actions
+            assert actions
+            called = set()
+            for action in actions:
+                outcome = await informer.execute(action)
+                assert outcome.ok, outcome
+                called.add(action.target.server)
+            assert "robot" in called
+            await eventually(
+                lambda: called <= informer.announcers,
+                within=10,
+                what="the servers called announced their change",
+                seen=lambda: informer.announcers,
+            )
+            assert informer.announcers == called
+        finally:
+            informer.stop()
+            await asyncio.wait_for(running, 10)
