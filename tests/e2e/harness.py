@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from wired.sim.cell import Cell
+from wired.sim.cell import SimulatedCell
 
 WIRED = str(Path(sys.executable).parent / "wired")
 
@@ -36,7 +36,7 @@ def free_port() -> int:
 
 
 def wires_of(
-    cell: Cell, *, omit: Iterable[str] = (), swap: dict[str, str] | None = None
+    cell: SimulatedCell, *, omit: Iterable[str] = (), swap: dict[str, str] | None = None
 ) -> list[tuple[str, str]]:
     """The cell's correct wires as (required, provided) refs, minus ``omit`` (required refs)."""
     skipped = set(omit)
@@ -51,7 +51,7 @@ def wires_of(
 
 
 def spec_text(
-    cell: Cell, wires: list[tuple[str, str]], *, resync: str = "30s", prune: bool = True
+    cell: SimulatedCell, wires: list[tuple[str, str]], *, resync: str = "30s", prune: bool = True
 ) -> str:
     """A spec YAML for the running cell."""
     lines = [
@@ -125,6 +125,14 @@ class Daemon:
             r'^wired_discovery_scans_total\{server="([^"]+)"\} (\S+)$', metrics, re.M
         )
         return {server: float(value) for server, value in found}
+
+    async def resyncs(self) -> float:
+        """``wired_resyncs_total``, scraped now: how many periodic resyncs were made."""
+        code, metrics = await self.get("/metrics")
+        assert code == 200, metrics
+        found = re.findall(r"^wired_resyncs_total (\S+)$", metrics, re.M)
+        assert found, "wired_resyncs_total is not exported"
+        return float(found[0])
 
     def named(self, name: str) -> list[dict[str, Any]]:
         """The events called ``name`` so far."""

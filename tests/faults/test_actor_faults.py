@@ -34,7 +34,7 @@ from tests.faults.support import (
     wired_part,
 )
 from tests.waits import eventually
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 
 CONVERGE_WITHIN = 60.0
 """Seconds from the end of a fault to a converged cell: the pool's reconnect backoff (at most
@@ -42,7 +42,7 @@ CONVERGE_WITHIN = 60.0
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     async with start_cell() as running:
         yield running
 
@@ -67,7 +67,7 @@ def failed_calls(daemon: Daemon, ref: str) -> list[dict[str, object]]:
     ]
 
 
-async def settled(cell: Cell, daemon: Daemon, *, ended: float) -> float:
+async def settled(cell: SimulatedCell, daemon: Daemon, *, ended: float) -> float:
     """Wait for convergence after a fault ended at ``ended``; check it and return the seconds."""
     assert await cell.wait_until(lambda: converged(cell), within=CONVERGE_WITHIN), (
         f"not converged within {CONVERGE_WITHIN} s: {[e['event'] for e in daemon.events][-20:]}"
@@ -95,7 +95,7 @@ async def settled(cell: Cell, daemon: Daemon, *, ended: float) -> float:
 
 @pytest.mark.parametrize("forget", [False, True], ids=["persisted", "forgotten"])
 async def test_turntable_dying_while_the_daemon_applies_is_rewired(
-    cell: Cell, tmp_path: Path, forget: bool
+    cell: SimulatedCell, tmp_path: Path, forget: bool
 ) -> None:
     """A turntable stopped between two SetWiring calls of a pass, restarted with or without its
     stored wirings, ends correctly wired, never with two consumers on a plotter."""
@@ -124,7 +124,7 @@ async def test_turntable_dying_while_the_daemon_applies_is_rewired(
 
 
 async def test_plotter_stopped_during_the_turntables_check_is_wired_once_back(
-    cell: Cell, tmp_path: Path
+    cell: SimulatedCell, tmp_path: Path
 ) -> None:
     """A plotter that dies while the turntable checks it for SetWiring fails that call only;
     once it is back the side is wired to it, and nothing else was ever given to two sides."""
@@ -164,7 +164,7 @@ async def test_plotter_stopped_during_the_turntables_check_is_wired_once_back(
 
 
 async def test_server_slower_than_the_call_timeout_is_not_hammered(
-    cell: Cell, tmp_path: Path
+    cell: SimulatedCell, tmp_path: Path
 ) -> None:
     """A plotter answering 1.5 s late (timeout 1 s) costs its wire only: the rest of the cell is
     wired, the turntable gets no call for it while the plotter counts as down (over two
@@ -182,16 +182,16 @@ async def test_server_slower_than_the_call_timeout_is_not_hammered(
             within=20,
         )
         # plotter2 is down in the daemon's view (it answers later than the timeout): its
-        # wire is not called at all, over two resyncs that scan turntable1 again.
+        # wire is not called at all, over two resyncs that queue turntable1's keys again.
         await daemon.wait_for_event(
             "server.down", within=10, where=lambda e: e["server"] == "plotter2"
         )
-        began, before = time.time(), (await daemon.scans())["turntable1"]
+        began, before = time.time(), await daemon.resyncs()
 
         async def two_resyncs() -> bool:
-            return (await daemon.scans())["turntable1"] >= before + 2
+            return await daemon.resyncs() >= before + 2
 
-        await eventually(two_resyncs, within=30, interval=0.2, what="two scans of turntable1")
+        await eventually(two_resyncs, within=30, interval=0.2, what="two resyncs")
         assert [c for c in calls(daemon, since=began) if c["server"] == "turntable1"] == []
         assert [e for e in daemon.named("server.up") if e["server"] == "plotter2"] == []
         cell.set_latency("plotter2", 0)
@@ -201,7 +201,7 @@ async def test_server_slower_than_the_call_timeout_is_not_hammered(
 
 
 async def test_flapping_servers_for_30_seconds_do_not_make_the_daemon_thrash(
-    cell: Cell, tmp_path: Path
+    cell: SimulatedCell, tmp_path: Path
 ) -> None:
     """A plotter and a turntable going down and up every second for 30 s: the call bound holds,
     no plotter ever has two consumers, and the cell converges after the flapping stops."""

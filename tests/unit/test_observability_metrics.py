@@ -74,6 +74,7 @@ def test_every_known_series_is_zero_after_construction(
         "wired_discovery_duration_seconds_count",
         "wired_workqueue_depth",
         "wired_workqueue_retries_total",
+        "wired_resyncs_total",
         "wired_spec_generation",
         "wired_spec_rejections_total",
         "wired_spec_rejected",
@@ -84,6 +85,7 @@ def test_every_known_series_is_zero_after_construction(
         assert value(series, name) == 0, name
     assert value(series, "wired_build_info", version="1.2.3") == 1
     assert labelled(series, "wired_server_up", "server") == {"press": 0, "drill": 0}
+    assert labelled(series, "wired_server_identity_mismatch", "server") == {"press": 0, "drill": 0}
     assert labelled(series, "wired_drift", "kind") == {"missing": 0, "wrong": 0}
     assert labelled(series, "wired_wires", "state") == dict.fromkeys(WIRE_STATES, 0)
 

@@ -230,6 +230,7 @@ class Daemon:
             self._resync_now.clear()
             self.informer.invalidate()
             self.controller.resync()
+            self.reporter.resynced()
 
     async def _leadership(self) -> None:
         while not self.stopping:

@@ -324,6 +324,10 @@ class Reporter:
         """The spec's folder cannot be watched: changes are seen by polling only."""
         self.events.emit("spec.watch_unavailable", key="spec-watch", folder=folder, reason=reason)
 
+    def resynced(self) -> None:
+        """A periodic resync was made."""
+        self.metrics.resyncs.inc()
+
     def loop_lag(self, seconds: float) -> None:
         """The worst event-loop delay of the last window."""
         self.metrics.loop_lag.set(max(0.0, seconds))

@@ -262,6 +262,11 @@ class Metrics:
             "Keys put back on the work queue after a failure, to be retried after a backoff.",
             registry=registry,
         )
+        self.resyncs = Counter(
+            "wired_resyncs_total",
+            "Periodic resyncs (policy.resync): every key queued again, servers rescanned.",
+            registry=registry,
+        )
         self.spec_generation = Gauge(
             "wired_spec_generation", "Generation of the spec in force.", registry=registry
         )
