@@ -17,7 +17,8 @@ from wired.opcua.settings import ConnectionSettings
 
 
 async def test_the_event_after_a_call_makes_its_server_an_announcer() -> None:
-    """Robot and gripper are scanned; neither has proven anything yet. Once the robot is
+    """Robot and gripper are scanned; neither has proven anything yet, and the gripper (no
+    Wiring endpoint) counts as one wired cannot rewire. Once the robot is
     wired to the gripper by calls of ours, every server a call was made on announces the
     change by a model-change event and counts as an announcer, and no other does."""
     async with gripper_server() as gripper, robot_server() as robot:
@@ -40,6 +41,7 @@ async def test_the_event_after_a_call_makes_its_server_an_announcer() -> None:
         try:
             await asyncio.wait_for(both.wait(), 20)
             assert informer.announcers == set()
+            assert informer.fixed == {"gripper"}  # no Wiring endpoint: wired cannot rewire it
             desired = Desired(
                 endpoints={n: normalise_endpoint(u) for n, u in endpoints.items()},
                 wires=(DesiredWire(Ref("robot", "GripperClient"), Ref("gripper", "GripServer")),),

@@ -12,8 +12,10 @@ through the pool), its session was (re)made, a call of ours was made on it, or t
 
 The resync is the safety net for a change no event announced. A server that has shown it
 announces its wiring changes (a model-change event came within ``PROOF_WINDOW`` of a call
-of ours on it) is rescanned by it only every ``ANNOUNCER_RESYNC``-th time, when
-no other scan saw it meanwhile; every other server at each resync. At plant scale the
+of ours on it), and one that cannot be rewired at all (no actor of it has a Wiring
+endpoint: what wired reads of it is its capabilities, which change with its program, and
+a restart ends the session), is rescanned by it only every ``ANNOUNCER_RESYNC``-th time,
+when no other scan saw it meanwhile; every other server at each resync. At plant scale the
 resync is otherwise the daemon's whole idle cost: a thousand full browses every 30 s.
 Connecting is bounded (``connect_limit`` at once), so a cold start of a thousand servers
 makes steady progress instead of collapsing under its own handshakes.
@@ -79,6 +81,8 @@ class Informer:
         )
         self.announcers: set[str] = set()
         """Servers that have shown they announce their wiring changes (see the module)."""
+        self.fixed: set[str] = set()
+        """Servers that cannot be rewired (no Wiring endpoint), as last scanned."""
         self._called: dict[str, float] = {}
         """When a call of ours on each server last began (its event is awaited)."""
         self._round = 0
@@ -129,6 +133,7 @@ class Informer:
         for name in changed & set(self._endpoints):
             self.pool.drop(name)
         self.announcers -= changed  # another server, or the same one otherwise reached
+        self.fixed -= changed
         self._settings, self._timeouts = dict(settings), dict(timeouts)
         self._endpoints = dict(endpoints)
         self.pool.set_servers(self._endpoints)
@@ -160,7 +165,8 @@ class Informer:
         and after every scan an event or a call asks for; a server that announces its
         changes only every ``ANNOUNCER_RESYNC``-th time unless another scan saw it."""
         self._round += 1
-        self._resync |= resync_due(self._endpoints, self.announcers, self._seen_round, self._round)
+        relaxed = self.announcers | self.fixed
+        self._resync |= resync_due(self._endpoints, relaxed, self._seen_round, self._round)
         self._wake.set()
 
     def busy(self) -> int:
@@ -247,6 +253,10 @@ class Informer:
             self.pool.lost(name, server.error or "discovery failed")
         if server.reachable:
             self._seen_round[name] = self._round
+            if any(actor.wiring is not None for actor in server.all_actors()):
+                self.fixed.discard(name)
+            else:
+                self.fixed.add(name)
         self.on_server(name, server, scan.requests)
 
     def _report_down(self, name: str) -> None:
