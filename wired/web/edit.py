@@ -15,6 +15,11 @@ Rules it keeps:
 * **Atomic.** A temporary file in the same folder, fsync, the old file's mode, rename: a
   crash leaves the old spec or the new one, never half of one. A symlink (a ConfigMap's)
   is written through, at the file it points to.
+* **One undo.** Before each write the spec as it was is kept beside it, byte for byte, in
+  ``SPEC.previous`` (``previous_path``), durably, before the spec itself is replaced. Undo
+  is a change like a pick (``undo``: diff, digest check, validation) that restores it and
+  then removes ``SPEC.previous``: one level, the last write. A crash between the two leaves
+  a ``SPEC.previous`` equal to the spec, which is "nothing to undo".
 """
 
 from __future__ import annotations
@@ -50,6 +55,12 @@ class StaleSpec(EditRefused):
     status = 409
 
 
+class NothingToUndo(EditRefused):
+    """No write from the page to undo."""
+
+    status = 404
+
+
 @dataclass(frozen=True, slots=True)
 class Change:
     """A spec change: the new text, its digest, and the unified diff from the old."""
@@ -58,7 +69,11 @@ class Change:
     digest: str
     diff: str
     previous: str | None
-    """The provider the wire named before (None: a new wire)."""
+    """The provider the wire named before (None: a new wire, or an undo)."""
+    before: bytes = b""
+    """The spec's bytes the change applies to (kept as ``SPEC.previous`` by ``write``)."""
+    base: str = ""
+    """Their digest: the one the caller named."""
 
 
 def digest_of(raw: bytes) -> str:
@@ -144,8 +159,13 @@ def _round_trip(yaml: YAML, data: Any, *, required: str, provider: str) -> tuple
     return out.getvalue(), None if previous is None else str(previous)
 
 
-def change(path: Path, *, required: str, provider: str, digest: str) -> Change:
-    """The change to the spec at ``path``; StaleSpec or EditRefused when it cannot be made."""
+def previous_path(path: Path) -> Path:
+    """Where the spec as it was before the page's last write is kept: beside it."""
+    return path.with_name(path.name + ".previous")
+
+
+def _current(path: Path, digest: str) -> bytes:
+    """The spec's bytes, when they still hash to ``digest``; else StaleSpec."""
     raw = path.read_bytes()
     current = digest_of(raw)
     if digest != current:
@@ -153,27 +173,73 @@ def change(path: Path, *, required: str, provider: str, digest: str) -> Change:
             f"the spec changed since this page read it (it had digest {digest[:12]}, the file"
             f" now has {current[:12]}): reload the page and pick again"
         )
-    old = raw.decode("utf-8")
-    new, previous = rewired(old, required=required, provider=provider)
-    if new == old:
-        raise EditRefused(f"the spec already wires {required} to {provider}")
+    return raw
+
+
+def _checked(path: Path, raw: bytes, new: str, previous: str | None) -> Change:
+    """The change from ``raw`` to ``new``, when ``new`` is a valid spec; else EditRefused."""
     try:
         load_spec_bytes(new.encode(), source=str(path))
     except SpecRejected as rejection:
         raise EditRefused(f"the changed spec would not validate: {rejection}") from None
-    diff = "".join(
-        difflib.unified_diff(
-            old.splitlines(keepends=True),
-            new.splitlines(keepends=True),
-            fromfile=f"a/{path.name}",
-            tofile=f"b/{path.name}",
-        )
+    old = raw.decode("utf-8")
+    lines = difflib.unified_diff(
+        old.splitlines(keepends=True),
+        new.splitlines(keepends=True),
+        fromfile=f"a/{path.name}",
+        tofile=f"b/{path.name}",
     )
-    return Change(new, digest_of(new.encode()), diff, previous)
+    # A last line without its newline is marked as diff(1) does, not glued to the next.
+    diff = "".join(
+        line if line.endswith("\n") else line + "\n\\ No newline at end of file\n" for line in lines
+    )
+    return Change(new, digest_of(new.encode()), diff, previous, raw, digest_of(raw))
 
 
-def write_atomically(path: Path, text: str) -> None:
-    """Replace the file at ``path`` (through a symlink) with ``text``, all or nothing."""
+def change(path: Path, *, required: str, provider: str, digest: str) -> Change:
+    """The change to the spec at ``path``; StaleSpec or EditRefused when it cannot be made."""
+    raw = _current(path, digest)
+    old = raw.decode("utf-8")
+    new, previous = rewired(old, required=required, provider=provider)
+    if new == old:
+        raise EditRefused(f"the spec already wires {required} to {provider}")
+    return _checked(path, raw, new, previous)
+
+
+def undo(path: Path, *, digest: str) -> Change:
+    """The change restoring the spec kept before the page's last write; NothingToUndo,
+    StaleSpec or EditRefused when it cannot be made."""
+    kept = previous_path(path)
+    try:
+        before = kept.read_bytes()
+    except FileNotFoundError:
+        raise NothingToUndo(
+            f"nothing to undo: no spec from before an edit of the page is kept (there is no"
+            f" {kept.name} beside the spec)"
+        ) from None
+    raw = _current(path, digest)
+    if before == raw:
+        raise NothingToUndo(
+            f"nothing to undo: the spec is already as it was before the last edit ({kept.name})"
+        )
+    try:
+        text = before.decode("utf-8")
+    except UnicodeDecodeError:
+        raise EditRefused(f"{kept.name} is not UTF-8 text: restore it by hand") from None
+    return _checked(path, raw, text, None)
+
+
+def write(path: Path, edit: Change) -> None:
+    """Write a pick's change: the spec as it was kept as ``SPEC.previous``, then the new."""
     target = path.resolve()
     mode = target.stat().st_mode & 0o7777
-    write_durably(target, text.encode("utf-8"), mode=mode)
+    write_durably(previous_path(path), edit.before, mode=mode)
+    write_durably(target, edit.text.encode("utf-8"), mode=mode)
+
+
+def write_undo(path: Path, edit: Change) -> None:
+    """Write an undo: the spec restored, then ``SPEC.previous`` removed (one level of undo)."""
+    target = path.resolve()
+    mode = target.stat().st_mode & 0o7777
+    write_durably(target, edit.text.encode("utf-8"), mode=mode)
+    previous_path(path).unlink(missing_ok=True)

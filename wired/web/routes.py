@@ -1,9 +1,11 @@
 """The page's routes on the daemon's port: the page, its assets, its data, its stream, its edits.
 
 ``page_routes`` returns them for ``ControlServer(routes=...)``. Reads compute from what the
-daemon holds; the only write is ``POST /api/edit``, guarded by ``EditPolicy`` (see
-``wired.web.auth``) and made by ``wired.web.edit``. The live stream (``/api/stream``,
-Server-Sent Events) sends the cell document once, then a delta at each change (see
+daemon holds; the writes are ``POST /api/edit`` (a pick) and ``POST /api/undo`` (the last
+write undone), both guarded by ``EditPolicy`` (see ``wired.web.auth``) in ``_may_write``,
+both previewed first (``POST /api/preview``, ``POST /api/undo/preview``: the diff and the
+digest it applies to, nothing written), and made by ``wired.web.edit``. The live stream
+(``/api/stream``, Server-Sent Events) sends the cell document once, then a delta at each change (see
 ``wired.web.delta``), checked every ``STREAM_TICK`` seconds, one computation per tick however
 many pages are open; the browser's EventSource reconnects by itself after ``retry``
 milliseconds, naming the last number it got (``Last-Event-ID``): it gets the delta it missed
@@ -31,7 +33,8 @@ from wired.observability.http import STOPPING, Route, json_response, text
 from wired.web.auth import EditPolicy
 from wired.web.cell import CellSource, cell_document, short_type
 from wired.web.delta import Sequence, Step
-from wired.web.edit import EditRefused, change, write_atomically
+from wired.web.edit import Change, EditRefused, change, undo, write, write_undo
+from wired.web.ranking import ORDER, ranked
 
 STREAM_TICK = 0.2
 """Seconds between looks at the cell for a stream: changes reach the page within this."""
@@ -62,6 +65,23 @@ def _ref(value: object, field: str) -> Ref:
         raise web.HTTPBadRequest(text=f"{field} must be SERVER/CapabilityId\n")
     server, capability = value.split("/")
     return Ref(server, capability)
+
+
+async def _request(request: web.Request, what: str) -> tuple[dict[str, Any], str]:
+    """The JSON object of an editor's request (``what``: a pick, an undo) and the digest of
+    the spec it names; 415 or 400 saying what is wrong."""
+    if request.content_type != "application/json":
+        raise web.HTTPUnsupportedMediaType(text=f"send the {what} as application/json\n")
+    try:
+        body = await request.json()
+    except ValueError:
+        raise web.HTTPBadRequest(text="the body is not JSON\n") from None
+    if not isinstance(body, dict):
+        raise web.HTTPBadRequest(text="the body must be a JSON object\n")
+    digest = body.get("digest")
+    if not isinstance(digest, str):
+        raise web.HTTPBadRequest(text="digest: the spec digest the page saw is required\n")
+    return body, digest
 
 
 def _seq_of(header: str | None, *, epoch: str) -> int | None:
@@ -204,44 +224,30 @@ class Page:
         current = next(
             (w.provider for w in desired.wires_naming(consumer) if w.consumer == consumer), None
         )
-        found = candidates(desired, actual, consumer)
         return json_response(
             {
                 "required": str(consumer),
                 "type": facts.type,
                 "typeName": short_type(facts.type),
                 "desired": str(current) if current else None,
-                "candidates": [
-                    {
-                        "provider": str(c.provider),
-                        "type": c.type,
-                        "typeName": short_type(c.type),
-                        "free": c.free,
-                        "exact": c.exact,
-                    }
-                    for c in found
-                ],
+                "order": ORDER,
+                "candidates": ranked(desired, actual, consumer),
             }
         )
 
     async def _pick(self, request: web.Request) -> tuple[Ref, Ref, str, dict[str, Any]]:
         """The (required, provider, digest) of a JSON pick request, and its body."""
-        if request.content_type != "application/json":
-            raise web.HTTPUnsupportedMediaType(text="send the pick as application/json\n")
-        try:
-            body = await request.json()
-        except ValueError:
-            raise web.HTTPBadRequest(text="the body is not JSON\n") from None
-        if not isinstance(body, dict):
-            raise web.HTTPBadRequest(text="the body must be a JSON object\n")
+        body, digest = await _request(request, "pick")
         required = _ref(body.get("required"), "required")
         provider = _ref(body.get("provider"), "provider")
-        digest = body.get("digest")
-        if not isinstance(digest, str):
-            raise web.HTTPBadRequest(text="digest: the spec digest the page saw is required\n")
         desired, report = self.source.desired(), self.source.report()
         if desired is not None and report is not None:
             actual = report.after or report.actual
+            facts = actual.capabilities.get(required)
+            if facts is None or facts.provided:
+                raise web.HTTPUnprocessableEntity(
+                    text=f"{required} is not a required capability of the cell\n"
+                )
             offered = {c.provider for c in candidates(desired, actual, required)}
             if provider not in offered:
                 raise web.HTTPUnprocessableEntity(
@@ -263,13 +269,14 @@ class Page:
                 "diff": edit.diff,
                 "yaml": edit.text,
                 "digest": edit.digest,
+                "base": edit.base,
                 "previous": edit.previous,
                 "edit": self.policy.describe(),
             }
         )
 
-    async def edit(self, request: web.Request) -> web.Response:
-        """Write a pick into the spec file (``--allow-edit`` and the bearer token)."""
+    def _may_write(self, request: web.Request) -> web.Response | None:
+        """The refusal of a write (``--allow-edit`` off, no token or a wrong one), or None."""
         if not self.policy.allowed:
             return text(
                 403,
@@ -283,6 +290,12 @@ class Page:
                 " or open the link with the token that wired run printed at start",
                 headers={"WWW-Authenticate": 'Bearer realm="wired"'},
             )
+        return None
+
+    async def edit(self, request: web.Request) -> web.Response:
+        """Write a pick into the spec file (``--allow-edit`` and the bearer token)."""
+        if (refusal := self._may_write(request)) is not None:
+            return refusal
         required, provider, digest, body = await self._pick(request)
         by = str(body.get("by") or "anonymous")[:NAME_LIMIT]
         peer = request.remote or "unknown"
@@ -293,7 +306,7 @@ class Page:
                 )
             except EditRefused as refused:
                 return text(refused.status, str(refused))
-            await asyncio.to_thread(write_atomically, self.spec_path, edit.text)
+            await asyncio.to_thread(write, self.spec_path, edit)
         self.emit(
             "spec.edited",
             key=f"spec.edit:{required}",
@@ -306,7 +319,54 @@ class Page:
             digest=edit.digest,
             path=str(self.spec_path),
         )
-        return json_response({"digest": edit.digest, "diff": edit.diff, "previous": edit.previous})
+        return json_response(
+            {"digest": edit.digest, "base": edit.base, "diff": edit.diff, "previous": edit.previous}
+        )
+
+    def _undo(self, digest: str) -> Change | web.Response:
+        try:
+            return undo(self.spec_path, digest=digest)
+        except EditRefused as refused:
+            return text(refused.status, str(refused))
+
+    async def undo_preview(self, request: web.Request) -> web.Response:
+        """The undo of the page's last write, as a diff (nothing written)."""
+        _, digest = await _request(request, "undo")
+        edit = self._undo(digest)
+        if isinstance(edit, web.Response):
+            return edit
+        return json_response(
+            {
+                "diff": edit.diff,
+                "yaml": edit.text,
+                "digest": edit.digest,
+                "base": edit.base,
+                "edit": self.policy.describe(),
+            }
+        )
+
+    async def undo(self, request: web.Request) -> web.Response:
+        """Restore the spec as it was before the page's last write (as ``edit`` is guarded)."""
+        if (refusal := self._may_write(request)) is not None:
+            return refusal
+        body, digest = await _request(request, "undo")
+        by = str(body.get("by") or "anonymous")[:NAME_LIMIT]
+        async with self._lock:
+            edit = self._undo(digest)
+            if isinstance(edit, web.Response):
+                return edit
+            await asyncio.to_thread(write_undo, self.spec_path, edit)
+        self.emit(
+            "spec.undone",
+            key="spec.undo",
+            by=by,
+            peer=request.remote or "unknown",
+            authenticated="token",
+            digest=edit.digest,
+            replaced=edit.base,
+            path=str(self.spec_path),
+        )
+        return json_response({"digest": edit.digest, "base": edit.base, "diff": edit.diff})
 
 
 def page_routes(
@@ -343,5 +403,17 @@ def page_routes(
             "/api/edit",
             page.edit,
             "write a pick into the spec (--allow-edit; the bearer token)",
+        ),
+        Route(
+            "POST",
+            "/api/undo/preview",
+            page.undo_preview,
+            "the undo of the page's last write, as a diff",
+        ),
+        Route(
+            "POST",
+            "/api/undo",
+            page.undo,
+            "restore the spec kept before the page's last write (--allow-edit; the token)",
         ),
     ]

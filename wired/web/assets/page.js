@@ -275,7 +275,8 @@
         cg.setAttribute("tabindex", "0");
         cg.setAttribute("role", "button");
         cg.addEventListener("click", () => openPick(c.ref));
-        cg.addEventListener("keydown", (ev) => { if (ev.key === "Enter") openPick(c.ref); });
+        cg.setAttribute("aria-label", `wire ${c.ref}: pick a provider`);
+        cg.addEventListener("keydown", (ev) => { if (ev.key === "Enter" || ev.key === " ") { ev.preventDefault(); openPick(c.ref); } });
       }
       cg.appendChild(el("text", { class: "id", x: mx + 12, y: ry + 13 }, c.id));
       cg.appendChild(el("text", { class: "type", x: W - 8, y: ry + 13, "text-anchor": "end" }));
@@ -514,6 +515,7 @@
     const ready = cell.ready && cell.ready.status === "True" ? "Ready" : `not ready${cell.ready ? ": " + cell.ready.reason : ""}`;
     $("pass").textContent = cell.lastPass ? `last pass ${cell.lastPass.time} · ${ready}` : "no pass yet";
     drawLeadership(cell.leadership, cell.cellSpec);
+    $("undo").hidden = !(cell.edit && cell.edit.allowed);
     const drift = $("drift"); drift.textContent = "";
     $("drift-count").textContent = `(${cell.drift.length})`;
     cell.drift.slice(0, 200).forEach((d) => linked(drift, `${d.ref}: ${d.kind}: ${d.message}`, "", serverOf(d.ref)));
@@ -615,35 +617,76 @@
     connect();
   }
 
-  // ------------------------------------------------------------------ wiring by pick
+  // ------------------------------------------------------------------ the editor: pick, undo
+
+  // A pick and an undo go the same way: the server's diff of the spec file as it is and as it
+  // would be, shown to confirm; the write names the digest that diff applied to (`base`), so
+  // a file changed since the preview is refused (409) rather than written unseen.
+  // Keyboard: Enter on a required capability opens its providers with the first focused;
+  // the arrows move among them, Enter previews one and focuses Apply, Enter confirms;
+  // Escape cancels the preview (back to the providers), then closes (back to the drawing).
+  const candidateButtons = () => [...$("pick-list").querySelectorAll("button")];
+
+  function resetPick(title) {
+    preview = null;
+    $("pick").hidden = false; $("pick-ref").textContent = title;
+    $("pick-diff").hidden = true; $("pick-actions").hidden = true; $("pick-result").textContent = "";
+    $("pick-info").textContent = ""; $("pick-hint").hidden = true;
+    $("pick-list").textContent = "";
+  }
 
   async function openPick(ref) {
-    picked = ref; preview = null;
-    $("pick").hidden = false; $("pick-ref").textContent = ref;
-    $("pick-diff").hidden = true; $("pick-actions").hidden = true; $("pick-result").textContent = "";
-    const list = $("pick-list"); list.textContent = "";
+    picked = ref;
+    resetPick(ref);
+    const list = $("pick-list");
     updateStates();
     const reply = await fetch(`/api/candidates?required=${encodeURIComponent(ref)}`);
-    if (!reply.ok) { $("pick-info").textContent = await reply.text(); return; }
+    if (!reply.ok) { $("pick-info").textContent = await reply.text(); $("pick-close").focus(); return; }
     const found = await reply.json();
-    $("pick-info").textContent = `${found.typeName}; the spec says ${found.desired || "nothing"}. Compatible providers, best first:`;
+    $("pick-info").textContent = `${found.typeName}; the spec says ${found.desired || "nothing"}. Compatible providers, ${found.order}:`;
     if (!found.candidates.length) li(list, "none with room");
     found.candidates.forEach((c) => {
       const item = document.createElement("li");
       const button = document.createElement("button");
       button.dataset.provider = c.provider;
-      button.textContent = `${c.provider} · ${c.typeName}${c.exact ? "" : " (declared compatible)"} · ${c.free === null ? "unlimited" : c.free + " free"}`;
-      button.addEventListener("click", () => showPreview(ref, c.provider));
+      button.dataset.rank = String(c.rank);
+      const name = document.createElement("span");
+      name.className = "provider";
+      name.textContent = c.provider;
+      const why = document.createElement("span");
+      why.className = "why";
+      why.textContent = c.reasons.join(" · ");
+      button.append(name, why);
+      button.addEventListener("click", () => showPreview({ kind: "pick", ref, provider: c.provider }));
       item.appendChild(button); list.appendChild(item);
     });
+    const first = candidateButtons()[0];
+    (first || $("pick-close")).focus();
   }
 
-  async function showPreview(ref, provider) {
-    const reply = await fetch("/api/preview", { method: "POST", headers: { "Content-Type": "application/json" },
-      body: JSON.stringify({ required: ref, provider, digest: cell.spec.digest }) });
-    const diff = $("pick-diff"); diff.textContent = ""; diff.hidden = false;
-    if (!reply.ok) { diff.textContent = await reply.text(); return; }
-    preview = { ref, provider, ...(await reply.json()) };
+  async function openUndo() {
+    picked = null;
+    resetPick("undo the last edit");
+    if (cell) updateStates();
+    $("pick-info").textContent = "The spec as it was before the page's last write, restored:";
+    await showPreview({ kind: "undo" });
+  }
+
+  async function showPreview(what) {
+    const url = what.kind === "undo" ? "/api/undo/preview" : "/api/preview";
+    const payload = what.kind === "undo" ? { digest: cell.spec.digest } : { required: what.ref, provider: what.provider, digest: cell.spec.digest };
+    const reply = await fetch(url, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(payload) });
+    const diff = $("pick-diff"); diff.textContent = "";
+    if (!reply.ok) {
+      preview = null;
+      diff.hidden = true; $("pick-actions").hidden = true; $("pick-hint").hidden = true;
+      const message = await reply.text();
+      $("pick-result").textContent = reply.status === 404 && what.kind === "undo" ? message.replace(/^nothing/, "Nothing") : `Refused (${reply.status}): ${message}`;
+      $("pick-close").focus();
+      return;
+    }
+    preview = { ...what, ...(await reply.json()) };
+    diff.hidden = false;
     for (const line of preview.diff.split("\n")) {
       const span = document.createElement("span");
       span.className = line.startsWith("+") && !line.startsWith("+++") ? "add" : line.startsWith("-") && !line.startsWith("---") ? "del" : "";
@@ -651,28 +694,75 @@
     }
     $("pick-actions").hidden = false;
     $("apply").hidden = !preview.edit.allowed;
+    $("apply").textContent = what.kind === "undo" ? "Confirm undo" : "Apply";
     $("token-label").hidden = !preview.edit.tokenRequired || Boolean(sessionStorage.getItem(TOKEN_KEY));
     const blob = new Blob([preview.yaml], { type: "application/yaml" });
     $("download").href = URL.createObjectURL(blob);
+    $("pick-hint").hidden = !preview.edit.allowed;
     $("pick-result").textContent = preview.edit.allowed ? "" : "Editing is off (wired run without --allow-edit): copy or download the YAML.";
+    (preview.edit.allowed ? $("apply") : $("copy")).focus();
   }
 
   async function apply() {
     if (!preview) return;
+    const done = preview;
     const headers = { "Content-Type": "application/json" };
     const token = editToken();
     if (token) headers.Authorization = `Bearer ${token}`;
-    const reply = await fetch("/api/edit", { method: "POST", headers,
-      body: JSON.stringify({ required: preview.ref, provider: preview.provider, digest: cell.spec.digest, by: $("by").value }) });
+    const by = $("by").value;
+    const [url, payload] = done.kind === "undo"
+      ? ["/api/undo", { digest: done.base, by }]
+      : ["/api/edit", { required: done.ref, provider: done.provider, digest: done.base, by }];
+    const reply = await fetch(url, { method: "POST", headers, body: JSON.stringify(payload) });
     const body = await reply.text();
     if (reply.ok && token) sessionStorage.setItem(TOKEN_KEY, token);
-    if (reply.status === 401) { sessionStorage.removeItem(TOKEN_KEY); $("token-label").hidden = false; }
-    $("pick-result").textContent = reply.ok ? `Written (digest ${JSON.parse(body).digest.slice(0, 12)}): the daemon applies it now.` : `Refused (${reply.status}): ${body}`;
+    if (reply.status === 401) { sessionStorage.removeItem(TOKEN_KEY); $("token-label").hidden = false; $("token").focus(); }
+    if (!reply.ok) { $("pick-result").textContent = `Refused (${reply.status}): ${body}`; return; }
+    preview = null;  // written: a second Enter writes nothing
+    $("apply").hidden = true; $("pick-hint").hidden = true;
+    const digest = JSON.parse(body).digest.slice(0, 12);
+    $("pick-result").textContent = done.kind === "undo"
+      ? `Restored the spec as it was before the last edit (digest ${digest}): the daemon applies it now.`
+      : `Written (digest ${digest}): the daemon applies it now. Undo restores the spec as it was.`;
+    $("pick-close").focus();
   }
 
+  function closePick() {
+    const ref = picked;
+    $("pick").hidden = true; picked = null; preview = null;
+    if (cell) updateStates();
+    const cap = ref && document.querySelector(`g.cap[data-ref="${CSS.escape(ref)}"]`);
+    if (cap) cap.focus(); else $("undo").focus();
+  }
+  // Escape: a preview not yet confirmed goes back to the providers; else the panel closes.
+  function cancel() {
+    if (preview && candidateButtons().length) {
+      const chosen = preview.provider;
+      preview = null;
+      $("pick-diff").hidden = true; $("pick-actions").hidden = true; $("pick-result").textContent = "";
+      $("pick-hint").hidden = true;
+      const back = candidateButtons().find((b) => b.dataset.provider === chosen) || candidateButtons()[0];
+      back.focus();
+      return;
+    }
+    closePick();
+  }
+  $("pick").addEventListener("keydown", (ev) => {
+    if (ev.key === "Escape") { ev.preventDefault(); cancel(); return; }
+    const buttons = candidateButtons();
+    const at = buttons.indexOf(document.activeElement);
+    if (at < 0) return;
+    const to = { ArrowDown: at + 1, ArrowUp: at - 1, Home: 0, End: buttons.length - 1 }[ev.key];
+    if (to === undefined) return;
+    ev.preventDefault();
+    buttons[Math.max(0, Math.min(buttons.length - 1, to))].focus();
+  });
+
   $("apply").addEventListener("click", apply);
+  $("cancel").addEventListener("click", cancel);
+  $("undo").addEventListener("click", openUndo);
   $("copy").addEventListener("click", () => { if (preview) navigator.clipboard.writeText(preview.yaml).catch(() => {}); });
-  $("pick-close").addEventListener("click", () => { $("pick").hidden = true; picked = null; if (cell) updateStates(); });
+  $("pick-close").addEventListener("click", closePick);
   $("search").addEventListener("input", (e) => { query = e.target.value.trim().toLowerCase(); if (drawing) highlight(true); });
   $("search").addEventListener("keydown", (e) => { if (e.key === "Enter" && drawing) highlight(true); });
   $("fit").addEventListener("click", fit);
