@@ -2,9 +2,10 @@
 
 ``page_routes`` gives ``ControlServer`` the page (``/``), its assets (shipped in the wheel:
 no CDN, plant networks are offline), its data (``/api/cell``), its live stream
-(``/api/stream``, Server-Sent Events) and wiring by pick (``/api/candidates``,
-``/api/preview``, ``/api/edit``). It sits above the controller and below ``wired.commands.run``,
-which lends it the daemon's state as callables (``CellSource``).
+(``/api/stream``, Server-Sent Events) and the editor: wiring by pick (``/api/candidates``,
+ranked with reasons; ``/api/preview``, ``/api/edit``) and the undo of its last write
+(``/api/undo/preview``, ``/api/undo``). It sits above the controller and below
+``wired.commands.run``, which lends it the daemon's state as callables (``CellSource``).
 """
 
 from wired.web.auth import EditPolicy, EditSetupError, edit_policy, page_link
