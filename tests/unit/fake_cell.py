@@ -14,7 +14,7 @@ from wired.contract import Dialect
 from wired.model.cell import Actor, Capability, Cell, ListedWire, Server, Summary, WiringEndpoint
 from wired.model.desired import Desired, DesiredWire, Ref
 from wired.model.plan import Action, Op
-from wired.opcua.actuator import Outcome
+from wired.opcua.actuator import CallOutcome
 
 if TYPE_CHECKING:
     from wired.controller.workers import Controller
@@ -122,15 +122,15 @@ class FakeWorld:
 
     # ----------------------------------------------------------------- Effector
 
-    async def execute(self, action: Action) -> Outcome:
+    async def execute(self, action: Action) -> CallOutcome:
         self.calls.append(action)
         method = str(action.op)
         status = self.fail.get(str(action.target))
         if status is not None:
-            return Outcome(False, method, status, "told to fail")
+            return CallOutcome(False, method, status, "told to fail")
         server = self.servers[action.target.server]
         if not server.up:
-            return Outcome(False, method, "ServerUnreachable", "down")
+            return CallOutcome(False, method, "ServerUnreachable", "down")
         capability = server.capabilities[action.target.capability]
         remote = action.remote
         if action.op is Op.SET and remote is not None:
@@ -145,7 +145,7 @@ class FakeWorld:
             capability.wires = [
                 w for w in capability.wires if w[1:] != (remote.endpoint, remote.node_id)
             ]
-        return Outcome(True, method, "Good")
+        return CallOutcome(True, method, "Good")
 
     # ----------------------------------------------------------------- helpers
 
@@ -238,14 +238,14 @@ class FakeInformer:
             if not names or name in names:
                 self.controller.server_changed(name, server)
 
-    async def execute(self, action: Action) -> Outcome:
+    async def execute(self, action: Action) -> CallOutcome:
         outcome = await self.world.execute(action)
         assert self.controller is not None
         assert self.controller.cache.desired is not None
         await self.report(self.controller.cache.desired, action.target.server)
         return outcome
 
-    def invalidate(self) -> None:
+    def invalidate(self, *, every: bool = False) -> None:
         self._wake.set()
 
     async def run(self) -> None:

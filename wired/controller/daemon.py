@@ -31,12 +31,17 @@ from wired.model.desired import Desired
 from wired.spec import LoadedSpec, SpecRejected, load_spec, parse_duration
 from wired.spec.desired import desired_from_loaded
 
+KEYS_RESYNC = 20
+"""The periodic resync queues every key only every this-many-th time (10 min at the
+default 30 s): the keys of servers it rescans are queued by their scans, and a key held
+back puts itself back when its hold ends; queueing every key is the net under that."""
+
 
 class Informer(Protocol):
     """What the daemon needs of the network side: scans kept fresh, run until stopped."""
 
-    def invalidate(self) -> None:
-        """Scan every server again (the resync)."""
+    def invalidate(self, *, every: bool = False) -> None:
+        """Scan the servers again (the resync); ``every``: all of them, trusted or not."""
         ...
 
     async def run(self) -> None:
@@ -215,21 +220,30 @@ class Daemon:
             self.reporter.stopping()
 
     async def _resync_loop(self) -> None:
-        """Every ``policy.resync`` (jittered): rescan every server and queue every key."""
+        """Every ``policy.resync`` (jittered): rescan the servers the informer does not
+        trust to announce their changes, and the others now and then; every
+        ``KEYS_RESYNC``-th time, queue every key too (a scan queues its server's keys, so
+        the keys of servers that changed are queued in any case). A resync asked for
+        (``resync``) rescans every server and queues every key at once."""
+        rounds = 0
         while not self.stopping:
             interval = self._resync_interval() * (
                 1 + self.settings.resync_jitter * (2 * self.rng.random() - 1)
             )
+            asked = False
             try:
                 async with asyncio.timeout(interval):
                     await self._resync_now.wait()
+                asked = True
             except TimeoutError:
                 pass
             if self._stop.is_set():
                 return
             self._resync_now.clear()
-            self.informer.invalidate()
-            self.controller.resync()
+            rounds += 1
+            self.informer.invalidate(every=asked)
+            if asked or rounds % KEYS_RESYNC == 1 or KEYS_RESYNC == 1:
+                self.controller.resync()
             self.reporter.resynced()
 
     async def _leadership(self) -> None:

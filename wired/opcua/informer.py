@@ -160,12 +160,13 @@ class Informer:
         if called is not None and self.pool.clock() - called <= PROOF_WINDOW:
             self.announcers.add(name)
 
-    def invalidate(self) -> None:
+    def invalidate(self, *, every: bool = False) -> None:
         """The periodic resync (the safety net): scan the servers again, a few at a time
         and after every scan an event or a call asks for; a server that announces its
-        changes only every ``ANNOUNCER_RESYNC``-th time unless another scan saw it."""
+        changes (or cannot be rewired) only every ``ANNOUNCER_RESYNC``-th time unless
+        another scan saw it. ``every``: all of them (a resync asked for by people)."""
         self._round += 1
-        relaxed = self.announcers | self.fixed
+        relaxed = set() if every else self.announcers | self.fixed
         self._resync |= resync_due(self._endpoints, relaxed, self._seen_round, self._round)
         self._wake.set()
 
