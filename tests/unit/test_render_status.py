@@ -111,3 +111,26 @@ def test_an_active_standby_member_says_who_leads(leadership: dict[str, object], 
     document = {"metadata": {"name": "lab"}, "observedGeneration": 1, "conditions": []}
     assert "Members:" not in status_text(document)
     assert line in status_text({**document, "leadership": leadership}).splitlines()
+
+
+async def test_a_wire_taken_out_of_the_spec_is_listed_until_it_is_pruned() -> None:
+    """With prune on, a wire taken out of the spec is listed as NotInSpec while it is still
+    in place, and no longer listed once the daemon has cleared it."""
+    world = lab()
+    r = Reconciler(
+        observer=world, effector=world, queue=RetryBook(clock=lambda: 0.0, rng=random.Random(1))
+    )
+    both = desired_of(
+        world, ("t1/NORTH_CLIENT", "p1/SyncServer"), ("t1/SOUTH_CLIENT", "p2/SyncServer")
+    )
+    book = StatusBook(name="lab")
+    await r.reconcile(both)
+    book.record(await r.reconcile(both), both, now=1.0)
+    one = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"), prune=True)
+    dry = await r.reconcile(one, dry_run=True)
+    book.record(dry, one, now=2.0)
+    [south] = [w for w in book.document()["wires"] if w["required"] == "t1/SOUTH_CLIENT"]
+    assert south["conditions"][0]["reason"] == "NotInSpec"
+    await r.reconcile(one)
+    book.record(await r.reconcile(one), one, now=3.0)
+    assert [w["required"] for w in book.document()["wires"]] == ["t1/NORTH_CLIENT"]

@@ -121,8 +121,7 @@ async def test_undo_restores_the_previous_file_byte_for_byte_and_the_daemon_rewi
         assert await cell.wait_until(
             lambda: wired_to(cell, "turntable1", "SOUTH") is None, within=20
         )
-        # The page draws no wire from the side any more. (Its row may still say notinspec:
-        # the status keeps the pruned wire's NotInSpec condition after the wire is gone.)
+        # The page draws no wire from the side any more.
         await browser.until(
             f"return !document.querySelector(`path.wire[data-required='{SOUTH}']`)",
             within=20,

@@ -123,17 +123,15 @@ class StatusBook:
                 "actual": _uses(actual, wire.consumer),
             }
         for gone in set(self.wires) - present:
-            # Taken out of the spec: shown as it is now while its capability exists.
-            if gone not in report.actual.capabilities:
+            # Taken out of the spec: shown while it is still wired (its capability exists
+            # and uses a provider), gone once unwired: nothing of it is left to say.
+            uses = _uses(actual, gone) if gone in report.actual.capabilities else []
+            if not uses:
                 del self.wires[gone]
                 self.providers.pop(gone, None)
                 continue
-            uses = _uses(actual, gone)
-            message = (
-                f"not in the spec; still wired to {', '.join(uses)}"
-                + ("" if desired.prune else " (prune is off: left alone)")
-                if uses
-                else "not in the spec; unwired"
+            message = f"not in the spec; still wired to {', '.join(uses)}" + (
+                "" if desired.prune else " (prune is off: left alone)"
             )
             self.set(self.wires[gone], "Wired", "False", "NotInSpec", message, now)
             self.providers[gone] = {"desired": None, "actual": uses}
