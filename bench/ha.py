@@ -25,7 +25,7 @@ from pathlib import Path
 from tests.e2e.harness import Daemon, running_daemon, spec_text, wires_of
 from tests.ha.etcd_process import running_cluster
 from tests.ha.test_failover import leader_of, leadership, missing
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 
 
 def ms(samples: list[float]) -> str:
@@ -36,7 +36,7 @@ def ms(samples: list[float]) -> str:
     )
 
 
-async def repairs(cell: Cell, count: int) -> list[float]:
+async def repairs(cell: SimulatedCell, count: int) -> list[float]:
     """``count`` removals of turntable1's NORTH wire; seconds until each is back."""
     samples = []
     for _ in range(count):

@@ -44,7 +44,7 @@ from pathlib import Path
 
 from tests.e2e.harness import Daemon, running_daemon, spec_text, wires_of
 from wired.sim.blackhole import BlackHole, black_hole
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 
 VICTIM = ("turntable2", "NORTH")
 NEIGHBOUR = ("turntable1", "NORTH")
@@ -81,11 +81,11 @@ def percentile(samples: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
 
 
-def wired(cell: Cell, where: tuple[str, str]) -> bool:
+def wired(cell: SimulatedCell, where: tuple[str, str]) -> bool:
     return cell.side(*where).wire is not None
 
 
-def with_timeout(text: str, cell: Cell, machine: str, timeout: str) -> str:
+def with_timeout(text: str, cell: SimulatedCell, machine: str, timeout: str) -> str:
     """The spec with ``machine``'s server given its own call and connect timeout."""
     old = f'  {machine}: {{endpoint: "{cell.endpoint(machine)}"}}'
     assert old in text, text
@@ -106,7 +106,7 @@ async def until(check: Callable[[], bool], *, within: float, poll: float = 0.001
     return True
 
 
-async def keep_clearing(cell: Cell) -> None:
+async def keep_clearing(cell: SimulatedCell) -> None:
     """Clear turntable1's NORTH wire whenever the daemon has made it: its call never rests."""
     while True:
         await until(lambda: wired(cell, NEIGHBOUR), within=3600, poll=0.01)
@@ -114,7 +114,7 @@ async def keep_clearing(cell: Cell) -> None:
 
 
 @asynccontextmanager
-async def churning(cell: Cell) -> AsyncIterator[None]:
+async def churning(cell: SimulatedCell) -> AsyncIterator[None]:
     task = asyncio.create_task(keep_clearing(cell))
     try:
         yield
@@ -128,12 +128,12 @@ def failures(daemon: Daemon) -> list[dict[str, object]]:
     return [e for e in daemon.named("wire.failed") if e.get("server") == NEIGHBOUR[0]]
 
 
-def neighbour_calls(cell: Cell) -> int:
+def neighbour_calls(cell: SimulatedCell) -> int:
     return sum(1 for machine, _ in cell.calls() if machine == NEIGHBOUR[0])
 
 
 async def repairs(
-    cell: Cell,
+    cell: SimulatedCell,
     result: Condition,
     count: int,
     rng: random.Random,
@@ -166,7 +166,7 @@ async def repairs(
     result.load = load_average()
 
 
-async def commissioned(cell: Cell, *, within: float) -> None:
+async def commissioned(cell: SimulatedCell, *, within: float) -> None:
     """Every turntable side the cell's plan wires holds a wire."""
     sides = [(p.turntable, p.local_capability_id.removesuffix("_CLIENT")) for p in cell.plan()]
     if not await until(lambda: all(wired(cell, s) for s in sides), within=within, poll=0.05):
@@ -174,7 +174,7 @@ async def commissioned(cell: Cell, *, within: float) -> None:
 
 
 async def run_condition(
-    name: str, cell: Cell, workdir: Path, count: int, rng: random.Random, within: float
+    name: str, cell: SimulatedCell, workdir: Path, count: int, rng: random.Random, within: float
 ) -> Condition:
     result = Condition(name)
     path = workdir / f"{name.replace(' ', '-')}.yaml"

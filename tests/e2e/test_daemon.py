@@ -14,18 +14,18 @@ import pytest
 from tests.e2e.harness import WIRED, Daemon, running_daemon, spec_text, wires_of
 from tests.faults.support import when
 from tests.waits import eventually
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 from wired.sim.right_wiring import PlannedWire
 from wired.sim.topology import Kind
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     async with start_cell() as running:
         yield running
 
 
-def wired_to(cell: Cell, turntable: str, side: str) -> str | None:
+def wired_to(cell: SimulatedCell, turntable: str, side: str) -> str | None:
     """The machine a turntable side is wired to, as the turntable itself knows it."""
     active = cell.side(turntable, side).wire
     if active is None:
@@ -34,7 +34,7 @@ def wired_to(cell: Cell, turntable: str, side: str) -> str | None:
     return next(m for m in cell.machines if cell.endpoint(m).rstrip("/") == endpoint)
 
 
-async def produced(cell: Cell, more_than: int, *, within: float) -> bool:
+async def produced(cell: SimulatedCell, more_than: int, *, within: float) -> bool:
     return await cell.wait_until(lambda: cell.counters().finished > more_than, within=within)
 
 
@@ -48,7 +48,7 @@ async def ready(daemon: Daemon, *, within: float) -> None:
     await eventually(is_ready, within=within, interval=0.1, what="the daemon Ready")
 
 
-def calls_on(cell: Cell, machine: str) -> set[tuple[str, str]]:
+def calls_on(cell: SimulatedCell, machine: str) -> set[tuple[str, str]]:
     """The (server, capability) of every call that wiring ``machine`` from nothing makes:
     its required capabilities' wires, and its providers' listings of a turntable consumer."""
     made = {(machine, p.local_capability_id) for p in cell.plan() if p.turntable == machine}
@@ -60,7 +60,9 @@ def calls_on(cell: Cell, machine: str) -> set[tuple[str, str]]:
     return made
 
 
-async def test_commissioning_from_zero_wires_to_production(cell: Cell, tmp_path: Path) -> None:
+async def test_commissioning_from_zero_wires_to_production(
+    cell: SimulatedCell, tmp_path: Path
+) -> None:
     """An unwired cell produces nothing; the daemon wires it from the spec and pallets flow."""
     assert not await produced(cell, 0, within=1.5)
     spec = tmp_path / "spec.yaml"
@@ -78,7 +80,9 @@ async def test_commissioning_from_zero_wires_to_production(cell: Cell, tmp_path:
     assert cell.conflicts == 0
 
 
-async def test_wire_removed_behind_the_back_is_restored(cell: Cell, tmp_path: Path) -> None:
+async def test_wire_removed_behind_the_back_is_restored(
+    cell: SimulatedCell, tmp_path: Path
+) -> None:
     """A wire cleared in the turntable by someone else is set again by the daemon."""
     spec = tmp_path / "spec.yaml"
     spec.write_text(spec_text(cell, wires_of(cell)))
@@ -93,7 +97,7 @@ async def test_wire_removed_behind_the_back_is_restored(cell: Cell, tmp_path: Pa
         )
 
 
-async def test_wrong_wire_is_replaced(cell: Cell, tmp_path: Path) -> None:
+async def test_wrong_wire_is_replaced(cell: SimulatedCell, tmp_path: Path) -> None:
     """A side wired to the wrong plotter is rewired to the one the spec names."""
     spec = tmp_path / "spec.yaml"
     spec.write_text(spec_text(cell, wires_of(cell)))
@@ -108,7 +112,9 @@ async def test_wrong_wire_is_replaced(cell: Cell, tmp_path: Path) -> None:
         )
 
 
-async def test_spec_edit_rewires_live_while_other_paths_produce(cell: Cell, tmp_path: Path) -> None:
+async def test_spec_edit_rewires_live_while_other_paths_produce(
+    cell: SimulatedCell, tmp_path: Path
+) -> None:
     """Adding a wire to the spec file wires it without stopping the paths already producing."""
     spec = tmp_path / "spec.yaml"
     spec.write_text(spec_text(cell, wires_of(cell, omit=["turntable2/SOUTH_CLIENT"])))
@@ -127,7 +133,9 @@ async def test_spec_edit_rewires_live_while_other_paths_produce(cell: Cell, tmp_
         )
 
 
-async def test_restarted_actor_that_forgot_its_wires_is_rewired(cell: Cell, tmp_path: Path) -> None:
+async def test_restarted_actor_that_forgot_its_wires_is_rewired(
+    cell: SimulatedCell, tmp_path: Path
+) -> None:
     """A turntable replaced by a blank one (no stored wires) is rewired by the daemon."""
     spec = tmp_path / "spec.yaml"
     spec.write_text(spec_text(cell, wires_of(cell)))
@@ -160,7 +168,7 @@ async def test_restarted_actor_that_forgot_its_wires_is_rewired(cell: Cell, tmp_
 
 
 async def test_broken_spec_edit_keeps_the_wiring_and_is_applied_once_fixed(
-    cell: Cell, tmp_path: Path
+    cell: SimulatedCell, tmp_path: Path
 ) -> None:
     """An invalid edit is rejected with the old wiring kept; the fixed file is applied."""
     spec = tmp_path / "spec.yaml"
@@ -192,7 +200,7 @@ async def test_broken_spec_edit_keeps_the_wiring_and_is_applied_once_fixed(
         assert (await daemon.status())["observedGeneration"] == 2
 
 
-async def test_plan_and_apply_exit_codes(cell: Cell, tmp_path: Path) -> None:
+async def test_plan_and_apply_exit_codes(cell: SimulatedCell, tmp_path: Path) -> None:
     """`wired plan --detailed-exitcode`: 2 with changes, 0 once `wired apply` converged the
     cell, 1 for a bad spec; `apply --dry-run` calls nothing."""
     spec = tmp_path / "spec.yaml"
@@ -232,7 +240,7 @@ async def test_plan_and_apply_exit_codes(cell: Cell, tmp_path: Path) -> None:
     assert "bad.yaml:1:13" in out
 
 
-async def test_control_endpoints(cell: Cell, tmp_path: Path) -> None:
+async def test_control_endpoints(cell: SimulatedCell, tmp_path: Path) -> None:
     """/healthz, /readyz, /status and /metrics answer, and SIGTERM stops the daemon in time."""
     spec = tmp_path / "spec.yaml"
     spec.write_text(spec_text(cell, wires_of(cell)))

@@ -9,18 +9,18 @@ from pathlib import Path
 import pytest
 
 from tests.e2e.harness import WIRED, running_daemon, spec_text, wires_of
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 
 pytestmark = pytest.mark.timeout(120)
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     async with start_cell() as running:
         yield running
 
 
-def pinned_and_swapped(cell: Cell) -> str:
+def pinned_and_swapped(cell: SimulatedCell) -> str:
     """The lab cell's spec, every server pinned to its ApplicationUri, and the endpoints of
     plotter1 and plotter2 swapped (a copy-paste slip, or two machines that traded IPs)."""
     text = spec_text(cell, wires_of(cell))
@@ -34,7 +34,7 @@ def pinned_and_swapped(cell: Cell) -> str:
     return text
 
 
-async def test_swapped_endpoints_are_refused_by_plan(cell: Cell, tmp_path: Path) -> None:
+async def test_swapped_endpoints_are_refused_by_plan(cell: SimulatedCell, tmp_path: Path) -> None:
     """``wired plan`` on the swapped spec exits 1 and names the mismatch of both plotters."""
     spec = tmp_path / "spec.yaml"
     spec.write_text(pinned_and_swapped(cell))
@@ -49,7 +49,7 @@ async def test_swapped_endpoints_are_refused_by_plan(cell: Cell, tmp_path: Path)
 
 
 async def test_the_daemon_wires_nothing_to_a_machine_that_is_not_the_one_named(
-    cell: Cell, tmp_path: Path
+    cell: SimulatedCell, tmp_path: Path
 ) -> None:
     """With plotter1's and plotter2's endpoints swapped, the daemon reports both down with
     IdentityMismatch and wires nothing to them (turntable1's NORTH and SOUTH stay unwired),

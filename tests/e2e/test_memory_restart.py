@@ -35,7 +35,7 @@ from asyncua import Client
 
 from tests.e2e.harness import running_daemon, spec_text, wires_of
 from tests.faults.support import converged, machine_at, sdk_listing, watching
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(180)]
 
@@ -46,7 +46,7 @@ SWAP = {"plotter1": "plotter3", "plotter3": "plotter1"}
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     async with start_cell() as running:
         yield running
 
@@ -57,7 +57,7 @@ async def cell() -> AsyncIterator[Cell]:
 class Lister:
     """A plain asyncua client on one turntable: the machines its plotter sides list."""
 
-    def __init__(self, cell: Cell, turntable: str) -> None:
+    def __init__(self, cell: SimulatedCell, turntable: str) -> None:
         self.cell = cell
         self.url = cell.endpoint(turntable)
         self.folders = [
@@ -105,7 +105,7 @@ class OpcuaWatch:
     """Reads turntable1, turntable2, turntable1 again, over and over: a plotter listed in
     all three reads had two consumers at the moment turntable2 was read."""
 
-    cell: Cell
+    cell: SimulatedCell
     violations: list[str] = field(default_factory=list)
     rounds: int = 0
 
@@ -132,7 +132,7 @@ class OpcuaWatch:
 
 
 @contextlib.asynccontextmanager
-async def watching_opcua(cell: Cell) -> AsyncIterator[OpcuaWatch]:
+async def watching_opcua(cell: SimulatedCell) -> AsyncIterator[OpcuaWatch]:
     watch = OpcuaWatch(cell)
     task = asyncio.create_task(watch.run())
     try:
@@ -162,7 +162,7 @@ class Episode:
     memory_at_end: dict[str, Any] | None
 
 
-def swapped(cell: Cell) -> bool:
+def swapped(cell: SimulatedCell) -> bool:
     """Both NORTH sides are wired as the edited spec says (in process)."""
     listing = sdk_listing(cell)
     return listing.get(("turntable1", "NORTH_CLIENT")) == [
@@ -184,7 +184,9 @@ def remembers(state_dir: Path | None, server: str) -> bool:
     return document is not None and server in document["servers"]
 
 
-async def restart_while_down(cell: Cell, tmp_path: Path, *, state_dir: Path | None) -> Episode:
+async def restart_while_down(
+    cell: SimulatedCell, tmp_path: Path, *, state_dir: Path | None
+) -> Episode:
     """The episode of the module's docstring; ``state_dir`` None runs it without persistence."""
     spec = tmp_path / "spec.yaml"
     spec.write_text(spec_text(cell, wires_of(cell), resync="5s"))
@@ -226,7 +228,7 @@ async def restart_while_down(cell: Cell, tmp_path: Path, *, state_dir: Path | No
 
 
 async def test_restart_while_a_turntable_is_down_never_gives_its_plotter_a_second_consumer(
-    cell: Cell, tmp_path: Path
+    cell: SimulatedCell, tmp_path: Path
 ) -> None:
     """With --state-dir, a daemon restarted while turntable1 is down keeps plotter1 for it:
     at no sample does plotter1 have two consumers, and the swapped spec is reached."""

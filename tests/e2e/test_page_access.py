@@ -12,13 +12,13 @@ from pathlib import Path
 import pytest
 
 from tests.e2e.harness import Daemon, running_daemon, spec_text, wires_of
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 
 SOUTH = "turntable1/SOUTH_CLIENT"
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     """The lab cell of 8 machines, unwired, on ephemeral ports."""
     async with start_cell() as running:
         yield running
@@ -58,7 +58,7 @@ async def offered(daemon: Daemon, required: str, provider: str, *, within: float
 
 
 async def test_allow_edit_on_loopback_prints_a_link_whose_token_alone_edits(
-    cell: Cell, tmp_path: Path
+    cell: SimulatedCell, tmp_path: Path
 ) -> None:
     """``--allow-edit`` without a token file prints the page's link with a token once (never
     as an event); an edit without it is 401, from a rebound name 403, with it 200."""
@@ -97,7 +97,9 @@ async def test_allow_edit_on_loopback_prints_a_link_whose_token_alone_edits(
         assert "plotter2/SyncServer" in spec.read_text()
 
 
-async def test_an_allowed_host_is_answered_and_others_are_not(cell: Cell, tmp_path: Path) -> None:
+async def test_an_allowed_host_is_answered_and_others_are_not(
+    cell: SimulatedCell, tmp_path: Path
+) -> None:
     """``--allowed-host wired.plant.example``: /status answers that name and the address, a
     rebinding name gets 403 naming the option."""
     spec = tmp_path / "spec.yaml"

@@ -17,13 +17,13 @@ import pytest
 
 from tests.e2e.harness import WIRED, free_port, running_daemon, spec_text, wires_of
 from tests.e2e.test_daemon import wired_to
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 
 TYPO_SIDE = "turntable2/NORTH_CLIENT"
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     async with start_cell() as running:
         yield running
 
@@ -42,7 +42,7 @@ async def wired(*args: str) -> tuple[int, str]:
     return process.returncode, out.decode()
 
 
-def provider_of(cell: Cell, required: str) -> str:
+def provider_of(cell: SimulatedCell, required: str) -> str:
     """The provider the correct wiring gives ``required``."""
     return dict(wires_of(cell))[required]
 
@@ -52,7 +52,7 @@ def line_of(text: str, needle: str) -> int:
     return next(i for i, line in enumerate(text.splitlines(), 1) if needle in line)
 
 
-async def commissioned(cell: Cell, tmp_path: Path) -> Path:
+async def commissioned(cell: SimulatedCell, tmp_path: Path) -> Path:
     """The cell wired as the correct spec (prune on) says; that spec's path."""
     good = tmp_path / "good.yaml"
     good.write_text(spec_text(cell, wires_of(cell), prune=True))
@@ -61,7 +61,7 @@ async def commissioned(cell: Cell, tmp_path: Path) -> Path:
     return good
 
 
-async def test_typo_in_a_required_id_halts_nothing(cell: Cell, tmp_path: Path) -> None:
+async def test_typo_in_a_required_id_halts_nothing(cell: SimulatedCell, tmp_path: Path) -> None:
     """`turntable2/NORTH_CLIENTT` with prune on: plan and apply exit 1 naming file:line and
     'did you mean NORTH_CLIENT?', plan no removal, and the side stays wired."""
     good = await commissioned(cell, tmp_path)
@@ -83,7 +83,7 @@ async def test_typo_in_a_required_id_halts_nothing(cell: Cell, tmp_path: Path) -
     assert code == 0, out
 
 
-async def test_typo_in_a_provided_id_halts_nothing(cell: Cell, tmp_path: Path) -> None:
+async def test_typo_in_a_provided_id_halts_nothing(cell: SimulatedCell, tmp_path: Path) -> None:
     """`plotterN/SyncServerr`: plan exits 1 suggesting SyncServer, apply removes nothing."""
     good = await commissioned(cell, tmp_path)
     provider = provider_of(cell, TYPO_SIDE)
@@ -104,7 +104,9 @@ async def test_typo_in_a_provided_id_halts_nothing(cell: Cell, tmp_path: Path) -
     assert code == 0, out
 
 
-async def test_mistyped_endpoint_does_not_unwire_its_neighbour(cell: Cell, tmp_path: Path) -> None:
+async def test_mistyped_endpoint_does_not_unwire_its_neighbour(
+    cell: SimulatedCell, tmp_path: Path
+) -> None:
     """turntable2 at a port where nothing listens: plan names it with 'connection refused',
     plans no removal of turntable1/EAST_SERVER's listing, and exits 1; apply removes nothing."""
     good = await commissioned(cell, tmp_path)
@@ -179,7 +181,7 @@ async def apply_on_a_terminal(spec: Path, answer: str | None, *extra: str) -> tu
         os.close(follower)
 
 
-async def test_apply_asks_on_a_terminal(cell: Cell, tmp_path: Path) -> None:
+async def test_apply_asks_on_a_terminal(cell: SimulatedCell, tmp_path: Path) -> None:
     """On a terminal apply shows the plan and asks: 'no' calls nothing (exit 1), 'yes' wires;
     --yes does not ask."""
     spec = tmp_path / "spec.yaml"
@@ -200,7 +202,9 @@ async def test_apply_asks_on_a_terminal(cell: Cell, tmp_path: Path) -> None:
     assert "Enter a value" not in out
 
 
-async def test_apply_warns_of_a_daemon_governing_the_cell(cell: Cell, tmp_path: Path) -> None:
+async def test_apply_warns_of_a_daemon_governing_the_cell(
+    cell: SimulatedCell, tmp_path: Path
+) -> None:
     """With a daemon answering for the same spec name, apply says so before it acts."""
     spec = tmp_path / "spec.yaml"
     spec.write_text(spec_text(cell, wires_of(cell)))
@@ -210,7 +214,9 @@ async def test_apply_warns_of_a_daemon_governing_the_cell(cell: Cell, tmp_path: 
     assert f"A wired daemon at {daemon.url} governs this cell (e2e-cell" in out
 
 
-async def test_daemon_keeps_the_wire_a_typo_would_remove(cell: Cell, tmp_path: Path) -> None:
+async def test_daemon_keeps_the_wire_a_typo_would_remove(
+    cell: SimulatedCell, tmp_path: Path
+) -> None:
     """A running daemon meeting a typo'd Id: SpecResolved=False (UnknownCapability), Ready
     False with that reason, a spec.unresolved event, the side stays wired; fixing resumes."""
     spec = tmp_path / "spec.yaml"

@@ -12,14 +12,23 @@ from pathlib import Path
 import pytest
 
 from tests.e2e.harness import Daemon, running_daemon
-from wired.sim.cell import Cell, start_cell
-from wired.sim.scenarios import SCENARIO_TIMING, SCENARIOS, Outcome, SpecFile, finished, healthy
+from wired.sim.cell import SimulatedCell, start_cell
+from wired.sim.scenarios import (
+    SCENARIO_TIMING,
+    SCENARIOS,
+    ScenarioOutcome,
+    SpecFile,
+    finished,
+    healthy,
+)
 from wired.sim.topology import default_topology_path, load_topology
 
 pytestmark = pytest.mark.timeout(60)
 
 
-async def run(name: str, tmp_path: Path) -> tuple[Cell, Daemon, Outcome, dict[str, int]]:
+async def run(
+    name: str, tmp_path: Path
+) -> tuple[SimulatedCell, Daemon, ScenarioOutcome, dict[str, int]]:
     """Start the scenario's cell and daemon, produce, change; return what each plotter did."""
     scenario = SCENARIOS[name]
     topology = scenario.topology(load_topology(default_topology_path()))
@@ -43,7 +52,7 @@ async def run(name: str, tmp_path: Path) -> tuple[Cell, Daemon, Outcome, dict[st
             return cell, daemon, outcome, gained
 
 
-def assert_produced(outcome: Outcome, gained: dict[str, int]) -> None:
+def assert_produced(outcome: ScenarioOutcome, gained: dict[str, int]) -> None:
     """Through the changed part, and on every untouched path."""
     assert outcome.ok, outcome
     assert outcome.seconds is not None

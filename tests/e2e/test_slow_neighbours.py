@@ -9,18 +9,18 @@ import pytest
 
 from tests.e2e.harness import running_daemon, spec_text, wires_of
 from wired.sim.blackhole import black_hole
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 
 pytestmark = pytest.mark.timeout(180)
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     async with start_cell() as running:
         yield running
 
 
-def side_wired(cell: Cell, turntable: str, side: str) -> bool:
+def side_wired(cell: SimulatedCell, turntable: str, side: str) -> bool:
     return cell.side(turntable, side).wire is not None
 
 
@@ -31,7 +31,9 @@ def with_timeout(text: str, machine: str, endpoint: str, timeout: str) -> str:
     return text.replace(old, f'  {machine}: {{endpoint: "{endpoint}", timeout: {timeout}}}')
 
 
-async def test_a_repair_is_made_while_a_neighbours_call_hangs(cell: Cell, tmp_path: Path) -> None:
+async def test_a_repair_is_made_while_a_neighbours_call_hangs(
+    cell: SimulatedCell, tmp_path: Path
+) -> None:
     """turntable1's SetWiring hangs (its timeout is a minute); a wire cleared on turntable2
     meanwhile is repaired while that call is still in flight, and turntable1's own wire is
     made once its machine answers again."""
@@ -63,7 +65,7 @@ async def test_a_repair_is_made_while_a_neighbours_call_hangs(cell: Cell, tmp_pa
 
 
 async def test_a_black_hole_in_the_spec_does_not_hold_back_the_cell(
-    cell: Cell, tmp_path: Path
+    cell: SimulatedCell, tmp_path: Path
 ) -> None:
     """A ninth server that accepts TCP and never answers (its timeout is a minute) is
     listed in the spec: the cell is commissioned and a cleared wire repaired while the

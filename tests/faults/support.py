@@ -19,7 +19,7 @@ from typing import Any
 from tests.e2e.harness import Daemon, spec_text
 from wired.controller.throttle import BURST, PER_MINUTE
 from wired.opcua import DiscoveryOptions, discover
-from wired.sim.cell import Cell
+from wired.sim.cell import SimulatedCell
 from wired.sim.topology import Kind
 
 CALL_BOUND = BURST + PER_MINUTE
@@ -29,13 +29,13 @@ Listing = dict[tuple[str, str], list[tuple[str, str]]]
 """(machine, capability Id) to the (machine, capability Id) of each wire it lists, in order."""
 
 
-def machine_at(cell: Cell, endpoint: str) -> str:
+def machine_at(cell: SimulatedCell, endpoint: str) -> str:
     """The machine behind an endpoint (the endpoint itself when it is not the cell's)."""
     wanted = endpoint.rstrip("/")
     return next((m for m in cell.machines if cell.endpoint(m).rstrip("/") == wanted), endpoint)
 
 
-def sdk_listing(cell: Cell) -> Listing:
+def sdk_listing(cell: SimulatedCell) -> Listing:
     """Every running machine's capabilities and their wires, as the actors hold them now."""
     listing: Listing = {}
     for machine, runner in cell.runners.items():
@@ -49,7 +49,7 @@ def sdk_listing(cell: Cell) -> Listing:
     return listing
 
 
-async def opcua_listing(cell: Cell) -> Listing:
+async def opcua_listing(cell: SimulatedCell) -> Listing:
     """The wires every machine lists in its address space, seen by a fresh discovery."""
     seen = await discover(
         [cell.endpoint(m) for m in cell.machines], options=DiscoveryOptions(timeout=5)
@@ -63,7 +63,7 @@ async def opcua_listing(cell: Cell) -> Listing:
     return listing
 
 
-def expected_listing(cell: Cell) -> Listing:
+def expected_listing(cell: SimulatedCell) -> Listing:
     """The listing of a correctly wired cell: each required capability its one wire, each
     turntable provider its one consumer (the turntables' neighbour link), all else empty."""
     listing: Listing = {}
@@ -83,7 +83,7 @@ def expected_listing(cell: Cell) -> Listing:
 
 
 def spec_for(
-    cell: Cell, wires: list[tuple[str, str]], *, timeout: str = "1s", resync: str = "5s"
+    cell: SimulatedCell, wires: list[tuple[str, str]], *, timeout: str = "1s", resync: str = "5s"
 ) -> str:
     """The harness's spec for the running cell, with a per-server call ``timeout``."""
     text = spec_text(cell, wires, resync=resync)
@@ -95,7 +95,7 @@ def wired_part(listing: Listing) -> Listing:
     return {key: wires for key, wires in listing.items() if wires}
 
 
-def exclusive_violations(cell: Cell) -> list[str]:
+def exclusive_violations(cell: SimulatedCell) -> list[str]:
     """Exclusive providers (MaxWirings=1) that two running required capabilities use now."""
     users: Counter[tuple[str, str]] = Counter()
     limits: dict[tuple[str, str], int | None] = {}
@@ -116,7 +116,7 @@ def exclusive_violations(cell: Cell) -> list[str]:
     ]
 
 
-def converged(cell: Cell) -> bool:
+def converged(cell: SimulatedCell) -> bool:
     """Every required capability of the plan has exactly its one correct wire (in process)."""
     listing = sdk_listing(cell)
     return all(
@@ -130,7 +130,7 @@ def converged(cell: Cell) -> bool:
 class SafetyWatch:
     """Samples the cell every ``interval`` seconds and remembers every exclusivity violation."""
 
-    cell: Cell
+    cell: SimulatedCell
     interval: float = 0.02
     violations: list[str] = field(default_factory=list)
     samples: int = 0
@@ -143,7 +143,7 @@ class SafetyWatch:
 
 
 @contextlib.asynccontextmanager
-async def watching(cell: Cell) -> AsyncIterator[SafetyWatch]:
+async def watching(cell: SimulatedCell) -> AsyncIterator[SafetyWatch]:
     """A running SafetyWatch for the block; stopped however the block ends."""
     watch = SafetyWatch(cell)
     task = asyncio.create_task(watch.run())

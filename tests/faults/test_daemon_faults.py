@@ -24,17 +24,17 @@ from tests.faults.support import (
     wired_part,
 )
 from tests.waits import eventually
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     async with start_cell() as running:
         yield running
 
 
 async def test_sigkill_in_the_middle_of_a_plan_leaves_no_duplicate_or_half_made_wire(
-    cell: Cell, tmp_path: Path
+    cell: SimulatedCell, tmp_path: Path
 ) -> None:
     """SIGKILL after the first calls of the commissioning plan; a new daemon converges, and every
     capability lists exactly its correct wires, none twice, none half-made."""
@@ -71,7 +71,7 @@ async def test_sigkill_in_the_middle_of_a_plan_leaves_no_duplicate_or_half_made_
     assert cell.conflicts == 0
 
 
-async def _settled_listing(cell: Cell, *, quiet: float, within: float) -> Listing:
+async def _settled_listing(cell: SimulatedCell, *, quiet: float, within: float) -> Listing:
     """The cell's wired listing once it has not changed for ``quiet`` seconds (bounded)."""
     listing, since = wired_part(sdk_listing(cell)), time.monotonic()
 
@@ -87,7 +87,7 @@ async def _settled_listing(cell: Cell, *, quiet: float, within: float) -> Listin
     return listing
 
 
-async def _listing_becomes(cell: Cell, want: object, *, within: float) -> bool:
+async def _listing_becomes(cell: SimulatedCell, want: object, *, within: float) -> bool:
     async def listed() -> bool:
         return wired_part(await opcua_listing(cell)) == want
 
@@ -101,7 +101,7 @@ OUTAGE = 6.0
 OTHERS = ("input1", "output1", "plotter1", "plotter2", "plotter3", "plotter4")
 
 
-async def _outage(cell: Cell, daemon: Daemon) -> tuple[list[float], float]:
+async def _outage(cell: SimulatedCell, daemon: Daemon) -> tuple[list[float], float]:
     """Stop the six non-turntable machines at once for ``OUTAGE`` seconds (and until the
     daemon saw each down), start them at once; return the times (seconds after the restart)
     of each one's server.up, and the seconds to converge."""
@@ -144,7 +144,9 @@ async def _outage(cell: Cell, daemon: Daemon) -> tuple[list[float], float]:
     return sorted(first.values()), took
 
 
-async def test_many_servers_back_at_once_are_all_recovered(cell: Cell, tmp_path: Path) -> None:
+async def test_many_servers_back_at_once_are_all_recovered(
+    cell: SimulatedCell, tmp_path: Path
+) -> None:
     """Six servers unreachable together and back together: each is up again in the daemon's
     view, and the cell is converged, within 40 s."""
     spec = tmp_path / "spec.yaml"
@@ -158,7 +160,7 @@ async def test_many_servers_back_at_once_are_all_recovered(cell: Cell, tmp_path:
 
 
 async def test_many_servers_back_at_once_are_reconnected_spread_out(
-    cell: Cell, tmp_path: Path
+    cell: SimulatedCell, tmp_path: Path
 ) -> None:
     """Six servers back at the same instant are reconnected at jittered times spread over at
     least 0.25 s, not in one burst."""

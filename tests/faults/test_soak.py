@@ -32,7 +32,7 @@ from tests.faults.support import (
     spec_for,
     watching,
 )
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 from wired.sim.right_wiring import PlannedWire
 
 SOAK_SECONDS = float(os.environ.get("WIRED_SOAK_SECONDS", "60"))
@@ -43,7 +43,7 @@ RSS_GROWTH_KIB = 16 * 1024
 """How much the daemon's resident memory may grow from its warm level to the end."""
 
 
-async def drift(cell: Cell, rng: random.Random) -> str:
+async def drift(cell: SimulatedCell, rng: random.Random) -> str:
     """Inject one random drift; say what it was."""
     plan = cell.plan()
     kind = rng.choice(["clear", "clear", "wrong", "restart"])

@@ -10,7 +10,7 @@ import pytest
 
 from tests.ha.etcd_process import Cluster, running_cluster
 from tests.web.conftest import browser  # noqa: F401  (a fixture: registered by importing it)
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 
 
 @pytest.fixture
@@ -21,7 +21,7 @@ def etcd(tmp_path: Path) -> Iterator[Cluster]:
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     """The simulated cell (the paper's lab cell) on free loopback ports."""
     async with start_cell() as running:
         yield running

@@ -13,7 +13,7 @@ import pytest
 
 from tests.e2e.harness import Daemon, running_daemon, spec_text, wires_of
 from tests.ha.etcd_process import ETCD, Cluster
-from wired.sim.cell import Cell
+from wired.sim.cell import SimulatedCell
 
 pytestmark = pytest.mark.skipif(ETCD is None, reason="no etcd binary (Debian: etcd-server)")
 
@@ -37,7 +37,7 @@ async def members(spec: Path, etcd: Cluster, *names: str) -> AsyncIterator[list[
                     daemon.process.send_signal(signal.SIGCONT)
 
 
-def calls(cell: Cell, daemon: Daemon) -> int:
+def calls(cell: SimulatedCell, daemon: Daemon) -> int:
     """Wiring calls the machines received from this member's sessions, by their own record
     (``wired <member> Session<n>``), not by what the member says it did."""
     prefix = f"wired {daemon.member} "
@@ -64,11 +64,11 @@ async def leader_of(daemons: list[Daemon], *, within: float) -> Daemon:
     raise AssertionError(f"no leader within {within} s")
 
 
-def missing(cell: Cell, turntable: str, side: str) -> bool:
+def missing(cell: SimulatedCell, turntable: str, side: str) -> bool:
     return cell.side(turntable, side).wire is None
 
 
-async def converged(cell: Cell) -> bool:
+async def converged(cell: SimulatedCell) -> bool:
     return await cell.wait_until(
         lambda: all(
             not missing(cell, t, s) for t, s in [("turntable1", "NORTH"), ("turntable2", "NORTH")]
@@ -78,7 +78,7 @@ async def converged(cell: Cell) -> bool:
 
 
 async def test_one_leader_repairs_and_the_standby_calls_nothing(
-    cell: Cell, etcd: Cluster, tmp_path: Path
+    cell: SimulatedCell, etcd: Cluster, tmp_path: Path
 ) -> None:
     """Two members: exactly one leads and wires the cell; a wire removed is repaired by it alone."""
     spec = tmp_path / "spec.yaml"
@@ -106,7 +106,7 @@ async def test_one_leader_repairs_and_the_standby_calls_nothing(
 
 
 async def test_killed_leader_is_replaced_within_two_leases(
-    cell: Cell, etcd: Cluster, tmp_path: Path
+    cell: SimulatedCell, etcd: Cluster, tmp_path: Path
 ) -> None:
     """kill -9 the leader: the standby leads within ~two leases and repairs a removed wire."""
     spec = tmp_path / "spec.yaml"
@@ -130,7 +130,7 @@ async def test_killed_leader_is_replaced_within_two_leases(
 
 
 async def test_frozen_leader_makes_no_call_when_it_resumes(
-    cell: Cell, etcd: Cluster, tmp_path: Path
+    cell: SimulatedCell, etcd: Cluster, tmp_path: Path
 ) -> None:
     """SIGSTOP the leader past its lease: the other leads; resumed, the old one calls nothing."""
     spec = tmp_path / "spec.yaml"
@@ -155,7 +155,7 @@ async def test_frozen_leader_makes_no_call_when_it_resumes(
 
 
 async def test_etcd_unreachable_means_no_calls_then_one_leader(
-    cell: Cell, etcd: Cluster, tmp_path: Path
+    cell: SimulatedCell, etcd: Cluster, tmp_path: Path
 ) -> None:
     """etcd frozen: nobody calls, the Leader condition says EtcdUnreachable; back: one repairs."""
     spec = tmp_path / "spec.yaml"
@@ -184,7 +184,7 @@ async def test_etcd_unreachable_means_no_calls_then_one_leader(
 
 
 async def test_one_etcd_member_lost_keeps_the_leader_two_lost_stop_every_call(
-    cell: Cell, etcd: Cluster, tmp_path: Path
+    cell: SimulatedCell, etcd: Cluster, tmp_path: Path
 ) -> None:
     """One of three etcd members stopped: the leader leads on and repairs; two: nobody calls."""
     spec = tmp_path / "spec.yaml"

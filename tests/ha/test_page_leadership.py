@@ -10,7 +10,7 @@ import pytest
 from tests.e2e.harness import Daemon, running_daemon, spec_text, wires_of
 from tests.ha.etcd_process import ETCD, Cluster
 from tests.web.conftest import Browser
-from wired.sim.cell import Cell
+from wired.sim.cell import SimulatedCell
 
 pytestmark = [
     pytest.mark.slow,
@@ -29,7 +29,7 @@ async def shows(browser: Browser, daemon: Daemon, text: str) -> str:
 
 
 async def test_each_members_page_names_the_leader_and_a_killed_leader_is_replaced_there(
-    cell: Cell, etcd: Cluster, browser: Browser, tmp_path: Path
+    cell: SimulatedCell, etcd: Cluster, browser: Browser, tmp_path: Path
 ) -> None:
     """box-a's page says it leads with box-b on standby; box-b's names box-a and says both
     follow the cell's spec; once box-a is killed, box-b's page says box-b leads (without a

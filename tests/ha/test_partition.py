@@ -16,7 +16,7 @@ from tests.e2e.harness import Daemon, free_port, running_daemon, spec_text, wire
 from tests.faults.support import watching
 from tests.ha.etcd_process import ETCD, Cluster
 from tests.ha.test_failover import LEASE, converged, leader_of, leadership, missing
-from wired.sim.cell import Cell
+from wired.sim.cell import SimulatedCell
 
 pytestmark = pytest.mark.skipif(ETCD is None, reason="no etcd binary (Debian: etcd-server)")
 
@@ -76,7 +76,7 @@ class Proxy:
             await asyncio.gather(*self._tasks, return_exceptions=True)
 
 
-def call_times(cell: Cell, daemon: Daemon) -> list[float]:
+def call_times(cell: SimulatedCell, daemon: Daemon) -> list[float]:
     """When (epoch seconds) each Wiring call of ``daemon`` reached a machine, by the
     machines' own record of the calling session."""
     prefix = f"wired {daemon.member} "
@@ -84,7 +84,7 @@ def call_times(cell: Cell, daemon: Daemon) -> list[float]:
 
 
 async def test_leader_cut_from_etcd_stops_calling_and_the_other_takes_over(
-    cell: Cell, etcd: Cluster, tmp_path: Path
+    cell: SimulatedCell, etcd: Cluster, tmp_path: Path
 ) -> None:
     """Proxy to etcd cut: the old leader's last call precedes the new one's first, within half
     a lease of the cut; never two callers, and no exclusive provider with two consumers."""

@@ -21,7 +21,7 @@ from wired.ha.etcd import EtcdClient
 from wired.ha.spec import SharedSpec, compare_with_cell
 from wired.observability.events import EventLog
 from wired.observability.logging import get_logger
-from wired.sim.cell import Cell
+from wired.sim.cell import SimulatedCell
 from wired.spec import LoadedSpec, load_spec_bytes
 
 pytestmark = [
@@ -30,7 +30,7 @@ pytestmark = [
 ]
 
 
-def swapped(cell: Cell) -> list[tuple[str, str]]:
+def swapped(cell: SimulatedCell) -> list[tuple[str, str]]:
     """The lab cell's wires with turntable1's NORTH and SOUTH plotters swapped."""
     wires = dict(wires_of(cell))
     north, south = "turntable1/NORTH_CLIENT", "turntable1/SOUTH_CLIENT"
@@ -70,7 +70,7 @@ async def eventually(check: Any, *, within: float) -> None:
         await asyncio.sleep(0.1)
 
 
-def wired_to(cell: Cell, turntable: str, side: str) -> str | None:
+def wired_to(cell: SimulatedCell, turntable: str, side: str) -> str | None:
     active = cell.side(turntable, side).wire
     if active is None:
         return None
@@ -79,7 +79,7 @@ def wired_to(cell: Cell, turntable: str, side: str) -> str | None:
 
 
 async def test_differing_files_are_said_and_a_failover_makes_no_call(
-    cell: Cell, etcd: Cluster, tmp_path: Path
+    cell: SimulatedCell, etcd: Cluster, tmp_path: Path
 ) -> None:
     """box-b's file swaps turntable1's plotters: both members name box-b out of sync, the
     cell follows box-a's published spec, and kill -9 of the leader makes box-b lead
@@ -115,7 +115,7 @@ async def test_differing_files_are_said_and_a_failover_makes_no_call(
 
 
 async def test_an_edit_of_either_file_becomes_the_cell_spec_on_both(
-    cell: Cell, etcd: Cluster, tmp_path: Path
+    cell: SimulatedCell, etcd: Cluster, tmp_path: Path
 ) -> None:
     """The standby's file is edited: it is proposed, both members follow it, the leader
     rewires the cell to it, and the member whose file it is not says so."""

@@ -18,7 +18,7 @@ import pytest
 from tests.e2e.harness import running_daemon, spec_text, wires_of
 from tests.faults.support import converged, sdk_listing, watching
 from tests.ha.etcd_process import ETCD, Cluster, read_key
-from wired.sim.cell import Cell
+from wired.sim.cell import SimulatedCell
 
 pytestmark = pytest.mark.skipif(ETCD is None, reason="no etcd binary (Debian: etcd-server)")
 
@@ -32,7 +32,7 @@ def remembered(etcd: Cluster) -> list[str]:
     return sorted(json.loads(raw)["servers"]) if raw else []
 
 
-def swapped(cell: Cell) -> bool:
+def swapped(cell: SimulatedCell) -> bool:
     listing = sdk_listing(cell)
     return listing.get(("turntable1", "NORTH_CLIENT")) == [
         ("plotter3", "SyncServer")
@@ -40,7 +40,7 @@ def swapped(cell: Cell) -> bool:
 
 
 async def test_new_leader_keeps_a_down_turntables_plotter(
-    cell: Cell, etcd: Cluster, tmp_path: Path
+    cell: SimulatedCell, etcd: Cluster, tmp_path: Path
 ) -> None:
     """After a takeover while turntable1 is down, plotter1 never has two consumers."""
     spec = tmp_path / "spec.yaml"

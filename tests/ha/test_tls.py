@@ -13,7 +13,7 @@ from tests.e2e.harness import WIRED, running_daemon, spec_text, wires_of
 from tests.ha.etcd_process import ETCD, Etcd, running_etcd
 from tests.ha.etcd_tls import EtcdPki, create_etcd_pki
 from wired.ha.etcd import EtcdClient, EtcdUnavailable, tls_context
-from wired.sim.cell import Cell
+from wired.sim.cell import SimulatedCell
 
 pytestmark = pytest.mark.skipif(ETCD is None, reason="no etcd binary (Debian: etcd-server)")
 
@@ -83,7 +83,7 @@ async def test_etcd_and_the_client_refuse_each_other_without_the_right_files(
 
 
 async def test_a_member_given_the_tls_files_leads_and_wires_the_cell(
-    cell: Cell, etcd: Etcd, pki: EtcdPki, tmp_path: Path
+    cell: SimulatedCell, etcd: Etcd, pki: EtcdPki, tmp_path: Path
 ) -> None:
     """``wired run --ha-etcd https://... --ha-etcd-ca/-cert/-key`` leads and wires the cell."""
     spec = tmp_path / "spec.yaml"

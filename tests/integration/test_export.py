@@ -23,7 +23,7 @@ from wired.actor import ActorHost, Capability, Wire, endpoint_url, new_server, s
 from wired.commands.apply import apply_once
 from wired.commands.export import EXIT_OK, EXIT_UNREACHABLE, export_main
 from wired.commands.plan import plan_once
-from wired.sim import Cell, start_cell
+from wired.sim import SimulatedCell, start_cell
 from wired.spec import WiringSpec, load_spec
 
 pytestmark = pytest.mark.timeout(120)
@@ -58,7 +58,7 @@ async def plan_exit(path: Path) -> tuple[int, str]:
     return code, out.getvalue()
 
 
-def shipped_spec_for(cell: Cell, *, omit: Sequence[str] = ()) -> str:
+def shipped_spec_for(cell: SimulatedCell, *, omit: Sequence[str] = ()) -> str:
     """The shipped spec with the running cell's endpoints, minus the wires of ``omit``."""
     shipped = load_spec(SHIPPED).spec
     lines = ["apiVersion: wired/v1", "kind: WiringSpec", "metadata: {name: lab}", "servers:"]
@@ -81,7 +81,7 @@ def wires_by_endpoint(spec: WiringSpec) -> set[tuple[str, str, str, str]]:
 
 
 @asynccontextmanager
-async def lab_cell(tmp_path: Path, *, omit: Sequence[str] = ()) -> AsyncIterator[Cell]:
+async def lab_cell(tmp_path: Path, *, omit: Sequence[str] = ()) -> AsyncIterator[SimulatedCell]:
     """The simulated lab cell, wired by ``wired apply`` as the shipped spec says, minus ``omit``."""
     async with contextlib.AsyncExitStack() as stack:
         async with asyncio.timeout(30):

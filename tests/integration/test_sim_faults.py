@@ -16,7 +16,7 @@ import pytest_asyncio
 from asyncua import Client, Node, ua
 
 from wired.contract import Native
-from wired.sim import Cell, Malformation, PlannedWire, SideCondition, Timing, start_cell
+from wired.sim import Malformation, PlannedWire, SideCondition, SimulatedCell, Timing, start_cell
 from wired.sim.protocol import Side
 from wired.sim.stations import InputStation
 from wired.sim.turntable import Turntable
@@ -29,7 +29,7 @@ on_module_loop = pytest.mark.asyncio(loop_scope="module")
 
 
 @pytest_asyncio.fixture(scope="module", loop_scope="module")
-async def shared() -> AsyncIterator[Cell]:
+async def shared() -> AsyncIterator[SimulatedCell]:
     """One started, unwired default cell for the tests that only look at servers."""
     async with contextlib.AsyncExitStack() as stack:
         async with asyncio.timeout(15):
@@ -38,7 +38,7 @@ async def shared() -> AsyncIterator[Cell]:
 
 
 @pytest.fixture
-async def producing() -> AsyncIterator[Cell]:
+async def producing() -> AsyncIterator[SimulatedCell]:
     """A default cell of its own, wired correctly and already producing."""
     async with contextlib.AsyncExitStack() as stack:
         async with asyncio.timeout(20):
@@ -77,7 +77,7 @@ async def refuses_connections(url: str) -> bool:
         return True
 
 
-async def test_stopped_machine_comes_back_on_the_same_endpoint(producing: Cell) -> None:
+async def test_stopped_machine_comes_back_on_the_same_endpoint(producing: SimulatedCell) -> None:
     """A stopped plotter refuses connections, its side reports it; restarted, it produces again."""
     cell = producing
     async with asyncio.timeout(25):
@@ -97,7 +97,7 @@ async def test_stopped_machine_comes_back_on_the_same_endpoint(producing: Cell) 
         )
 
 
-async def test_restarted_turntable_restores_its_wirings(producing: Cell) -> None:
+async def test_restarted_turntable_restores_its_wirings(producing: SimulatedCell) -> None:
     """A turntable restarted with its persisted wirings is wired again and production goes on."""
     cell = producing
     async with asyncio.timeout(20):
@@ -108,7 +108,7 @@ async def test_restarted_turntable_restores_its_wirings(producing: Cell) -> None
         assert await cell.wait_until(lambda: cell.counters().finished >= before + 3, within=10)
 
 
-async def test_replaced_turntable_forgets_its_wirings(producing: Cell) -> None:
+async def test_replaced_turntable_forgets_its_wirings(producing: SimulatedCell) -> None:
     """A turntable restarted without its wirings (a replaced machine) is unwired: input stops."""
     cell = producing
     async with asyncio.timeout(20):
@@ -124,7 +124,7 @@ async def test_replaced_turntable_forgets_its_wirings(producing: Cell) -> None:
         assert cell.counters().started == started
 
 
-async def test_cell_shuts_down_quickly_and_completely(producing: Cell) -> None:
+async def test_cell_shuts_down_quickly_and_completely(producing: SimulatedCell) -> None:
     """Closing a producing cell stops every server within seconds; none answers afterwards.
 
     The bound is loose (measured: well under 1 s; docs/simulator.md): it catches servers
@@ -160,7 +160,7 @@ async def test_default_cell_is_up_and_browsable_within_seconds() -> None:
 
 
 @on_module_loop
-async def test_latency_delays_responses_on_the_same_endpoint(shared: Cell) -> None:
+async def test_latency_delays_responses_on_the_same_endpoint(shared: SimulatedCell) -> None:
     """Added latency makes every answer of the machine slower; its URL stays the same."""
     async with asyncio.timeout(20):
         url = shared.endpoint("plotter2")
@@ -182,7 +182,7 @@ async def test_latency_delays_responses_on_the_same_endpoint(shared: Cell) -> No
 
 
 @on_module_loop
-async def test_wire_removed_behind_the_daemons_back_disappears(shared: Cell) -> None:
+async def test_wire_removed_behind_the_daemons_back_disappears(shared: SimulatedCell) -> None:
     """A wire cleared in-process is gone from the capability's Wirings and the side is unwired."""
     async with asyncio.timeout(10):
         await shared.set_wire(PlannedWire("turntable2", "NORTH_CLIENT", "plotter3", "SyncServer"))
@@ -195,7 +195,9 @@ async def test_wire_removed_behind_the_daemons_back_disappears(shared: Cell) -> 
 
 
 @on_module_loop
-async def test_wire_altered_behind_the_daemons_back_names_the_new_remote(shared: Cell) -> None:
+async def test_wire_altered_behind_the_daemons_back_names_the_new_remote(
+    shared: SimulatedCell,
+) -> None:
     """A wire replaced in-process shows the new remote in Wirings (what the daemon will find)."""
     async with asyncio.timeout(10):
         await shared.set_wire(PlannedWire("turntable2", "SOUTH_CLIENT", "plotter4", "SyncServer"))
@@ -212,7 +214,7 @@ async def test_wire_altered_behind_the_daemons_back_names_the_new_remote(shared:
 
 
 @on_module_loop
-async def test_capability_missing_its_id_is_exposed_and_refused(shared: Cell) -> None:
+async def test_capability_missing_its_id_is_exposed_and_refused(shared: SimulatedCell) -> None:
     """A broken capability without Id appears beside the plotter's; wiring to it is refused."""
     async with asyncio.timeout(10):
         broken = await shared.malform("plotter1", Malformation.MISSING_ID)
@@ -238,7 +240,9 @@ async def test_capability_missing_its_id_is_exposed_and_refused(shared: Cell) ->
 
 
 @on_module_loop
-async def test_provided_of_the_wrong_data_type_is_exposed_and_refused(shared: Cell) -> None:
+async def test_provided_of_the_wrong_data_type_is_exposed_and_refused(
+    shared: SimulatedCell,
+) -> None:
     """The output station's capability with a String Provided is read as such and refused."""
     async with asyncio.timeout(10):
         node_id = await shared.malform("output1", Malformation.PROVIDED_WRONG_TYPE, in_place=True)
@@ -259,7 +263,9 @@ async def test_provided_of_the_wrong_data_type_is_exposed_and_refused(shared: Ce
 SLOW_TRANSFER = FAST.model_copy(update={"transfer": 0.4})
 
 
-async def switch_off_during(cell: Cell, executing: Callable[[], bool], machine: str) -> None:
+async def switch_off_during(
+    cell: SimulatedCell, executing: Callable[[], bool], machine: str
+) -> None:
     """Wait until ``executing`` holds, then switch ``machine`` off at once and on again."""
     assert await cell.wait_until(executing, within=15, interval=0.005)
     await cell.stop_machine(machine)

@@ -1,6 +1,6 @@
 """A live cell: machines added, removed, replaced, moved and re-varianted while it produces.
 
-Wires are set in-process (``Cell.set_wire``), as a daemon would over OPC UA; routing
+Wires are set in-process (``SimulatedCell.set_wire``), as a daemon would over OPC UA; routing
 follows them (``wired.sim.transport``).
 """
 
@@ -13,13 +13,13 @@ from collections.abc import AsyncIterator
 import pytest
 
 from tests.waits import eventually
-from wired.sim import Cell, IncidentKind, PlannedWire, Timing, start_cell
+from wired.sim import IncidentKind, PlannedWire, SimulatedCell, Timing, start_cell
 
 FAST = Timing(transfer=0.02, rotate=0.02, plot=0.1, feed=0.02, count=0.01, poll=0.02, retry=0.3)
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     """The default cell, wired correctly, producing."""
     async with contextlib.AsyncExitStack() as stack:
         async with asyncio.timeout(15):
@@ -29,7 +29,7 @@ async def cell() -> AsyncIterator[Cell]:
         yield started
 
 
-async def healthy(cell: Cell) -> None:
+async def healthy(cell: SimulatedCell) -> None:
     """No pallet lost, no ghost, no conflict. A pallet in a handover's last moment (moved,
     its consumer not yet answered) is unaccounted for an instant: waited for, 2 s at most;
     one truly lost stays so."""
@@ -40,12 +40,14 @@ async def healthy(cell: Cell) -> None:
     assert cell.conflicts == 0
 
 
-def finished(cell: Cell, plotter: str) -> int:
+def finished(cell: SimulatedCell, plotter: str) -> int:
     """Pallets finished through ``plotter``."""
     return cell.counters().finished_per_plotter.get(plotter, 0)
 
 
-async def test_an_unwired_side_gets_no_work_and_a_rewire_brings_it_back(cell: Cell) -> None:
+async def test_an_unwired_side_gets_no_work_and_a_rewire_brings_it_back(
+    cell: SimulatedCell,
+) -> None:
     """Routing follows the wiring: plotter2 unwired gets nothing, the others go on."""
     await cell.clear_wire("turntable1", "SOUTH_CLIENT")
     unwired = finished(cell, "plotter2")
@@ -74,7 +76,9 @@ async def test_an_unwired_side_gets_no_work_and_a_rewire_brings_it_back(cell: Ce
     await healthy(cell)
 
 
-async def test_a_replaced_plotter_works_once_wired_and_its_pallet_is_accounted(cell: Cell) -> None:
+async def test_a_replaced_plotter_works_once_wired_and_its_pallet_is_accounted(
+    cell: SimulatedCell,
+) -> None:
     """plotter2 replaced by plotter5 (new endpoint): scrapped pallets are named, none lost."""
     old_endpoint = cell.endpoint("plotter2")
     found = await cell.replace("plotter2", "plotter5")
@@ -87,7 +91,7 @@ async def test_a_replaced_plotter_works_once_wired_and_its_pallet_is_accounted(c
     await healthy(cell)
 
 
-async def test_a_new_turntable_with_two_plotters_where_a_plotter_stood(cell: Cell) -> None:
+async def test_a_new_turntable_with_two_plotters_where_a_plotter_stood(cell: SimulatedCell) -> None:
     """plotter2 out, turntable3 at turntable1/SOUTH with plotter5 and plotter6: both produce."""
     await cell.clear_wire("turntable1", "SOUTH_CLIENT")
     await cell.remove("plotter2")
@@ -119,7 +123,7 @@ async def test_a_moved_plotter_keeps_its_pallet_and_works_where_it_now_stands() 
         await healthy(cell)
 
 
-async def test_a_plotter_of_a_newer_variant_is_used_by_declaration(cell: Cell) -> None:
+async def test_a_plotter_of_a_newer_variant_is_used_by_declaration(cell: SimulatedCell) -> None:
     """plotter3 becomes pallet-sync:2, which declares itself compatible: rewired, it produces."""
     await cell.change_variant("plotter3", "pallet-sync:2")
     assert cell.machines["plotter3"].sync_type.endswith("pallet-sync:2")

@@ -15,7 +15,7 @@ from collections.abc import AsyncIterator
 import pytest
 from asyncua import Client
 
-from wired.sim import Cell, IncidentKind, PlannedWire, SideCondition, Timing, start_cell
+from wired.sim import IncidentKind, PlannedWire, SideCondition, SimulatedCell, Timing, start_cell
 from wired.sim.status import render
 from wired.sim.wiring import call_wiring
 
@@ -23,7 +23,7 @@ FAST = Timing(transfer=0.02, rotate=0.02, plot=0.1, feed=0.02, count=0.01, poll=
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     """The default cell, started without wires."""
     async with contextlib.AsyncExitStack() as stack:
         async with asyncio.timeout(15):
@@ -31,7 +31,7 @@ async def cell() -> AsyncIterator[Cell]:
         yield started
 
 
-async def set_wiring(cell: Cell, planned: PlannedWire) -> str:
+async def set_wiring(cell: SimulatedCell, planned: PlannedWire) -> str:
     """SetWiring on the planned wire's turntable with a plain asyncua client; the status name."""
     wiring = await cell.wiring(planned.turntable)
     async with Client(wiring.url) as client:
@@ -40,7 +40,7 @@ async def set_wiring(cell: Cell, planned: PlannedWire) -> str:
         )
 
 
-async def clear_wiring(cell: Cell, turntable: str, capability_id: str) -> str:
+async def clear_wiring(cell: SimulatedCell, turntable: str, capability_id: str) -> str:
     """ClearWiring (all wires of one capability) with a plain asyncua client."""
     wiring = await cell.wiring(turntable)
     async with Client(wiring.url) as client:
@@ -49,13 +49,13 @@ async def clear_wiring(cell: Cell, turntable: str, capability_id: str) -> str:
         )
 
 
-async def wire_all(cell: Cell) -> None:
+async def wire_all(cell: SimulatedCell) -> None:
     """Apply the correct plan wire by wire over OPC UA; every call must answer Good."""
     statuses = [await set_wiring(cell, planned) for planned in cell.plan()]
     assert statuses == ["Good"] * len(statuses)
 
 
-async def settled_count(cell: Cell, plotter: str, *, quiet: float = 2.0) -> int:
+async def settled_count(cell: SimulatedCell, plotter: str, *, quiet: float = 2.0) -> int:
     """``plotter``'s finished count once it has not changed for ``quiet`` seconds.
 
     Pallets already past the plotter when its path was cut may still reach the output.
@@ -68,11 +68,11 @@ async def settled_count(cell: Cell, plotter: str, *, quiet: float = 2.0) -> int:
     return count
 
 
-def finished(cell: Cell, plotter: str) -> int:
+def finished(cell: SimulatedCell, plotter: str) -> int:
     return cell.counters().finished_per_plotter[plotter]
 
 
-async def test_unwired_cell_produces_nothing(cell: Cell) -> None:
+async def test_unwired_cell_produces_nothing(cell: SimulatedCell) -> None:
     """Without wires no pallet leaves the input station and every side says it is unwired."""
     async with asyncio.timeout(10):
         await asyncio.sleep(2.0)
@@ -83,7 +83,7 @@ async def test_unwired_cell_produces_nothing(cell: Cell) -> None:
                 assert cell.side(turntable, side).condition is SideCondition.UNWIRED
 
 
-async def test_correct_wiring_over_opcua_makes_pallets_flow(cell: Cell) -> None:
+async def test_correct_wiring_over_opcua_makes_pallets_flow(cell: SimulatedCell) -> None:
     """SetWiring of the correct plan makes pallets go input -> plotters -> output, drawn."""
     async with asyncio.timeout(20):
         await wire_all(cell)
@@ -100,7 +100,7 @@ async def test_correct_wiring_over_opcua_makes_pallets_flow(cell: Cell) -> None:
         )
 
 
-async def test_clearing_one_plotters_wire_stops_only_its_path(cell: Cell) -> None:
+async def test_clearing_one_plotters_wire_stops_only_its_path(cell: SimulatedCell) -> None:
     """ClearWiring on turntable1's NORTH side: plotter1 stops finishing, the others go on."""
     async with asyncio.timeout(40):
         await wire_all(cell)
@@ -124,7 +124,7 @@ async def test_clearing_one_plotters_wire_stops_only_its_path(cell: Cell) -> Non
         assert finished(cell, "plotter1") == before["plotter1"]
 
 
-async def test_two_sides_wired_to_one_plotter_is_a_reported_conflict(cell: Cell) -> None:
+async def test_two_sides_wired_to_one_plotter_is_a_reported_conflict(cell: SimulatedCell) -> None:
     """Wiring turntable2 NORTH to plotter1 too makes two consumers meet: a conflict is reported."""
     async with asyncio.timeout(20):
         await wire_all(cell)
@@ -140,7 +140,7 @@ async def test_two_sides_wired_to_one_plotter_is_a_reported_conflict(cell: Cell)
         assert f"conflicts {cell.conflicts}" in render(cell.view())
 
 
-async def test_wrong_wire_stops_that_path_until_rewired_correctly(cell: Cell) -> None:
+async def test_wrong_wire_stops_that_path_until_rewired_correctly(cell: SimulatedCell) -> None:
     """turntable1 NORTH wired to the output station is refused there; rewiring it resumes."""
     async with asyncio.timeout(40):
         await wire_all(cell)

@@ -8,7 +8,7 @@ from collections.abc import AsyncIterator
 import pytest
 from asyncua import Client
 
-from wired.sim import Cell, Timing, start_cell
+from wired.sim import SimulatedCell, Timing, start_cell
 from wired.sim.blackhole import black_hole
 from wired.sim.wiring import call_wiring
 
@@ -19,14 +19,14 @@ DELAY = 1.0
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     """A started, unwired default cell."""
     async with asyncio.timeout(15):
         async with start_cell(timing=FAST) as started:
             yield started
 
 
-def set_first_wire(cell: Cell, client: Client, turntable: str) -> asyncio.Task[str]:
+def set_first_wire(cell: SimulatedCell, client: Client, turntable: str) -> asyncio.Task[str]:
     """SetWiring of the turntable's first planned wire, in flight; its status when done."""
     planned = next(p for p in cell.plan() if p.turntable == turntable)
 
@@ -38,7 +38,7 @@ def set_first_wire(cell: Cell, client: Client, turntable: str) -> asyncio.Task[s
     return asyncio.create_task(wiring())
 
 
-async def read_wiring_name(cell: Cell, client: Client, turntable: str) -> float:
+async def read_wiring_name(cell: SimulatedCell, client: Client, turntable: str) -> float:
     """Read the browse name of the turntable's Wiring capability; seconds it took."""
     loop = asyncio.get_running_loop()
     started = loop.time()
@@ -47,7 +47,9 @@ async def read_wiring_name(cell: Cell, client: Client, turntable: str) -> float:
     return loop.time() - started
 
 
-async def test_a_slowed_turntable_answers_set_wiring_late_and_reads_at_once(cell: Cell) -> None:
+async def test_a_slowed_turntable_answers_set_wiring_late_and_reads_at_once(
+    cell: SimulatedCell,
+) -> None:
     """slow_wiring delays the turntable's SetWiring by DELAY; a Read of it does not wait."""
     url = cell.endpoint("turntable1")
     async with Client(url) as caller, Client(url) as reader:
@@ -62,7 +64,7 @@ async def test_a_slowed_turntable_answers_set_wiring_late_and_reads_at_once(cell
         assert loop.time() - started >= DELAY
 
 
-async def test_a_hung_turntable_answers_once_the_hang_is_lifted(cell: Cell) -> None:
+async def test_a_hung_turntable_answers_once_the_hang_is_lifted(cell: SimulatedCell) -> None:
     """slow_wiring(None) holds SetWiring, other turntables answer at once; 0 releases it."""
     async with (
         Client(cell.endpoint("turntable1")) as hung,
@@ -80,7 +82,9 @@ async def test_a_hung_turntable_answers_once_the_hang_is_lifted(cell: Cell) -> N
             assert await wiring == "Good"
 
 
-async def test_a_turntable_switched_off_with_a_hung_call_stops_and_stays_slow(cell: Cell) -> None:
+async def test_a_turntable_switched_off_with_a_hung_call_stops_and_stays_slow(
+    cell: SimulatedCell,
+) -> None:
     """Switching off a hung turntable ends the call; back on, its SetWiring still hangs."""
     client = Client(cell.endpoint("turntable1"), timeout=5)
     await client.connect()

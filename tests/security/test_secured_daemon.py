@@ -17,7 +17,7 @@ from tests.security.support import listener, make_pki, secured_robot
 from wired.actor import Account, RemoteCapability, UserDirectory, Wire, hash_password
 from wired.actor.pki import create_pki
 from wired.contract import WIRING_ROLE, Dialect
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 from wired.sim.security import CellSecurity
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -31,7 +31,9 @@ USERS = UserDirectory(
 )
 
 
-def secured_spec(cell: Cell, pki_root: Path, *, user: str = "wired", env: str | None = None) -> str:
+def secured_spec(
+    cell: SimulatedCell, pki_root: Path, *, user: str = "wired", env: str | None = None
+) -> str:
     """config/factory-in-a-box-secured.yaml for the running cell: its endpoints, this PKI."""
     text = SECURED_SPEC.read_text()
     for machine in cell.machines:
@@ -43,7 +45,7 @@ def secured_spec(cell: Cell, pki_root: Path, *, user: str = "wired", env: str | 
     return text
 
 
-def count_refused_calls(cell: Cell) -> Callable[[], int]:
+def count_refused_calls(cell: SimulatedCell) -> Callable[[], int]:
     """Count, on every turntable, the wiring calls refused by the wiring-role rule."""
     refused = [0]
     for machine_id, runner in cell.runners.items():

@@ -1,8 +1,8 @@
-"""The controller's loop run end to end on a fake clock and fake edges: nothing sleeps.
+"""The controller's loop run end to end on a fake clock and a fake informer: nothing sleeps.
 
 ``Controller.run`` (its keying task and its workers) is driven as the daemon drives it,
 with the clock of the controller, the retry book and the work queue all one fake clock
-that only the test moves. The edges are ``tests.unit.fake_cell``'s informer and effector;
+that only the test moves. Informer and effector are ``tests.unit.fake_cell``'s fakes;
 the loop is advanced by yielding to the event loop (``turns_until``), never by time.
 """
 
@@ -22,7 +22,7 @@ from wired.controller.workers import Controller, KeyResult
 from wired.controller.workqueue import WorkQueue
 from wired.model.desired import Ref
 from wired.model.plan import Action, Op
-from wired.opcua.actuator import Outcome
+from wired.opcua.actuator import CallOutcome
 
 NORTH, SOUTH = Ref.parse("t1/NORTH_CLIENT"), Ref.parse("t1/SOUTH_CLIENT")
 
@@ -48,7 +48,7 @@ class Call:
     ok: bool
 
 
-class Edges(FakeInformer):
+class RecordingInformer(FakeInformer):
     """The fake cell as informer and effector: each call is logged with the fake time, and
     the first ``fail[(op, ref)]`` such calls answer BadCommunicationError (retryable)."""
 
@@ -60,7 +60,7 @@ class Edges(FakeInformer):
         self.worst = 0
         """The most consumers any exclusive provider had after any call."""
 
-    async def execute(self, action: Action) -> Outcome:
+    async def execute(self, action: Action) -> CallOutcome:
         remote = None if action.remote is None else action.remote.endpoint.split("//")[1]
         left = self.fail.get((action.op, action.target), 0)
         if left:
@@ -69,7 +69,7 @@ class Edges(FakeInformer):
             assert self.controller is not None
             assert self.controller.cache.desired is not None
             await self.report(self.controller.cache.desired, action.target.server)
-            return Outcome(False, str(action.op), "BadCommunicationError", "told to fail")
+            return CallOutcome(False, str(action.op), "BadCommunicationError", "told to fail")
         outcome = await super().execute(action)
         self.log.append(Call(self.clock(), action.op, action.target, remote, outcome.ok))
         users: dict[str, int] = {}
@@ -90,11 +90,11 @@ def ready(status: StatusBook) -> tuple[str, str]:
 
 @dataclass
 class Loop:
-    """A controller on the fake clock and edges, and a status made from its views."""
+    """A controller on the fake clock and a fake informer, and a status made from its views."""
 
     clock: Clock
     world: FakeWorld
-    edges: Edges
+    informer: RecordingInformer
     controller: Controller
     keys: list[KeyResult]
     status: StatusBook
@@ -107,11 +107,11 @@ def crossed(fail: dict[tuple[Op, Ref], int]) -> Loop:
     clock, world = Clock(), lab()
     world.wire("t1/NORTH_CLIENT", "p1/SyncServer")
     world.wire("t1/SOUTH_CLIENT", "p2/SyncServer")
-    edges = Edges(world, clock, fail)
+    informer = RecordingInformer(world, clock, fail)
     keys: list[KeyResult] = []
-    c = edges.controller = Controller(
+    c = informer.controller = Controller(
         cache=CellCache(),
-        effector=edges,
+        effector=informer,
         retries=RetryBook(clock=clock, rng=random.Random(7)),
         queue=WorkQueue(clock=clock, rng=random.Random(7)),
         clock=clock,
@@ -131,7 +131,7 @@ def crossed(fail: dict[tuple[Op, Ref], int]) -> Loop:
         world, ("t1/NORTH_CLIENT", "p2/SyncServer"), ("t1/SOUTH_CLIENT", "p1/SyncServer")
     )
     c.set_desired(desired, generation=1)
-    return Loop(clock, world, edges, c, keys, status, publisher)
+    return Loop(clock, world, informer, c, keys, status, publisher)
 
 
 def backing_off(c: Controller) -> bool:
@@ -139,8 +139,8 @@ def backing_off(c: Controller) -> bool:
     return c.working() == 0 and c.queue.delayed() == 1
 
 
-def log(edges: Edges) -> list[tuple[Op, Ref, str | None, bool]]:
-    return [(call.op, call.target, call.remote, call.ok) for call in edges.log]
+def log(informer: RecordingInformer) -> list[tuple[Op, Ref, str | None, bool]]:
+    return [(call.op, call.target, call.remote, call.ok) for call in informer.log]
 
 
 async def test_the_loop_on_a_fake_clock_swaps_two_plotters_and_retries_on_its_backoff() -> None:
@@ -149,11 +149,11 @@ async def test_the_loop_on_a_fake_clock_swaps_two_plotters_and_retries_on_its_ba
     again exactly when its growing backoff ends on the fake clock, not before; and the cell
     ends Ready=True (Converged) with the controller settled."""
     loop = crossed({(Op.SET, NORTH): 2})
-    clock, edges, c = loop.clock, loop.edges, loop.controller
+    clock, informer, c = loop.clock, loop.informer, loop.controller
     assert c.cache.desired is not None
     running = asyncio.create_task(c.run())
     try:
-        await edges.report(c.cache.desired)  # the first scan of every server lands
+        await informer.report(c.cache.desired)  # the first scan of every server lands
         await turns_until(
             lambda: backing_off(c), what="the key worked on and put back for its backoff"
         )
@@ -162,11 +162,11 @@ async def test_the_loop_on_a_fake_clock_swaps_two_plotters_and_retries_on_its_ba
         assert {r.key for r in loop.keys} == {Ref.parse("p1/SyncServer")}
         # Break before make: SOUTH lets go of p2 before NORTH takes it; SOUTH's SetWiring
         # waits for NORTH to let go of p1 (it has not: its SetWiring failed).
-        assert log(edges) == [(Op.CLEAR, SOUTH, None, True), (Op.SET, NORTH, "p2:4840", False)]
+        assert log(informer) == [(Op.CLEAR, SOUTH, None, True), (Op.SET, NORTH, "p2:4840", False)]
         waiting = [s for r in loop.keys for s in r.steps if s.action.target == SOUTH and s.hold]
         assert waiting
         assert {s.hold.reason for s in waiting if s.hold} == {"WaitingForRoom"}
-        assert {call.at for call in edges.log} == {1000.0}  # no time passed on any clock
+        assert {call.at for call in informer.log} == {1000.0}  # no time passed on any clock
         loop.publisher.publish()
         assert ready(loop.status) == ("False", "Drift")
 
@@ -176,28 +176,28 @@ async def test_the_loop_on_a_fake_clock_swaps_two_plotters_and_retries_on_its_ba
             assert due is not None
             assert backoff[0] <= due - attempts[-1] <= backoff[1]
             assert c.queue.next_due() == due
-            calls = len(edges.log)
+            calls = len(informer.log)
             clock.now = due - 0.001
             assert c.queue.promote() == 0
             await idle_turns(200)  # whatever can happen without time passing happens
-            assert len(edges.log) == calls, "retried before its backoff ended"
+            assert len(informer.log) == calls, "retried before its backoff ended"
             clock.now = due
             assert c.queue.promote() == 1
             succeeds = backoff == (0.5, 1.0)
             made = calls + (2 if succeeds else 1)  # once NORTH let go of p1, SOUTH takes it
             await turns_until(
-                lambda n=made: len(edges.log) == n and c.working() == 0,  # type: ignore[misc]
+                lambda n=made: len(informer.log) == n and c.working() == 0,  # type: ignore[misc]
                 what="the retry of t1/NORTH_CLIENT made once its backoff ended",
             )
             attempts.append(due)
-            assert edges.log[calls] == Call(due, Op.SET, NORTH, "p2:4840", succeeds)
+            assert informer.log[calls] == Call(due, Op.SET, NORTH, "p2:4840", succeeds)
 
-        assert edges.log[-1] == Call(attempts[-1], Op.SET, SOUTH, "p1:4840", True)
+        assert informer.log[-1] == Call(attempts[-1], Op.SET, SOUTH, "p1:4840", True)
         await turns_until(c.settled, what="the controller settled after the retry succeeded")
         assert loop.world.wired_to("t1/NORTH_CLIENT") == ["p2/SyncServer"]
         assert loop.world.wired_to("t1/SOUTH_CLIENT") == ["p1/SyncServer"]
-        assert edges.worst == 1
-        assert len(edges.log) == 5  # a clear, the failing set three times, the other set
+        assert informer.worst == 1
+        assert len(informer.log) == 5  # a clear, the failing set three times, the other set
         loop.publisher.publish()
         assert ready(loop.status) == ("True", "Converged")
     finally:
@@ -209,15 +209,15 @@ async def test_a_failed_clear_followed_by_a_set_of_the_same_side_waits_for_its_b
     """A ClearWiring that fails, in a plan that then sets the same side, is not called again
     before its backoff ends, however many scans land meanwhile."""
     loop = crossed({(Op.CLEAR, SOUTH): 1})
-    edges, c = loop.edges, loop.controller
+    informer, c = loop.informer, loop.controller
     assert c.cache.desired is not None
     running = asyncio.create_task(c.run())
     try:
-        await edges.report(c.cache.desired)
+        await informer.report(c.cache.desired)
         await turns_until(
             lambda: backing_off(c) or c.settled(), what="the key worked on and put back"
         )
-        assert log(edges) == [(Op.CLEAR, SOUTH, None, False)]
+        assert log(informer) == [(Op.CLEAR, SOUTH, None, False)]
         assert backing_off(c)
     finally:
         c.stop()

@@ -18,7 +18,7 @@ from wired.controller.retries import RetryBook
 from wired.controller.status import StatusBook
 from wired.model.desired import Ref
 from wired.model.plan import Action, DriftKind
-from wired.opcua.actuator import Outcome
+from wired.opcua.actuator import CallOutcome
 
 
 class Clock:
@@ -208,9 +208,9 @@ async def test_a_call_that_answers_good_but_changes_nothing_backs_off() -> None:
 
     async def liar(action):  # type: ignore[no-untyped-def]
         world.calls.append(action)
-        from wired.opcua.actuator import Outcome
+        from wired.opcua.actuator import CallOutcome
 
-        return Outcome(True, str(action.op), "Good")
+        return CallOutcome(True, str(action.op), "Good")
 
     world.execute = liar  # type: ignore[method-assign]
     for _ in range(20):
@@ -338,7 +338,7 @@ async def test_concurrent_workers_never_give_an_exclusive_provider_two_consumers
     worst: list[int] = []
 
     class Jittery:
-        async def execute(self, action: Action) -> Outcome:
+        async def execute(self, action: Action) -> CallOutcome:
             await asyncio.sleep(rng.random() * 0.002)
             outcome = await world.execute(action)
             users: dict[str, int] = {}

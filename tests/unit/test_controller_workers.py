@@ -28,7 +28,7 @@ from wired.model.plan import Action
 from wired.observability.events import EventLog
 from wired.observability.logging import get_logger
 from wired.observability.metrics import Metrics
-from wired.opcua.actuator import Outcome
+from wired.opcua.actuator import CallOutcome
 
 
 class Clock:
@@ -131,7 +131,7 @@ async def test_a_hung_call_holds_its_own_key_and_no_other() -> None:
     entered = asyncio.Event()
 
     class Hangs(Informer):
-        async def execute(self, action: Action) -> Outcome:
+        async def execute(self, action: Action) -> CallOutcome:
             if action.target.server == "t1":
                 entered.set()
                 await release.wait()
@@ -210,7 +210,7 @@ async def test_keys_worked_concurrently_with_random_latencies_keep_the_invariant
     hung = asyncio.Event()
 
     class Jittery(Informer):
-        async def execute(self, action: Action) -> Outcome:
+        async def execute(self, action: Action) -> CallOutcome:
             assert self.controller is not None
             claimed = self.controller.claimed()
             overlaps.append(len(claimed) - len(set(claimed)))

@@ -32,7 +32,7 @@ from wired.observability.logging import (
     get_logger,
 )
 from wired.observability.metrics import Metrics
-from wired.opcua.actuator import Outcome
+from wired.opcua.actuator import CallOutcome
 
 
 class Clock:
@@ -400,7 +400,7 @@ def test_wire_events_name_both_ends_with_plain_keys(
         DriftKind.MISSING_WIRE,
         "missing wire",
     )
-    reporter.step(Step(action, outcome=Outcome(True, "SetWiring", "Good"), reconcile_id="r1"))
+    reporter.step(Step(action, outcome=CallOutcome(True, "SetWiring", "Good"), reconcile_id="r1"))
     (entry,) = logs
     assert entry["key"] == "call:t1/NORTH_CLIENT:SetWiring:p1/SyncServer"
     assert (entry["op"], entry["remote"]) == ("SetWiring", "p1/SyncServer")

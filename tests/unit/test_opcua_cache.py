@@ -7,7 +7,7 @@ from typing import Any
 
 from wired.model.desired import Desired
 from wired.model.scan import ServerScan
-from wired.opcua.edges import OpcuaEdges
+from wired.opcua.on_demand import OnDemandInformer
 
 
 class Client:
@@ -56,15 +56,15 @@ class Discoverer:
 DESIRED = Desired(endpoints={n: f"opc.tcp://{n}:4840" for n in ("a", "b", "c")})
 
 
-def edges() -> tuple[OpcuaEdges, Pool, Discoverer]:
+def informer() -> tuple[OnDemandInformer, Pool, Discoverer]:
     pool, discoverer = Pool(), Discoverer()
-    return OpcuaEdges(pool=pool, discoverer=discoverer, actuator=None), pool, discoverer  # type: ignore[arg-type]
+    return OnDemandInformer(pool=pool, discoverer=discoverer, actuator=None), pool, discoverer  # type: ignore[arg-type]
 
 
 async def test_only_dirty_servers_are_browsed_again() -> None:
     """First pass browses all; then nothing until an event marks one server, then only it;
     the resync (invalidate) browses all again."""
-    cache, _, found = edges()
+    cache, _, found = informer()
     await cache.observe(DESIRED)
     assert found.browsed[-1] == sorted(DESIRED.endpoints.values())
     await cache.observe(DESIRED)
@@ -82,7 +82,7 @@ async def test_only_dirty_servers_are_browsed_again() -> None:
 async def test_a_reconnected_server_is_browsed_and_a_down_one_is_not() -> None:
     """A server without a session is reported down without a browse; when its session is
     back (a new client) it is browsed at once."""
-    cache, pool, found = edges()
+    cache, pool, found = informer()
     await cache.observe(DESIRED)
     pool.down.add("c")
     cell = await cache.observe(DESIRED)
@@ -96,7 +96,7 @@ async def test_a_reconnected_server_is_browsed_and_a_down_one_is_not() -> None:
 
 async def test_a_server_moved_in_the_spec_is_browsed_at_its_new_endpoint() -> None:
     """A spec edit that gives a server a new endpoint browses that server only."""
-    cache, _, found = edges()
+    cache, _, found = informer()
     await cache.observe(DESIRED)
     moved = Desired(endpoints={**DESIRED.endpoints, "a": "opc.tcp://a2:4840"})
     await cache.observe(moved)

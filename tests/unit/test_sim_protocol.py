@@ -6,7 +6,7 @@ import pytest
 
 from wired.sim.cli import parse
 from wired.sim.incidents import IncidentKind, IncidentLog
-from wired.sim.protocol import SYNC, Leg, Outcome, Pallet, Reason, Reply, Side, machine_of
+from wired.sim.protocol import SYNC, Leg, Pallet, Reason, Reply, ReplyStatus, Side, machine_of
 from wired.sim.status import CellView, MachineView, SideView, render
 
 
@@ -23,7 +23,7 @@ def test_pallet_and_reply_survive_json() -> None:
     """A pallet record and a result decode to what was encoded."""
     pallet = Pallet("in-1", "p3", (Leg("t1", Side.WEST, Side.EAST),), leg=1, drawn=True)
     assert Pallet.decode(pallet.encode()) == pallet
-    reply = Reply(Outcome.READY, token="p3-7", pallet=pallet)
+    reply = Reply(ReplyStatus.READY, token="p3-7", pallet=pallet)
     assert Reply.decode(reply.encode()) == reply
     refused = Reply.refused(Reason.CONFLICT, "two robots")
     assert Reply.decode(refused.encode()) == refused

@@ -13,7 +13,7 @@ import pytest
 from tests.e2e.harness import running_daemon, spec_text, wires_of
 from tests.web.conftest import Browser
 from tests.web.fleet import FleetPage
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 
 pytestmark = pytest.mark.slow
 
@@ -72,14 +72,14 @@ def assert_clean(geometry: dict[str, Any]) -> None:
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     """The lab cell of 8 machines, unwired, on ephemeral ports."""
     async with start_cell() as running:
         yield running
 
 
 async def test_the_lab_cell_reads_as_the_line_and_a_repair_moves_nothing(
-    cell: Cell, browser: Browser, tmp_path: Path
+    cell: SimulatedCell, browser: Browser, tmp_path: Path
 ) -> None:
     """On the lab cell every machine is drawn, no wire leaves the drawing or crosses a box,
     the line reads left to right (input, turntable1, turntable2, output); a wire cleared

@@ -11,7 +11,7 @@ import pytest
 
 from tests.e2e.harness import running_daemon, spec_text, wires_of
 from tests.web.conftest import Browser
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 
 pytestmark = pytest.mark.slow
 
@@ -30,13 +30,13 @@ SCREENSHOTS = "WIRED_PAGE_SCREENSHOT"
 
 
 @pytest.fixture
-async def cell() -> AsyncIterator[Cell]:
+async def cell() -> AsyncIterator[SimulatedCell]:
     """The lab cell of 8 machines, unwired, on ephemeral ports."""
     async with start_cell() as running:
         yield running
 
 
-def wired_to(cell: Cell, turntable: str, side: str) -> str | None:
+def wired_to(cell: SimulatedCell, turntable: str, side: str) -> str | None:
     """The machine a turntable side is wired to, as the turntable itself knows it."""
     active = cell.side(turntable, side).wire
     if active is None:
@@ -56,7 +56,7 @@ def all_good(wires: int) -> str:
 
 
 async def test_the_cell_shows_good_then_a_removed_wire_drifts_and_returns_then_a_server_down(
-    cell: Cell, browser: Browser, tmp_path: Path
+    cell: SimulatedCell, browser: Browser, tmp_path: Path
 ) -> None:
     """8 machines and 8 wires show good; a wire cleared behind the back shows drift and comes
     back without a reload; a stopped server shows down, and the wire needing it waits."""
@@ -104,7 +104,7 @@ COMMENTED = "# the lab cell, kept by hand\n"
 
 
 async def test_picking_plotter2_for_turntable1_south_writes_the_spec_and_rewires(
-    cell: Cell, browser: Browser, tmp_path: Path
+    cell: SimulatedCell, browser: Browser, tmp_path: Path
 ) -> None:
     """Without its SOUTH wire turntable1's side shows unwired; picking plotter2 and Apply
     (the page opened from the link wired run printed, with its token) writes the spec with

@@ -27,7 +27,7 @@ from wired.controller.reconciler import Reconciler, Step
 from wired.controller.retries import RetryBook
 from wired.model.verdict import judge
 from wired.opcua.actuator import Actuator
-from wired.opcua.edges import OpcuaEdges
+from wired.opcua.on_demand import OnDemandInformer
 from wired.opcua.pool import SessionPool
 from wired.opcua.settings import ConnectionSettings
 from wired.render.plan_text import plan_text
@@ -130,9 +130,9 @@ async def apply_once(
             verdict = f"skipped: {step.hold.reason if step.hold else ''}"
         print(f"  {step.action.describe()} ... {verdict}", file=out, flush=True)
 
-    edges = _edges(spec, on_change=lambda name: None)
+    informer = _on_demand_informer(spec, on_change=lambda name: None)
     reconciler = Reconciler(
-        observer=edges, effector=edges, queue=RetryBook(clock=time.monotonic), on_step=show
+        observer=informer, effector=informer, queue=RetryBook(clock=time.monotonic), on_step=show
     )
     failed = False
     try:
@@ -159,7 +159,7 @@ async def apply_once(
             if failed:
                 break
     finally:
-        await edges.close()
+        await informer.close()
     last = judge(target.desired, report.actual, report.plan)
     silent = silent_servers(report.cell, target.desired)
     for server in silent:
@@ -194,9 +194,9 @@ def _approved(approval: Approval, name: str, out: TextIO) -> bool:
 OnChange = Callable[[str], None]
 
 
-def _edges(
+def _on_demand_informer(
     spec: WiringSpec, *, on_change: OnChange, subscribe: bool = True, client_name: str = "wired"
-) -> OpcuaEdges:
+) -> OnDemandInformer:
     """The cell as one pass of apply sees and changes it: sessions, discovery, calls."""
     settings = {name: connection_settings(s) for name, s in spec.servers.items()}
     timeouts = {name: parse_duration(s.timeout) for name, s in spec.servers.items()}
@@ -207,4 +207,4 @@ def _edges(
         subscribe=subscribe,
         client_name=client_name,
     )
-    return OpcuaEdges(pool=pool, discoverer=discoverer(spec), actuator=Actuator())
+    return OnDemandInformer(pool=pool, discoverer=discoverer(spec), actuator=Actuator())

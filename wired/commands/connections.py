@@ -12,7 +12,7 @@ from pathlib import Path
 from wired.opcua.discovery import Discoverer
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
 from wired.spec import load_spec, parse_duration
-from wired.spec.schema import Server, WiringSpec
+from wired.spec.schema import ServerEntry, WiringSpec
 
 ASYNCUA_POLICY = {
     "Basic256Sha256": "Basic256Sha256",
@@ -26,7 +26,7 @@ SpecSettings = Callable[[str], Mapping[str, ConnectionSettings]]
 settings; ``spec_settings`` is the one the commands use."""
 
 
-def connection_settings(server: Server) -> ConnectionSettings:
+def connection_settings(server: ServerEntry) -> ConnectionSettings:
     """The session settings of one spec server (secrets stay references)."""
     security = server.security
     credentials = server.credentials

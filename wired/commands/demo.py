@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import TextIO
 
 from wired.commands.arguments import command_parser
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 from wired.sim.cli import cannot_listen
 from wired.sim.processes import free_port, stop_process
 
@@ -210,7 +210,7 @@ class _Narrator:
     def __call__(self, text: str) -> None:
         print(f"\n[demo {time.monotonic() - self.start:5.1f}s] {text}", file=self.out, flush=True)
 
-    def production(self, cell: Cell, when: str) -> None:
+    def production(self, cell: SimulatedCell, when: str) -> None:
         c = cell.counters()
         per = ", ".join(f"{p} {n}" for p, n in c.finished_per_plotter.items())
         self(
@@ -218,7 +218,7 @@ class _Narrator:
             f" conflicts {cell.conflicts}"
         )
 
-    def summary(self, cell: Cell, port: int) -> None:
+    def summary(self, cell: SimulatedCell, port: int) -> None:
         status = _fetch(f"http://127.0.0.1:{port}/metrics")
         calls = sum(
             float(line.rsplit(" ", 1)[1])

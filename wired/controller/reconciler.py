@@ -27,7 +27,7 @@ from wired.model.batches import batches
 from wired.model.cell import Cell
 from wired.model.desired import Desired, Ref
 from wired.model.plan import Action, Op, Plan, apply, plan
-from wired.opcua.actuator import Outcome
+from wired.opcua.actuator import CallOutcome
 
 
 class Observer(Protocol):
@@ -46,7 +46,7 @@ class Observer(Protocol):
 class Effector(Protocol):
     """Carries out one action on its server."""
 
-    async def execute(self, action: Action) -> Outcome:
+    async def execute(self, action: Action) -> CallOutcome:
         """Call the wiring method; never raises for a failure of the call."""
         ...
 
@@ -69,7 +69,7 @@ class Step:
     """One action of the pass and what became of it."""
 
     action: Action
-    outcome: Outcome | None = None
+    outcome: CallOutcome | None = None
     hold: Hold | None = None
     """Why it was not called (backing off, permanent failure, dry run, no room now)."""
     duration: float = 0.0

@@ -46,7 +46,7 @@ _TRANSPORT = frozenset(
 
 
 @dataclass(frozen=True, slots=True)
-class Outcome:
+class CallOutcome:
     """What a wiring call came to."""
 
     ok: bool
@@ -91,7 +91,7 @@ class Actuator:
             return Prototype.SET_WIRING
         return Native.SET_WIRING if action.op is Op.SET else Native.CLEAR_WIRING
 
-    async def execute(self, client: Client, action: Action) -> Outcome:
+    async def execute(self, client: Client, action: Action) -> CallOutcome:
         """Call the method for ``action`` on ``client`` and classify the answer."""
         method = self.method_name(action)
         try:
@@ -104,15 +104,15 @@ class Actuator:
                 with attempt:
                     return await self._call(client, action, method)
         except _Transport as exc:
-            return Outcome(False, method, str(exc.args[0]), str(exc.args[1]))
+            return CallOutcome(False, method, str(exc.args[0]), str(exc.args[1]))
         raise AssertionError("unreachable: AsyncRetrying either returns or raises")
 
-    async def _call(self, client: Client, action: Action, method: str) -> Outcome:
+    async def _call(self, client: Client, action: Action, method: str) -> CallOutcome:
         try:
             async with asyncio.timeout(self.timeout):
                 method_id = await self._method_id(client, action, method)
                 if method_id is None:
-                    return Outcome(
+                    return CallOutcome(
                         False,
                         method,
                         "BadMethodInvalid",
@@ -131,7 +131,7 @@ class Actuator:
             name = status_name(exc)
             if name in _TRANSPORT:
                 raise _Transport(name, "the session broke") from None
-            return Outcome(False, method, name, "refused for the whole request")
+            return CallOutcome(False, method, name, "refused for the whole request")
         except (ConnectionError, OSError, ua.UaError) as exc:
             raise _Transport("ConnectionLost", str(exc) or type(exc).__name__) from None
         return interpret(method, result)
@@ -167,7 +167,7 @@ def arguments(action: Action) -> list[str]:
     return [capability, remote.endpoint, remote.node_id]
 
 
-def interpret(method: str, result: Any) -> Outcome:
+def interpret(method: str, result: Any) -> CallOutcome:
     """The outcome of a CallMethodResult: the status, or the prototype's answer text."""
     status = ua.StatusCode(result.StatusCode.value)
     if not status.is_good():
@@ -175,16 +175,16 @@ def interpret(method: str, result: Any) -> Outcome:
             i for i, code in enumerate(result.InputArgumentResults or []) if not code.is_good()
         ]
         detail = f"argument {marked[0] + 1} was refused" if marked else ""
-        return Outcome(False, method, str(status.name), detail)
+        return CallOutcome(False, method, str(status.name), detail)
     if method != Prototype.SET_WIRING:
-        return Outcome(True, method, "Good")
+        return CallOutcome(True, method, "Good")
     outputs = result.OutputArguments or []
     text = outputs[0].Value if outputs and isinstance(outputs[0].Value, str) else None
     if text == Prototype.WIRING_COMPLETED:
-        return Outcome(True, method, "Good")
+        return CallOutcome(True, method, "Good")
     if text is None:
-        return Outcome(False, method, "UnexpectedAnswer", "SET_WIRING gave no text")
+        return CallOutcome(False, method, "UnexpectedAnswer", "SET_WIRING gave no text")
     name, _, message = text.partition(":")
     if name.startswith("Bad") and name.isidentifier():
-        return Outcome(False, method, name, message.strip())
-    return Outcome(False, method, "UnexpectedAnswer", text[:200])
+        return CallOutcome(False, method, name, message.strip())
+    return CallOutcome(False, method, "UnexpectedAnswer", text[:200])

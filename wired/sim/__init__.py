@@ -12,7 +12,7 @@ visibly stops production and a correct one starts it::
 See docs/simulator.md. ``python -m wired.sim`` runs a cell and prints its status.
 """
 
-from wired.sim.cell import Cell, Counters, WiringEndpoint, start_cell
+from wired.sim.cell import Counters, SimulatedCell, WiringAddress, start_cell
 from wired.sim.faults import Malformation
 from wired.sim.incidents import Incident, IncidentKind
 from wired.sim.protocol import SYNC, SYNC_SERVER_ID, SYNC_TYPE_URI, HandoverState, Side
@@ -25,7 +25,6 @@ __all__ = [
     "SYNC",
     "SYNC_SERVER_ID",
     "SYNC_TYPE_URI",
-    "Cell",
     "Counters",
     "HandoverState",
     "Incident",
@@ -34,10 +33,11 @@ __all__ = [
     "PlannedWire",
     "Side",
     "SideCondition",
+    "SimulatedCell",
     "Timing",
     "Topology",
     "TopologyError",
-    "WiringEndpoint",
+    "WiringAddress",
     "apply_plan",
     "correct_wiring",
     "default_topology_path",

@@ -80,7 +80,7 @@ class Scrapped:
 
 
 @dataclass(frozen=True, slots=True)
-class WiringEndpoint:
+class WiringAddress:
     """What a plain OPC UA client needs to call a turntable's SetWiring and ClearWiring."""
 
     url: str
@@ -89,7 +89,7 @@ class WiringEndpoint:
     clear_wiring_id: str
 
 
-class Cell:
+class SimulatedCell:
     """The machines of one topology, their servers, and the world they share."""
 
     def __init__(
@@ -331,7 +331,7 @@ class Cell:
         """The NodeId (as a string) of one of the machine's capabilities."""
         return self.machines[machine_id].capabilities[capability_id].node_id
 
-    async def wiring(self, turntable_id: str) -> WiringEndpoint:
+    async def wiring(self, turntable_id: str) -> WiringAddress:
         """The turntable's Wiring endpoint: URL and NodeIds of SetWiring and ClearWiring."""
         runner = self.runners[turntable_id]
         assert runner.server is not None, f"{turntable_id} is not running"
@@ -340,7 +340,7 @@ class Cell:
         methods = {
             d.BrowseName.Name: d.NodeId.to_string() for d in await node.get_children_descriptions()
         }
-        return WiringEndpoint(
+        return WiringAddress(
             runner.endpoint, capability.node_id, methods["SetWiring"], methods["ClearWiring"]
         )
 
@@ -551,7 +551,7 @@ async def start_cell(
     proxies: bool = True,
     factory: ServerFactory | None = None,
     security: CellSecurity | None = None,
-) -> AsyncIterator[Cell]:
+) -> AsyncIterator[SimulatedCell]:
     """Start every machine of ``topology`` (default: the paper's cell), yield, stop them all.
 
     ``ports``: "ephemeral" (the OS picks; tests) or "fixed" (the topology's ports).
@@ -569,7 +569,7 @@ async def start_cell(
     with contextlib.ExitStack() as stack:
         if state_dir is None:
             state_dir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="wired-sim-")))
-        cell = Cell(
+        cell = SimulatedCell(
             topology,
             state_dir=state_dir,
             ports=ports,

@@ -38,7 +38,7 @@ from wired.actor import Account, UserDirectory, hash_password
 from wired.actor.pki import Pki
 from wired.contract import WIRING_ROLE
 from wired.sim.blackhole import black_hole
-from wired.sim.cell import Cell, PortMode, start_cell
+from wired.sim.cell import PortMode, SimulatedCell, start_cell
 from wired.sim.right_wiring import PlannedWire
 from wired.sim.security import CellSecurity
 from wired.sim.status import render
@@ -358,7 +358,7 @@ def fault_lines(options: Options, hole_urls: list[str]) -> list[str]:
 
 
 async def watch_topology(
-    cell: Cell,
+    cell: SimulatedCell,
     path: Path,
     stop: asyncio.Event,
     out: TextIO,
@@ -366,7 +366,7 @@ async def watch_topology(
     every: float = 0.5,
     seen: str | None = None,
 ) -> None:
-    """Apply each saved change of the topology file to the running cell (``Cell.change``).
+    """Apply each saved change of the topology file to the running cell (``SimulatedCell.change``).
 
     Polled (``every`` seconds, by content): the file is small and a missed inotify event
     would leave the cell behind its file. A file that does not load is said in one line
@@ -397,7 +397,7 @@ def _read(path: Path) -> str | None:
 
 
 async def _print_status(
-    cell: Cell, options: Options, stop: asyncio.Event, out: TextIO, started: float
+    cell: SimulatedCell, options: Options, stop: asyncio.Event, out: TextIO, started: float
 ) -> None:
     """Print the status block every ``interval`` seconds until stopped or ``duration``."""
     while not stop.is_set():
@@ -412,7 +412,7 @@ async def _print_status(
                 await stop.wait()
 
 
-def provider_listings(cell: Cell, plan: Iterable[PlannedWire]) -> list[PlannedWire]:
+def provider_listings(cell: SimulatedCell, plan: Iterable[PlannedWire]) -> list[PlannedWire]:
     """The providers' listings of ``plan``: each provider with a Wiring endpoint lists its
     consumer, as ``wired apply`` makes it list it.
 
@@ -427,7 +427,7 @@ def provider_listings(cell: Cell, plan: Iterable[PlannedWire]) -> list[PlannedWi
     ]
 
 
-async def wire_as_specified(cell: Cell) -> tuple[list[WiringResult], list[WiringResult]]:
+async def wire_as_specified(cell: SimulatedCell) -> tuple[list[WiringResult], list[WiringResult]]:
     """Wire ``cell`` as its spec says: the consumers' wires, then the providers' listings."""
     plan = cell.plan()
     wires = await apply_plan(cell, plan)

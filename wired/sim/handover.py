@@ -30,7 +30,7 @@ from asyncua import Node, Server, ua
 from wired.sim import nodes
 from wired.sim.incidents import IncidentKind, IncidentLog
 from wired.sim.physics import Physics, PhysicsError
-from wired.sim.protocol import Direction, HandoverState, Outcome, Pallet, Reason, Reply
+from wired.sim.protocol import Direction, HandoverState, Pallet, Reason, Reply, ReplyStatus
 
 log = logging.getLogger(__name__)
 
@@ -207,7 +207,7 @@ class HandoverServer:
             await self._show(HandoverState.READY)
             self._changed.set()
         offered = pallet if direction is Direction.UNLOAD else None
-        return Reply(Outcome.READY, token=token, pallet=offered)
+        return Reply(ReplyStatus.READY, token=token, pallet=offered)
 
     async def start(self, token: str, consumer: str) -> Reply:
         """Start: perform the READY handover ``token`` (the same answer again on a repeat)."""
@@ -235,7 +235,7 @@ class HandoverServer:
         async with self._lock:
             self.active = None
             self.held_by = consumer if self.provider.keeps_consumer(handover) else None
-            reply = Reply(Outcome.COMPLETE, token=token, pallet=pallet)
+            reply = Reply(ReplyStatus.COMPLETE, token=token, pallet=pallet)
             self._last = (token, reply)
             await self._show(HandoverState.COMPLETE)
             self._changed.set()
@@ -254,7 +254,7 @@ class HandoverServer:
                 and not handover.executing
             ):
                 await self._drop(handover)
-        return Reply(Outcome.ABORTED, token=token)
+        return Reply(ReplyStatus.ABORTED, token=token)
 
     def _check_consumer(self, consumer: str) -> Reply | None:
         if (

@@ -101,7 +101,7 @@ class Direction(enum.StrEnum):
     """The consumer drops its READY handover."""
 
 
-class Outcome(enum.StrEnum):
+class ReplyStatus(enum.StrEnum):
     """The ``status`` of a result."""
 
     READY = "READY"
@@ -216,7 +216,7 @@ class Pallet:
 class Reply:
     """The String result of Initiate and Start, as JSON."""
 
-    status: Outcome
+    status: ReplyStatus
     token: str = ""
     pallet: Pallet | None = None
     reason: Reason | None = None
@@ -225,12 +225,12 @@ class Reply:
     @classmethod
     def refused(cls, reason: Reason, message: str) -> Reply:
         """A refusal."""
-        return cls(Outcome.REFUSED, reason=reason, message=message)
+        return cls(ReplyStatus.REFUSED, reason=reason, message=message)
 
     @property
     def waiting(self) -> bool:
         """Whether this is a refusal that only means "not now"."""
-        return self.status is Outcome.REFUSED and self.reason in WAITING_REASONS
+        return self.status is ReplyStatus.REFUSED and self.reason in WAITING_REASONS
 
     def encode(self) -> str:
         """The result as a JSON String."""
@@ -253,7 +253,7 @@ class Reply:
             pallet = data.get("pallet")
             reason = data.get("reason")
             return cls(
-                status=Outcome(data["status"]),
+                status=ReplyStatus(data["status"]),
                 token=str(data.get("token", "")),
                 pallet=Pallet.from_json(pallet) if pallet is not None else None,
                 reason=Reason(reason) if reason is not None else None,

@@ -1,7 +1,7 @@
 """The paper's moments of change, live: replace, add, move, re-variant, maintain a machine.
 
 Each scenario starts from a cell that produces, wired by the daemon from a spec file. It
-then changes the cell as people on the shop floor would (``Cell.replace`` and friends),
+then changes the cell as people on the shop floor would (``SimulatedCell.replace`` and friends),
 edits the spec as the engineer would, and waits for pallets through the changed part while
 it counts the pallets of the untouched paths. ``run_scenario`` (``wired sim scenario
 NAME``, ``wired demo --scenario NAME``) starts the cell and ``wired run`` as a process and
@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import TextIO
 
 from wired.sim import changes
-from wired.sim.cell import Cell, start_cell
+from wired.sim.cell import SimulatedCell, start_cell
 from wired.sim.processes import free_port, stop_process
 from wired.sim.topology import Timing, Topology, default_topology_path, load_topology
 
@@ -33,7 +33,7 @@ Say = Callable[[str], None]
 class SpecFile:
     """The desired-state file an engineer edits: servers and wires, written whole each time."""
 
-    def __init__(self, path: Path, cell: Cell, *, resync: str = "30s") -> None:
+    def __init__(self, path: Path, cell: SimulatedCell, *, resync: str = "30s") -> None:
         self.path = path
         self.cell = cell
         self.resync = resync
@@ -73,7 +73,7 @@ class SpecFile:
 
 
 @dataclass
-class Outcome:
+class ScenarioOutcome:
     """What a scenario measured."""
 
     through: tuple[str, ...]
@@ -93,7 +93,7 @@ class Outcome:
         return None if self.first_at is None else self.first_at - self.changed_at
 
 
-Change = Callable[[Cell, SpecFile, Say], Awaitable[Outcome]]
+Change = Callable[[SimulatedCell, SpecFile, Say], Awaitable[ScenarioOutcome]]
 
 
 @dataclass(frozen=True)
@@ -106,14 +106,14 @@ class Scenario:
     topology: Callable[[Topology], Topology] = lambda topology: topology
 
 
-def finished(cell: Cell, plotter: str) -> int:
+def finished(cell: SimulatedCell, plotter: str) -> int:
     """Pallets finished through ``plotter``."""
     return cell.counters().finished_per_plotter.get(plotter, 0)
 
 
 async def through(
-    cell: Cell, outcome: Outcome, *, within: float, say: Say, each: bool = True
-) -> Outcome:
+    cell: SimulatedCell, outcome: ScenarioOutcome, *, within: float, say: Say, each: bool = True
+) -> ScenarioOutcome:
     """Wait for pallets through ``outcome.through`` (each of them, or any), counting the rest."""
     base = {p: finished(cell, p) for p in cell.counters().finished_per_plotter}
     others = [p for p in cell.topology.plotter_order if p not in outcome.through]
@@ -132,17 +132,17 @@ async def through(
     return outcome
 
 
-async def _replace_plotter(cell: Cell, spec: SpecFile, say: Say) -> Outcome:
+async def _replace_plotter(cell: SimulatedCell, spec: SpecFile, say: Say) -> ScenarioOutcome:
     say("plotter2 is replaced by a new plotter5 at turntable1/SOUTH (new id, new endpoint).")
     await cell.replace("plotter2", "plotter5")
     say("The engineer edits the spec: plotter5 instead of plotter2.")
     spec.wires["turntable1/SOUTH_CLIENT"] = "plotter5/SyncServer"
     spec.write()
-    outcome = Outcome(("plotter5",), changed_at=time.monotonic())
+    outcome = ScenarioOutcome(("plotter5",), changed_at=time.monotonic())
     return await through(cell, outcome, within=25, say=say)
 
 
-async def _add_turntable(cell: Cell, spec: SpecFile, say: Say) -> Outcome:
+async def _add_turntable(cell: SimulatedCell, spec: SpecFile, say: Say) -> ScenarioOutcome:
     say("plotter2 leaves turntable1/SOUTH; turntable3 stands there with plotter5 and plotter6.")
     await cell.remove("plotter2")
     await cell.add("turntable3", "turntable", sides={"NORTH": "turntable1/SOUTH"})
@@ -151,7 +151,7 @@ async def _add_turntable(cell: Cell, spec: SpecFile, say: Say) -> Outcome:
     say("The engineer edits the spec: turntable3 and its plotters, wired where they stand.")
     spec.rewire_as_the_cell_stands()
     spec.write()
-    outcome = Outcome(("plotter5", "plotter6"), changed_at=time.monotonic())
+    outcome = ScenarioOutcome(("plotter5", "plotter6"), changed_at=time.monotonic())
     return await through(cell, outcome, within=25, say=say)
 
 
@@ -160,29 +160,29 @@ def _without_plotter4(topology: Topology) -> Topology:
     return changes.removed(topology, "plotter4")
 
 
-async def _move_plotter(cell: Cell, spec: SpecFile, say: Say) -> Outcome:
+async def _move_plotter(cell: SimulatedCell, spec: SpecFile, say: Say) -> ScenarioOutcome:
     say("plotter2 is carried from turntable1/SOUTH to the free turntable2/SOUTH.")
     await cell.move("plotter2", "turntable2/SOUTH")
     say("The engineer edits the spec: turntable2/SOUTH wired to plotter2, turntable1/SOUTH free.")
     del spec.wires["turntable1/SOUTH_CLIENT"]
     spec.wires["turntable2/SOUTH_CLIENT"] = "plotter2/SyncServer"
     spec.write()
-    outcome = Outcome(("plotter2",), changed_at=time.monotonic())
+    outcome = ScenarioOutcome(("plotter2",), changed_at=time.monotonic())
     return await through(cell, outcome, within=25, say=say)
 
 
-async def _variant_change(cell: Cell, spec: SpecFile, say: Say) -> Outcome:
+async def _variant_change(cell: SimulatedCell, spec: SpecFile, say: Say) -> ScenarioOutcome:
     say("plotter3 gets a new head: its sync capability is now pallet-sync:2.")
     await cell.change_variant("plotter3", "pallet-sync:2")
     say(
         "Its published type (wired/actor/types) declares it compatible with pallet-sync:1:"
         " the daemon sees no mismatch, and the spec needs no edit."
     )
-    outcome = Outcome(("plotter3",), changed_at=time.monotonic())
+    outcome = ScenarioOutcome(("plotter3",), changed_at=time.monotonic())
     return await through(cell, outcome, within=25, say=say)
 
 
-async def _maintenance(cell: Cell, spec: SpecFile, say: Say) -> Outcome:
+async def _maintenance(cell: SimulatedCell, spec: SpecFile, say: Say) -> ScenarioOutcome:
     say("plotter2 goes for maintenance: its wire leaves the spec, then it is switched off.")
     wire = spec.wires.pop("turntable1/SOUTH_CLIENT")
     spec.write()
@@ -194,7 +194,7 @@ async def _maintenance(cell: Cell, spec: SpecFile, say: Say) -> Outcome:
     await cell.start_machine("plotter2")
     spec.wires["turntable1/SOUTH_CLIENT"] = wire
     spec.write()
-    outcome = Outcome(("plotter2",), changed_at=time.monotonic())
+    outcome = ScenarioOutcome(("plotter2",), changed_at=time.monotonic())
     return await through(cell, outcome, within=25, say=say)
 
 
@@ -222,7 +222,7 @@ class Measured:
     """One scenario's run: what ``report`` says and ``bench/scenarios.py`` tabulates."""
 
     name: str
-    outcome: Outcome
+    outcome: ScenarioOutcome
     calls: int | None
     """The daemon's successful wiring calls from the change on (commissioning not counted)."""
     conflicts: int
@@ -303,12 +303,12 @@ async def run_scenario(name: str, *, keep_running: bool = False, out: TextIO | N
     return 0 if measured.ok else 1
 
 
-def healthy(cell: Cell) -> bool:
+def healthy(cell: SimulatedCell) -> bool:
     """No pallet lost or ghosted, no conflict."""
     return not cell.unaccounted() and not cell.ghosts() and cell.conflicts == 0
 
 
-def production(cell: Cell, say: Say, when: str) -> None:
+def production(cell: SimulatedCell, say: Say, when: str) -> None:
     """One line of production counts."""
     c = cell.counters()
     per = ", ".join(f"{p} {n}" for p, n in c.finished_per_plotter.items())

@@ -25,7 +25,7 @@ from wired.sim import nodes
 from wired.sim.deck import Deck, Incoming, Reservation, Way
 from wired.sim.incidents import IncidentKind, IncidentLog
 from wired.sim.link import Link, LinkError
-from wired.sim.protocol import Direction, HandoverState, Outcome, Pallet, Reason, Reply, Side
+from wired.sim.protocol import Direction, HandoverState, Pallet, Reason, Reply, ReplyStatus, Side
 from wired.sim.routing import position
 
 log = logging.getLogger(__name__)
@@ -205,7 +205,7 @@ class SideWorker:
         except LinkError as exc:
             await self.fault(IncidentKind.UNREACHABLE, str(exc))
             return None
-        if reply.status is Outcome.READY:
+        if reply.status is ReplyStatus.READY:
             # Start well before the provider's own deadline, or reserve again.
             deadline = loop.time() + self.deck.timing.reservation / 2
             return Reservation(link, reply.token, self.position, deadline)
@@ -243,7 +243,7 @@ class SideWorker:
                     platform.reservation = None
                     await self.fault(IncidentKind.UNREACHABLE, str(exc))
                     return deck.timing.retry
-            if reply is not None and reply.status is not Outcome.COMPLETE:
+            if reply is not None and reply.status is not ReplyStatus.COMPLETE:
                 platform.reservation = None
                 if reply.reason is Reason.UNKNOWN_TOKEN:
                     return 0.0  # the reservation expired: reserve again
@@ -268,7 +268,7 @@ class SideWorker:
         exit_worker: Way = self
         try:
             reply = await link.initiate(Direction.UNLOAD, self.position)
-            if reply.status is not Outcome.READY or reply.pallet is None:
+            if reply.status is not ReplyStatus.READY or reply.pallet is None:
                 if not reply.waiting:
                     await self.refused(reply)
                 return
@@ -297,8 +297,8 @@ class SideWorker:
                 if deck.physics.holder(offered.id) != deck.id:  # the platform's sensor
                     await self.fault(IncidentKind.UNREACHABLE, str(exc))
                     return
-                done = Reply(Outcome.COMPLETE, pallet=offered)
-            if done.status is not Outcome.COMPLETE:
+                done = Reply(ReplyStatus.COMPLETE, pallet=offered)
+            if done.status is not ReplyStatus.COMPLETE:
                 platform.incoming = None
                 await self.refused(done)
                 return

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from asyncua import Client, ua
 
-from wired.sim.cell import Cell
+from wired.sim.cell import SimulatedCell
 from wired.sim.right_wiring import PlannedWire
 
 
@@ -41,7 +41,7 @@ async def call_wiring(client: Client, object_id: str, method_id: str, *args: str
 
 
 async def apply_plan(
-    cell: Cell, plan: Sequence[PlannedWire] | None = None, *, call_timeout: float = 5.0
+    cell: SimulatedCell, plan: Sequence[PlannedWire] | None = None, *, call_timeout: float = 5.0
 ) -> list[WiringResult]:
     """Set each planned wire (default: the correct plan) through its turntable's SetWiring."""
     plan = list(cell.plan() if plan is None else plan)

@@ -101,8 +101,13 @@ class Credentials(_Strict):
         return self
 
 
-class Server(_Strict):
+class ServerEntry(_Strict):
     """One OPC UA server of the cell that the daemon may contact."""
+
+    # An entry of ``servers``, named apart from the discovered ``wired.model.cell.Server``.
+    # Its JSON Schema title stays "Server" (pydantic takes the ``$defs`` key from the class
+    # name, with no setting to keep it; nothing publishes or compares the spec's schema).
+    model_config = ConfigDict(title="Server")
 
     endpoint: Endpoint
     suspend: bool = False
@@ -153,7 +158,7 @@ class WiringSpec(_Strict):
     api_version: Literal["wired/v1"] = Field(alias="apiVersion")
     kind: Literal["WiringSpec"]
     metadata: Metadata
-    servers: dict[ServerName, Server] = Field(min_length=1)
+    servers: dict[ServerName, ServerEntry] = Field(min_length=1)
     wires: list[Wire] = Field(default_factory=list)
     capabilities: dict[CapabilityRef, CapabilityOverride] = Field(default_factory=dict)
     compatibility: list[Compatibility] = Field(default_factory=list)

@@ -1,4 +1,5 @@
-"""The daemon's OPC UA edges in one object: sessions, discovery and the actuator together.
+"""The cell over OPC UA, scanned when a pass asks (``wired apply``): sessions, discovery and
+the actuator together. The daemon's ``Informer`` scans in the background instead.
 
 It is the real ``Observer`` and ``Effector`` of the reconciler: discovery runs over the
 pool's kept sessions (and never contacts a server the spec does not list), only for the
@@ -16,13 +17,13 @@ from wired.model.cell import Cell, Server, scanned_cell
 from wired.model.desired import Desired
 from wired.model.interpret import interpret
 from wired.model.plan import Action
-from wired.opcua.actuator import Actuator, Outcome
+from wired.opcua.actuator import Actuator, CallOutcome
 from wired.opcua.discovery import Discoverer
 from wired.opcua.pool import SessionPool
 from wired.opcua.session import Session
 
 
-class OpcuaEdges:
+class OnDemandInformer:
     """Observer and Effector over one session pool, with a cache of each server's last scan.
 
     The cache is the informer of the controller: a server is browsed again only when it
@@ -94,13 +95,13 @@ class OpcuaEdges:
         """The servers the last ``observe`` browsed, with the requests each cost."""
         return self._last
 
-    async def execute(self, action: Action) -> Outcome:
+    async def execute(self, action: Action) -> CallOutcome:
         """Run ``action`` on its server's session; the server is scanned again afterwards."""
         client = self.pool.client(action.target.server)
         method = self.actuator.method_name(action)
         if client is None:
             reason = self.pool.error(action.target.server) or "no session"
-            return Outcome(False, method, "ServerUnreachable", reason)
+            return CallOutcome(False, method, "ServerUnreachable", reason)
         outcome = await self.actuator.execute(client, action)
         self._dirty.add(action.target.server)
         if outcome.status in {"Timeout", "ConnectionLost"}:
