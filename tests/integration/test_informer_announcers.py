@@ -4,6 +4,7 @@ a call of ours; the resync then leaves it alone while it is seen otherwise."""
 from __future__ import annotations
 
 import asyncio
+from dataclasses import replace
 
 from tests.integration.sdk_cell import gripper_server, robot_server
 from tests.waits import eventually
@@ -11,8 +12,8 @@ from wired.model.actual import actual_from_cell
 from wired.model.addressing import normalise_endpoint
 from wired.model.cell import Server, scanned_cell
 from wired.model.desired import Desired, DesiredWire, Ref
-from wired.model.plan import plan
-from wired.opcua.informer import Informer
+from wired.model.plan import Op, plan
+from wired.opcua.informer import EVENT_GRACE, Informer
 from wired.opcua.settings import ConnectionSettings
 
 
@@ -20,14 +21,17 @@ async def test_the_event_after_a_call_makes_its_server_an_announcer() -> None:
     """Robot and gripper are scanned; neither has proven anything yet, and the gripper (no
     Wiring endpoint) counts as one wired cannot rewire. Once the robot is
     wired to the gripper by calls of ours, every server a call was made on announces the
-    change by a model-change event and counts as an announcer, and no other does."""
+    change by a model-change event and counts as an announcer, and no other does; a call
+    on an announcer is then followed by a single scan, made when its event comes."""
     async with gripper_server() as gripper, robot_server() as robot:
         endpoints = {"robot": robot.url, "gripper": gripper.url}
         seen: dict[str, Server] = {}
+        scans: dict[str, int] = {}
         both = asyncio.Event()
 
         def on_server(name: str, server: Server, requests: int) -> None:
             seen[name] = server
+            scans[name] = scans.get(name, 0) + 1
             if len(seen) == 2 and all(s.reachable for s in seen.values()):
                 both.set()
 
@@ -62,6 +66,22 @@ async def test_the_event_after_a_call_makes_its_server_an_announcer() -> None:
                 seen=lambda: informer.announcers,
             )
             assert informer.announcers == called
+            # A call on an announcer is followed by one scan (when its event comes), not by
+            # one for the call and another for its event.
+            await asyncio.sleep(2 * EVENT_GRACE)  # let every scan of the calls above land
+            before = scans["robot"]
+            clear = next(a for a in actions if a.target.server == "robot")
+            unwire = replace(clear, op=Op.CLEAR, remote=None)
+            assert (await informer.execute(unwire)).ok
+            await eventually(
+                lambda: scans["robot"] > before, within=5, what="the robot scanned after the call"
+            )
+            await asyncio.sleep(2 * EVENT_GRACE)  # a second scan, if any, would land by now
+            assert scans["robot"] == before + 1
+            assert seen["robot"].actors  # the scan after the event shows the robot unwired
+            [robot_actor] = [a for a in seen["robot"].all_actors() if a.wiring is not None]
+            [client_cap] = [c for c in robot_actor.capabilities if c.id == "GripperClient"]
+            assert client_cap.wires == ()
         finally:
             informer.stop()
             await asyncio.wait_for(running, 10)

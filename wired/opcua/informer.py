@@ -52,6 +52,9 @@ at the default ``policy.resync`` of 30 s), unless another scan saw it in between
 PROOF_WINDOW = 5.0
 """Seconds after a call of ours within which its model-change event proves the server
 announces its changes."""
+EVENT_GRACE = 0.5
+"""Seconds a call of ours on a server that announces its changes waits for that
+announcement before its server is scanned anyway (the scan follows the event, not both)."""
 
 
 class Informer:
@@ -87,6 +90,8 @@ class Informer:
         """When a call of ours on each server last began (its event is awaited)."""
         self._round = 0
         """Resyncs asked for so far."""
+        self._awaiting: dict[str, asyncio.TimerHandle] = {}
+        """Announcers whose event for a call of ours is awaited: their scan when it is late."""
         self._seen_round: dict[str, int] = {}
         """The resync round in which each server's last scan landed."""
         self.discoverer = Discoverer()
@@ -159,6 +164,21 @@ class Informer:
         called = self._called.pop(name, None)
         if called is not None and self.pool.clock() - called <= PROOF_WINDOW:
             self.announcers.add(name)
+        late = self._awaiting.pop(name, None)
+        if late is not None:
+            late.cancel()  # the event's own change (told next) scans it
+
+    def _await_event(self, name: str) -> None:
+        """Scan ``name`` when its announcement of our call comes, or after ``EVENT_GRACE``."""
+        late = self._awaiting.pop(name, None)
+        if late is not None:
+            late.cancel()
+
+        def scan_anyway() -> None:
+            self._awaiting.pop(name, None)
+            self.changed(name)
+
+        self._awaiting[name] = asyncio.get_running_loop().call_later(EVENT_GRACE, scan_anyway)
 
     def invalidate(self, *, every: bool = False) -> None:
         """The periodic resync (the safety net): scan the servers again, a few at a time
@@ -279,9 +299,16 @@ class Informer:
         self._called[name] = self.pool.clock()  # its event may come before its answer
         try:
             outcome = await self.actuator.execute(client, action)
-        finally:
+        except BaseException:
             self._calls[name] = self._calls.get(name, 0) + 1
             self.changed(name)
+            raise
+        self._calls[name] = self._calls.get(name, 0) + 1
+        if outcome.ok and name in self.announcers and name in self._called:
+            # Its model-change event is on its way: one scan when it comes, not two.
+            self._await_event(name)
+        else:
+            self.changed(name)  # (an event that came during the call scanned too early)
         if outcome.status in {"Timeout", "ConnectionLost"}:
             self.actuator.forget(client)
             self.pool.lost(name, outcome.message)
