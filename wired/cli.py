@@ -10,6 +10,7 @@ wired status [--url URL] [--json]
 wired discover ENDPOINT... | --spec SPEC
 wired export ENDPOINT... [--spec SPEC] [-o FILE]   a spec of the wiring as it is
 wired conformance ENDPOINT... [--remote E] [--write] [--restart-cmd CMD] [--json] [--junit F]
+wired types list | show URI|FILE... | validate FILE...   capability types, for vendors
 wired sim [TOPOLOGY]                the simulated production cell
 wired certs DIR --names a,b,c       a test PKI
 wired demo                          the embedded default: cell + daemon, end to end

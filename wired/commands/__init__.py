@@ -19,6 +19,7 @@ COMMANDS = {
     "discover": "recover a cell's architecture",
     "export": "write a spec of the wiring as it is",
     "conformance": "check a server against the wiring model",
+    "types": "the published capability types; check a vendor's type files",
     "sim": "run the simulated production cell",
     "certs": "make a test PKI (CA, certificates, trust list)",
     "demo": "the embedded default, end to end",
