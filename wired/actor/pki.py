@@ -224,14 +224,23 @@ def _now() -> datetime.datetime:
 
 def certificate_uri(certificate: Path) -> str:
     """The (first) ApplicationUri a certificate names in its SubjectAltName."""
-    data = certificate.read_bytes()
+    uri = uri_of_certificate(certificate.read_bytes())
+    if uri is None:
+        raise ValueError(f"{certificate} names no ApplicationUri (a SubjectAltName URI)")
+    return uri
+
+
+def uri_of_certificate(data: bytes) -> str | None:
+    """The (first) ApplicationUri a certificate (PEM or DER) names in its SubjectAltName;
+    None when it names none."""
     cert = (
         x509.load_pem_x509_certificate(data)
         if data.lstrip().startswith(b"-----")
         else x509.load_der_x509_certificate(data)
     )
-    names = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    try:
+        names = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    except x509.ExtensionNotFound:
+        return None
     uris = names.get_values_for_type(x509.UniformResourceIdentifier)
-    if not uris:
-        raise ValueError(f"{certificate} names no ApplicationUri (a SubjectAltName URI)")
-    return str(uris[0])
+    return str(uris[0]) if uris else None

@@ -15,6 +15,7 @@ from collections.abc import Collection, Mapping, Sequence
 
 from asyncua import ua
 
+from wired.actor.pki import uri_of_certificate
 from wired.model import Cell, ServerScan, analyse
 from wired.model.addressing import normalise_endpoint
 from wired.model.cell import IDENTITY_MISMATCH
@@ -74,6 +75,12 @@ class Discoverer:
                 return ServerScan(
                     endpoint=endpoint, error=identity_mismatch(endpoint, stated, expected)
                 )
+            certified = _certificate_uri(session)
+            if certified is not None and certified != expected:
+                says = f"presents a certificate for {certified}"
+                return ServerScan(
+                    endpoint=endpoint, error=identity_mismatch(endpoint, None, expected, says)
+                )
         browser = ServerBrowser(session, options=self.options, limits=self.limits)
         return await browser.scan(endpoint)
 
@@ -120,10 +127,27 @@ async def discover(
     )
 
 
-def identity_mismatch(endpoint: str, stated: str | None, expected: str) -> str:
-    """The error of a scan whose server is not the one the spec names there."""
-    says = f"says it is {stated}" if stated else "states no ApplicationUri"
+def identity_mismatch(
+    endpoint: str, stated: str | None, expected: str, says: str | None = None
+) -> str:
+    """The error of a scan whose server is not the one the spec names there; ``says``: what
+    it says instead of its ApplicationUri (e.g. its certificate's)."""
+    if says is None:
+        says = f"says it is {stated}" if stated else "states no ApplicationUri"
     return f"{IDENTITY_MISMATCH}: the server at {endpoint} {says}; the spec expects {expected}"
+
+
+def _certificate_uri(session: Session) -> str | None:
+    """The ApplicationUri of the certificate the server presented on a secured channel
+    (None without security, or when it names none)."""
+    policy = getattr(session, "security_policy", None)
+    certificate = getattr(policy, "peer_certificate", None)
+    if not isinstance(certificate, bytes) or not certificate:
+        return None
+    try:
+        return uri_of_certificate(certificate)
+    except ValueError:
+        return None  # unreadable here; the secure channel itself has checked it
 
 
 async def _application_uri(session: Session) -> str | None:
