@@ -308,3 +308,29 @@ async def test_a_set_wiring_without_answer_counts_as_made_only_while_its_server_
     c.cache.refresh()
     assert c.cache.actual.listed(north)
     assert c.cache.actual.consumers(p1) == {north}
+
+
+async def test_when_the_cell_becomes_certain_every_key_is_looked_at_again() -> None:
+    """A wire to an endpoint the spec does not list is left while a server of the spec is
+    down (it may be that server at a mistyped address); when that server comes back, the
+    key of the wire is queued although its own servers did not change, and it is pruned."""
+    world = two_turntables()
+    informer = Informer(world)
+    c = informer.controller = controller(informer)
+    d = desired_of(
+        world, ("t1/NORTH_CLIENT", "p1/SyncServer"), ("t2/NORTH_CLIENT", "p2/SyncServer")
+    )
+    foreign = ("SyncServer", "opc.tcp://ghost:4840", "ns=2;s=capability/SyncServer")
+    world.servers["t1"].capabilities["SOUTH_CLIENT"].wires = [foreign]
+    world.servers["p2"].up = False
+    c.set_desired(d, generation=1)
+    await informer.report(d)
+    await drain(c)
+    assert world.wired_to("t1/SOUTH_CLIENT") == ["ghost/SyncServer"]  # held while uncertain
+    world.servers["p2"].up = True
+    await informer.report(d, "p2")
+    keys = c.key_changes()
+    assert c.cache.key_of(Ref.parse("t1/SOUTH_CLIENT")) in keys
+    await drain(c)
+    assert world.wired_to("t1/SOUTH_CLIENT") == []
+    assert world.wired_to("t2/NORTH_CLIENT") == ["p2/SyncServer"]

@@ -112,6 +112,9 @@ class Controller:
     """The latest step of each capability a plan named (the status shows its reason)."""
     _pending: set[Ref] = field(default_factory=set)
     _all_pending: bool = False
+    _uncertain: bool | None = None
+    """Whether the cell was uncertain (a server of the spec down, a name unresolved) at the
+    last keying: a wire to an endpoint the spec does not list is pruned only when it is not."""
     _keying: asyncio.Event = field(default_factory=asyncio.Event)
     _claimed: dict[Ref, Ref] = field(default_factory=dict)
     """Each capability held by a key being worked on, to that key."""
@@ -201,6 +204,10 @@ class Controller:
         if self.cache.desired is None:
             return set()
         keys = self.cache.all_keys() if self._all_pending else self.cache.keys_for(self._pending)
+        uncertain = bool(self.cache.index.context.uncertain)
+        if self._uncertain is not None and uncertain != self._uncertain:
+            keys = self.cache.all_keys()  # cell-wide: any key's foreign wire may now be pruned
+        self._uncertain = uncertain
         self._all_pending = False
         self._pending.clear()
         for key in sorted(keys):
