@@ -126,6 +126,17 @@ class Daemon:
         )
         return {server: float(value) for server, value in found}
 
+    async def ready(self, *, within: float) -> None:
+        """Until the daemon's Ready condition is True (bounded), or AssertionError."""
+        deadline = asyncio.get_running_loop().time() + within
+        while True:
+            conditions = {c["type"]: c for c in (await self.status())["conditions"]}
+            if conditions.get("Ready", {}).get("status") == "True":
+                return
+            if asyncio.get_running_loop().time() > deadline:
+                raise AssertionError(f"not Ready within {within} s: {conditions.get('Ready')}")
+            await asyncio.sleep(0.1)
+
     async def resyncs(self) -> float:
         """``wired_resyncs_total``, scraped now: how many periodic resyncs were made."""
         code, metrics = await self.get("/metrics")

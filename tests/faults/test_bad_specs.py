@@ -49,6 +49,9 @@ async def test_barrage_of_bad_edits_keeps_the_last_good_spec(tmp_path: Path) -> 
         spec.write_text(good)
         async with running_daemon(spec) as daemon:
             assert await cell.wait_until(lambda: converged(cell), within=20)
+            # Commissioning ends with the providers' listings, after the consumers' wires:
+            # the wiring to keep is the one the daemon says Ready on.
+            await daemon.ready(within=20)
             wiring = sdk_listing(cell)
             unlocated: list[str] = []
             for name, raw in bad_edits(good):
