@@ -191,6 +191,7 @@ def test_refresh_of_what_changed_equals_the_whole_derivation(
         cache.update(name, server(name, 0, {}))
     cache.refresh()
     expected_previous = cache.actual
+    refreshed = 0
     for step in history:
         kind = step[0]
         if kind == "scan":
@@ -214,6 +215,7 @@ def test_refresh_of_what_changed_equals_the_whole_derivation(
             expected_previous = cache.actual  # the last seen includes the call assumed
             continue
         if cache.refresh():
+            refreshed += 1
             want = reference(DESIRED, cache, expected_previous)
             # Assumed calls hold until their server's next scan, in both derivations.
             for ref in list(want.capabilities):
@@ -222,7 +224,7 @@ def test_refresh_of_what_changed_equals_the_whole_derivation(
             same_wiring(cache.actual, want)
             same_components(cache, DESIRED)
         expected_previous = cache.actual
-    assert cache.refreshes["changed"] >= 0
+    assert cache.refreshes == {"whole": 1, "changed": refreshed}  # only the first was whole
 
 
 def test_a_scan_rebuilds_only_its_own_share() -> None:
@@ -254,12 +256,12 @@ def test_a_changed_namespace_array_reads_the_wires_into_it_again() -> None:
     cache.refresh()
     north, south = Ref("t1", "NORTH"), Ref("t1", "SOUTH")
     assert cache.actual.consumers(Ref("p1", "Sync")) == {north}
+    assert Ref("t1", "SOUTH") not in cache.index.of(Ref("p1", "Sync"))
     cache.update("p1", server("p1", 1, {}))  # p1 restarted: urn:test is now index 2
     cache.refresh()
     assert cache.actual.consumers(Ref("p1", "Sync")) == {south}
-    assert cache.index.of(north) != cache.index.of(Ref("p1", "Sync")) or Ref("p1", "Sync") in {
-        w.provider for w in DESIRED.wires_naming(north)
-    }
+    # SOUTH's wire now resolves to p1: it joins p1's component (it was alone with p2's).
+    assert Ref("t1", "SOUTH") in cache.index.of(Ref("p1", "Sync"))
     same_components(cache, DESIRED)
 
 
