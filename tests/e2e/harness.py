@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from tests.waits import eventually
 from wired.sim.cell import SimulatedCell
 
 WIRED = str(Path(sys.executable).parent / "wired")
@@ -126,16 +127,14 @@ class Daemon:
         )
         return {server: float(value) for server, value in found}
 
-    async def ready(self, *, within: float) -> None:
+    async def ready(self, *, within: float, interval: float = 0.1) -> None:
         """Until the daemon's Ready condition is True (bounded), or AssertionError."""
-        deadline = asyncio.get_running_loop().time() + within
-        while True:
-            conditions = {c["type"]: c for c in (await self.status())["conditions"]}
-            if conditions.get("Ready", {}).get("status") == "True":
-                return
-            if asyncio.get_running_loop().time() > deadline:
-                raise AssertionError(f"not Ready within {within} s: {conditions.get('Ready')}")
-            await asyncio.sleep(0.1)
+
+        async def is_ready() -> bool:
+            conditions = (await self.status())["conditions"]
+            return any(c["type"] == "Ready" and c["status"] == "True" for c in conditions)
+
+        await eventually(is_ready, within=within, interval=interval, what="the daemon Ready")
 
     async def resyncs(self) -> float:
         """``wired_resyncs_total``, scraped now: how many periodic resyncs were made."""

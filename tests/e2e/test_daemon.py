@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.e2e.harness import WIRED, Daemon, running_daemon, spec_text, wires_of
+from tests.e2e.harness import WIRED, running_daemon, spec_text, wires_of
 from tests.faults.support import when
 from tests.waits import eventually
 from wired.sim.cell import SimulatedCell, start_cell
@@ -38,16 +38,6 @@ async def produced(cell: SimulatedCell, more_than: int, *, within: float) -> boo
     return await cell.wait_until(lambda: cell.counters().finished > more_than, within=within)
 
 
-async def ready(daemon: Daemon, *, within: float) -> None:
-    """Until the daemon's Ready condition is True (bounded), or AssertionError."""
-
-    async def is_ready() -> bool:
-        conditions = (await daemon.status())["conditions"]
-        return any(c["type"] == "Ready" and c["status"] == "True" for c in conditions)
-
-    await eventually(is_ready, within=within, interval=0.1, what="the daemon Ready")
-
-
 def calls_on(cell: SimulatedCell, machine: str) -> set[tuple[str, str]]:
     """The (server, capability) of every call that wiring ``machine`` from nothing makes:
     its required capabilities' wires, and its providers' listings of a turntable consumer."""
@@ -72,7 +62,7 @@ async def test_commissioning_from_zero_wires_to_production(
         assert wired_to(cell, "turntable1", "NORTH") == "plotter1"
         document = await daemon.status()
         assert document["observedGeneration"] == 1
-        await ready(daemon, within=30)
+        await daemon.ready(within=30)
         # Eight wires and the two turntables' listings of their neighbour: ten calls, once each.
         applied = [(e["server"], e["capability"]) for e in daemon.named("wire.applied")]
         assert len(applied) == 10, applied
@@ -250,7 +240,7 @@ async def test_control_endpoints(cell: SimulatedCell, tmp_path: Path) -> None:
         assert await cell.wait_until(
             lambda: wired_to(cell, "turntable2", "EAST") == "output1", within=20
         )
-        await ready(daemon, within=30)
+        await daemon.ready(within=30)
         code, metrics = await daemon.get("/metrics")
         assert code == 200
         assert 'wired_server_up{server="turntable1"} 1.0' in metrics

@@ -37,16 +37,6 @@ def fleet() -> Iterator[tuple[FleetReport, list[tuple[str, str]]]]:
         yield running.start(within=180), wires
 
 
-async def ready(daemon: Daemon, *, within: float) -> None:
-    """Until the daemon's Ready condition is True (bounded), or AssertionError."""
-
-    async def is_ready() -> bool:
-        conditions = (await daemon.status())["conditions"]
-        return any(c["type"] == "Ready" and c["status"] == "True" for c in conditions)
-
-    await eventually(is_ready, within=within, interval=0.2, what="the daemon Ready")
-
-
 async def quiet_scans(daemon: Daemon, *, within: float) -> dict[str, float]:
     """The scan counts once two scrapes half a second apart agree: every scan the daemon
     had begun (a call's confirming scan) is counted."""
@@ -78,7 +68,7 @@ async def test_a_repair_rescans_only_the_changed_server(
     text = spec_text_for(report.endpoints, wires)
     spec.write_text(text)
     async with running_daemon(spec, ready_within=120) as daemon:
-        await ready(daemon, within=120)
+        await daemon.ready(within=120, interval=0.2)
         before = await quiet_scans(daemon, within=30)
         assert set(before) == set(report.endpoints)
         async with Client(report.endpoints[VICTIM]) as client:

@@ -47,16 +47,6 @@ async def cell() -> AsyncIterator[SimulatedCell]:
         yield running
 
 
-async def ready(daemon: Daemon, *, within: float) -> None:
-    """Until the daemon's Ready condition is True (bounded), or AssertionError."""
-
-    async def is_ready() -> bool:
-        conditions = {c["type"]: c for c in (await daemon.status())["conditions"]}
-        return bool(conditions.get("Ready", {}).get("status") == "True")
-
-    await eventually(is_ready, within=within, interval=0.1, what="the daemon Ready")
-
-
 def failed_calls(daemon: Daemon, ref: str) -> list[dict[str, object]]:
     """The daemon's failed wiring calls on ``ref`` (``server/capability``), in order."""
     server, capability = ref.split("/")
@@ -211,7 +201,7 @@ async def test_flapping_servers_for_30_seconds_do_not_make_the_daemon_thrash(
         assert await cell.wait_until(lambda: converged(cell), within=20)
         # Commissioning ends with the providers' listings (the turntables' neighbour link),
         # after the consumers' wires: the count of calls starts once the daemon says Ready.
-        await ready(daemon, within=20)
+        await daemon.ready(within=20)
         began = time.time()
 
         async def flap(machine: str, offset: float) -> None:
