@@ -16,6 +16,7 @@ from tests.integration.sdk_cell import gripper_server
 from tests.security.support import make_pki
 from wired.actor import new_server
 from wired.actor.pki import Pki
+from wired.model.scan import ServerScan
 from wired.opcua.discovery import Discoverer
 from wired.opcua.settings import ConnectionSettings
 
@@ -88,25 +89,25 @@ async def test_a_server_presenting_another_machines_certificate_is_refused(
     )
 
 
+async def scan_pinned_gripper(pki: Pki, *, certificate_of: str) -> ServerScan:
+    """The scan of a secured gripper pinned to urn:wired:gripper, holding ``certificate_of``'s
+    certificate, through a secured session of the daemon."""
+    server = await secured_as(pki, "gripper", certificate_of=certificate_of)
+    async with gripper_server(server=server) as gripper:
+        discoverer = Discoverer(
+            settings={gripper.url: client_settings(pki)},
+            identities={gripper.url: "urn:wired:gripper"},
+        )
+        return await discoverer.scan(gripper.url)
+
+
 async def test_a_secured_server_with_its_own_certificate_is_scanned(tmp_path: Path) -> None:
     """A secured gripper pinned to its ApplicationUri, with its own certificate, is scanned
     (and one holding robot's certificate cannot even open a session with asyncua)."""
     pki = make_pki(tmp_path / "pki")
-    genuine = await secured_as(pki, "gripper", certificate_of="gripper")
-    async with gripper_server(server=genuine) as gripper:
-        discoverer = Discoverer(
-            settings={gripper.url: client_settings(pki)},
-            identities={gripper.url: "urn:wired:gripper"},
-        )
-        scan = await discoverer.scan(gripper.url)
+    scan = await scan_pinned_gripper(pki, certificate_of="gripper")
     assert scan.error is None, scan.error
     assert scan.application_uri == "urn:wired:gripper"
-    impostor = await secured_as(pki, "gripper", certificate_of="robot")
-    async with gripper_server(server=impostor) as gripper:
-        discoverer = Discoverer(
-            settings={gripper.url: client_settings(pki)},
-            identities={gripper.url: "urn:wired:gripper"},
-        )
-        scan = await discoverer.scan(gripper.url)
+    scan = await scan_pinned_gripper(pki, certificate_of="robot")
     assert scan.error is not None
     assert scan.actors == ()
