@@ -242,7 +242,7 @@ class Daemon:
             self._resync_now.clear()
             rounds += 1
             self.informer.invalidate(every=asked)
-            if asked or rounds % KEYS_RESYNC == 1 or KEYS_RESYNC == 1:
+            if asked or (rounds - 1) % KEYS_RESYNC == 0:
                 self.controller.resync()
             self.reporter.resynced()
 
