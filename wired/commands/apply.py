@@ -112,10 +112,10 @@ async def apply_once(
     """
     out = out or sys.stdout
     approval = approval or Approval()
-    target = load_target(path, out)
+    target = await load_target(path, out)
     if target is None:
         return EXIT_ERROR
-    spec = target.loaded.spec
+    spec = target.placement.spec
 
     def show(step: Step) -> None:
         if step.hold is not None and step.hold.reason == "DryRun":
@@ -131,6 +131,7 @@ async def apply_once(
         print(f"  {step.action.describe()} ... {verdict}", file=out, flush=True)
 
     informer = _on_demand_informer(spec, on_change=lambda name: None)
+    informer.unplaced = target.placement.unplaced
     reconciler = Reconciler(
         observer=informer, effector=informer, queue=RetryBook(clock=time.monotonic), on_step=show
     )
@@ -138,7 +139,7 @@ async def apply_once(
     try:
         report = await reconciler.reconcile(target.desired, dry_run=True)
         first = judge(target.desired, report.actual, report.plan)
-        silent = silent_servers(report.cell, target.desired)
+        silent = silent_servers(report.cell, target.desired, unplaced=target.placement.unplaced)
         servers = len(report.cell.servers)
         title = f"wired apply: {target.name} ({servers} servers, {len(silent)} unreachable)"
         print(plan_text(report.plan, title=title, verdict=first, silent=silent), file=out)
@@ -161,7 +162,7 @@ async def apply_once(
     finally:
         await informer.close()
     last = judge(target.desired, report.actual, report.plan)
-    silent = silent_servers(report.cell, target.desired)
+    silent = silent_servers(report.cell, target.desired, unplaced=target.placement.unplaced)
     for server in silent:
         print(f"  ! {server.name} at {server.endpoint}: {server.cause}", file=out)
     for drift in last.unrepairable:

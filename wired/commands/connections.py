@@ -6,12 +6,17 @@ once, here. Secrets stay references (``file:``, ``env:``): the session reads the
 
 from __future__ import annotations
 
+import asyncio
+import functools
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
+from wired.model.location import locate
 from wired.opcua.discovery import Discoverer
+from wired.opcua.lds import ask_all
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
 from wired.spec import load_spec, parse_duration
+from wired.spec.placement import Placement, by_identity, is_placeholder, place
 from wired.spec.schema import ServerEntry, WiringSpec
 
 ASYNCUA_POLICY = {
@@ -53,12 +58,36 @@ def connection_settings(server: ServerEntry) -> ConnectionSettings:
 
 def settings_by_endpoint(spec: WiringSpec) -> dict[str, ConnectionSettings]:
     """Connection settings keyed by endpoint, for discovery."""
-    return {s.endpoint: connection_settings(s) for s in spec.servers.values()}
+    return {s.located: connection_settings(s) for s in spec.servers.values()}
 
 
 def spec_settings(path: str) -> dict[str, ConnectionSettings]:
     """Each listed endpoint's session settings (for ``wired discover --spec``)."""
-    return settings_by_endpoint(load_spec(Path(path)).spec)
+    return settings_by_endpoint(placed_spec(path))
+
+
+async def placed(spec: WiringSpec) -> Placement:
+    """``spec`` with its servers named by ``applicationUri`` only placed where its
+    discovery servers, asked once now, say they are."""
+    wanted = by_identity(spec)
+    if not wanted or spec.discovery is None:
+        return place(spec, None)
+    uris = set(wanted.values())
+    timeout = parse_duration(spec.discovery.timeout)
+    answers = await ask_all(spec.discovery.servers, request_timeout=timeout, wanted=uris)
+    return place(spec, locate(uris, answers))
+
+
+@functools.cache
+def placed_spec(path: str) -> WiringSpec:
+    """The spec at ``path``, placed (for ``--spec`` of discover and export: each of
+    their hooks reads it, the discovery servers are asked once); SpecRejected if invalid."""
+    return asyncio.run(placed(load_spec(Path(path)).spec)).spec
+
+
+def reachable_endpoints(spec: WiringSpec) -> list[str]:
+    """The endpoints of a placed spec's servers that are at one (not placed nowhere)."""
+    return [s.located for s in spec.servers.values() if not is_placeholder(s.located)]
 
 
 def identities_of(spec: WiringSpec) -> dict[str, str]:
@@ -73,5 +102,27 @@ def discoverer(spec: WiringSpec) -> Discoverer:
     return Discoverer(
         options=DiscoveryOptions(timeout=timeout),
         settings=settings_by_endpoint(spec),
-        identities={spec.servers[name].endpoint: uri for name, uri in identities.items()},
+        identities={spec.servers[name].located: uri for name, uri in identities.items()},
     )
+
+
+class DiscoveryServerSilent(Exception):
+    """A discovery server named on the command line (``--lds``) did not answer."""
+
+
+def registered_endpoints(urls: list[str], *, timeout: float) -> list[str]:
+    """The endpoints of every server registered with the discovery servers ``urls``
+    (``--lds`` of discover and export), in the order they list them; the discovery servers
+    themselves left out. DiscoveryServerSilent naming the first that did not answer."""
+    answers = asyncio.run(ask_all(urls, request_timeout=timeout))
+    endpoints: list[str] = []
+    for answer in answers:
+        if answer.error is not None:
+            raise DiscoveryServerSilent(
+                f"the discovery server {answer.source} did not answer: {answer.error}"
+            )
+        for registration in answer.registrations:
+            endpoint = registration.endpoint
+            if not registration.discovery_server and endpoint and endpoint not in endpoints:
+                endpoints.append(endpoint)
+    return endpoints

@@ -20,7 +20,6 @@ import asyncio
 import os
 import sys
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import TextIO
 
 from wired.commands import connections
@@ -36,7 +35,7 @@ from wired.render.mermaid import render_mermaid
 from wired.render.names import name_servers
 from wired.render.svg import GraphvizError, render_svg
 from wired.render.tree import render_tree
-from wired.spec import SpecRejected, load_spec
+from wired.spec import SpecRejected
 from wired.spec.schema import WiringSpec
 
 EXIT_OK = 0
@@ -61,6 +60,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = "Exit codes: 0 nothing wrong, 2 findings, 3 a server unreachable, 1 error."
     parser.add_argument("endpoints", nargs="*", metavar="ENDPOINT", help="opc.tcp://host:port")
     parser.add_argument("--spec", metavar="SPEC", help="discover the servers a spec lists")
+    parser.add_argument(
+        "--lds",
+        action="append",
+        default=[],
+        metavar="URL",
+        help="also every server registered with this OPC UA discovery server (repeatable)",
+    )
     parser.add_argument("--json", action="store_true", help="same as --format json")
     parser.add_argument("--format", choices=FORMATS, default=None, help="output (default: tree)")
     add_discovery_limits(parser)
@@ -80,12 +86,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def spec_endpoints(path: str) -> list[str]:
     """The endpoints a spec lists (for ``wired discover --spec``); SpecRejected if invalid."""
-    return [server.endpoint for server in load_spec(Path(path)).spec.servers.values()]
+    return connections.reachable_endpoints(connections.placed_spec(path))
 
 
 def spec_document(path: str) -> WiringSpec:
-    """The spec itself (for ``wired discover --spec``: its names and compatibility)."""
-    return load_spec(Path(path)).spec
+    """The spec itself, placed (for ``wired discover --spec``: its names and compatibility)."""
+    return connections.placed_spec(path)
 
 
 def main(argv: Sequence[str]) -> int:
@@ -164,10 +170,15 @@ def discover_main(
                 settings.update(spec_settings(args.spec))
             if spec_document is not None:
                 base = spec_document(args.spec)
+        if args.lds:
+            endpoints += connections.registered_endpoints(args.lds, timeout=args.timeout)
         if not endpoints:
-            raise UsageError("name at least one ENDPOINT (or --spec SPEC)")
+            raise UsageError("name at least one ENDPOINT (or --spec SPEC, or --lds URL)")
     except UsageError as exc:
         print(f"{parser.prog}: error: {exc}", file=err)
+        return EXIT_ERROR
+    except connections.DiscoveryServerSilent as exc:
+        print(f"{parser.prog}: {exc}", file=err)
         return EXIT_ERROR
     except SystemExit as exc:  # --help
         return exc.code if isinstance(exc.code, int) else EXIT_OK
@@ -181,7 +192,7 @@ def discover_main(
     cell = asyncio.run(
         discover(endpoints, options=options, settings=settings, compatible_types=compatible_types)
     )
-    known = {server.endpoint: name for name, server in base.servers.items()} if base else {}
+    known = {server.located: name for name, server in base.servers.items()} if base else {}
     cell = name_servers(cell, known=known)
     advice = compatible_providers(cell, base=base) if fmt in ("tree", "json") else None
     try:

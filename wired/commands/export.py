@@ -52,6 +52,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--spec", metavar="SPEC", help="also the servers of SPEC, keeping its names and settings"
     )
+    parser.add_argument(
+        "--lds",
+        action="append",
+        default=[],
+        metavar="URL",
+        help="every server registered with this OPC UA discovery server, written by its"
+        " applicationUri (found through URL at run time, not by its endpoint; repeatable)",
+    )
     parser.add_argument("-o", "--output", metavar="FILE", help="write here (default: stdout)")
     parser.add_argument("--name", metavar="NAME", help="metadata.name (default: SPEC's, or cell)")
     add_discovery_limits(parser)
@@ -81,15 +89,26 @@ def export_main(
         args = parser.parse_args(argv)
         if args.timeout <= 0 or args.max_nodes < 1:
             raise UsageError("--timeout and --max-nodes must be positive")
-        base = load_spec(Path(args.spec)).spec if args.spec is not None else None
+        base = connections.placed_spec(args.spec) if args.spec is not None else None
         endpoints = list(args.endpoints)
         settings: dict[str, ConnectionSettings] = {}
         if base is not None:
-            endpoints += [server.endpoint for server in base.servers.values()]
+            endpoints += [server.located for server in base.servers.values()]
             if spec_settings is not None:
                 settings.update(spec_settings(args.spec))
+        registered = (
+            connections.registered_endpoints(args.lds, timeout=args.timeout) if args.lds else []
+        )
+        endpoints += registered
+        discovery, by_identity = list(args.lds), list(registered)
+        if base is not None and base.discovery is not None:
+            discovery += [u for u in base.discovery.servers if u not in discovery]
+            as_written = load_spec(Path(args.spec)).spec
+            by_identity += [
+                base.servers[n].located for n, s in as_written.servers.items() if s.endpoint is None
+            ]
         if not endpoints:
-            raise UsageError("name at least one ENDPOINT (or --spec SPEC)")
+            raise UsageError("name at least one ENDPOINT (or --spec SPEC, or --lds URL)")
         name = args.name or (base.metadata.name if base else DEFAULT_NAME)
         if not _NAME.fullmatch(name):
             raise UsageError(f"--name {name!r} is not a valid name (letters, digits, _ . -)")
@@ -98,6 +117,9 @@ def export_main(
         return EXIT_ERROR
     except SpecRejected as rejection:
         print(rejection, file=err)
+        return EXIT_ERROR
+    except connections.DiscoveryServerSilent as exc:
+        print(f"{parser.prog}: {exc}", file=err)
         return EXIT_ERROR
     except SystemExit as exc:  # --help
         return exc.code if isinstance(exc.code, int) else EXIT_OK
@@ -111,7 +133,9 @@ def export_main(
     refused = _refusal(cell, parser.prog, err)
     if refused is not None:
         return refused
-    checked = _checked_text(cell, name=name, base=base, prog=parser.prog, err=err)
+    checked = _checked_text(
+        cell, name=name, base=base, found=(discovery, by_identity), prog=parser.prog, err=err
+    )
     if checked is None:
         return EXIT_ERROR
     text, spec = checked
@@ -148,13 +172,25 @@ def _refusal(cell: Cell, prog: str, err: TextIO) -> int | None:
 
 
 def _checked_text(
-    cell: Cell, *, name: str, base: WiringSpec | None, prog: str, err: TextIO
+    cell: Cell,
+    *,
+    name: str,
+    base: WiringSpec | None,
+    found: tuple[list[str], list[str]],
+    prog: str,
+    err: TextIO,
 ) -> tuple[str, WiringSpec] | None:
-    """The spec text, loaded back to prove it valid; without hints if too big with them."""
-    text = render_spec_export(cell, name=name, base=base)
+    """The spec text, loaded back to prove it valid; without hints if too big with them.
+    ``found``: the discovery servers, and the endpoints of the servers written by identity."""
+    discovery, by_identity = found
+    text = render_spec_export(
+        cell, name=name, base=base, discovery=discovery, by_identity=by_identity
+    )
     if len(text.encode()) > MAX_BYTES:
         print(f"{prog}: too big with hints for unwired capabilities; written without", file=err)
-        text = render_spec_export(cell, name=name, base=base, hints=False)
+        text = render_spec_export(
+            cell, name=name, base=base, hints=False, discovery=discovery, by_identity=by_identity
+        )
     try:
         loaded = load_spec_bytes(text.encode(), source="<wired export>")
     except SpecRejected as rejection:  # a bug of the export, or a spec that cannot hold it

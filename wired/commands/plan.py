@@ -11,13 +11,13 @@ from __future__ import annotations
 import argparse
 import asyncio
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
 from wired.commands.arguments import command_parser
-from wired.commands.connections import discoverer
+from wired.commands.connections import discoverer, placed, reachable_endpoints
 from wired.ha.etcd import EtcdUnavailable
 from wired.ha.spec import compare_with_cell
 from wired.model.actual import actual_from_cell
@@ -29,7 +29,8 @@ from wired.model.plan import plan
 from wired.model.verdict import judge
 from wired.render.plan_text import Silent, plan_json, plan_text
 from wired.spec import LoadedSpec, SpecRejected, load_spec
-from wired.spec.desired import desired_from_loaded
+from wired.spec.desired import desired_from_spec
+from wired.spec.placement import Placement
 
 EXIT_OK, EXIT_ERROR, EXIT_CHANGES = 0, 1, 2
 
@@ -65,33 +66,44 @@ def main(argv: Sequence[str]) -> int:
 
 @dataclass(frozen=True, slots=True)
 class Target:
-    """A loaded spec in the terms the commands need."""
+    """A loaded spec in the terms the commands need: placed, and as the planner's Desired."""
 
     loaded: LoadedSpec
     desired: Desired
+    placement: Placement
 
     @property
     def name(self) -> str:
         return self.loaded.spec.metadata.name
 
 
-def load_target(path: Path, out: TextIO) -> Target | None:
-    """The spec at ``path`` as a ``Target``; None, with its errors on ``out``, if rejected."""
+async def load_target(path: Path, out: TextIO) -> Target | None:
+    """The spec at ``path`` as a ``Target``, its servers named by identity placed by asking
+    its discovery servers; None, with its errors on ``out``, if rejected."""
     try:
         loaded = load_spec(path)
     except SpecRejected as rejection:
         print(rejection, file=out)
         return None
-    return Target(loaded, desired_from_loaded(loaded))
+    placement = await placed(loaded.spec)
+    origins = [loaded.wire_origin(i) for i in range(len(loaded.spec.wires))]
+    return Target(loaded, desired_from_spec(placement.spec, origins=origins), placement)
 
 
-def silent_servers(cell: Cell, desired: Desired) -> list[Silent]:
-    """The spec's servers, not suspended, that did not answer, with discovery's cause."""
-    silent = []
-    seen = set()
+def silent_servers(
+    cell: Cell, desired: Desired, *, unplaced: Mapping[str, str] | None = None
+) -> list[Silent]:
+    """The spec's servers, not suspended, that did not answer, with discovery's cause
+    (``unplaced``: the servers the discovery servers place nowhere, and why)."""
+    silent = [
+        Silent(name, desired.endpoints[name], cause)
+        for name, cause in (unplaced or {}).items()
+        if name not in desired.suspended_servers
+    ]
+    seen = {s.name for s in silent}
     for server in cell.servers:
         name = desired.server_of(normalise_endpoint(server.endpoint))
-        if name is None or server.reachable or name in desired.suspended_servers:
+        if name is None or server.reachable or name in desired.suspended_servers or name in seen:
             continue
         seen.add(name)
         silent.append(Silent(name, server.endpoint, server.error or "did not answer"))
@@ -120,7 +132,7 @@ async def plan_once(
     cell's spec there (what active/standby members follow), and the difference shown.
     """
     out = out or sys.stdout
-    target = load_target(path, out)
+    target = await load_target(path, out)
     if target is None:
         return EXIT_ERROR
     if cell_spec_from:
@@ -132,11 +144,13 @@ async def plan_once(
             print(f"wired plan: etcd does not answer: {exc}", file=out)
             return EXIT_ERROR
         print(compared, file=out if not as_json else sys.stderr)
-    cell = await discoverer(target.loaded.spec).discover(list(target.desired.endpoints.values()))
+    cell = await discoverer(target.placement.spec).discover(
+        reachable_endpoints(target.placement.spec)
+    )
     actual = actual_from_cell(cell, target.desired)
     the_plan = plan(target.desired, actual)
     verdict = judge(target.desired, actual, the_plan)
-    silent = silent_servers(cell, target.desired)
+    silent = silent_servers(cell, target.desired, unplaced=target.placement.unplaced)
     advice = advise(target.desired, actual, the_plan)
     code = verdict.exit_code(detailed=detailed_exitcode)
     if as_json:

@@ -31,6 +31,7 @@ from wired.commands.arguments import DEFAULT_PORT, command_parser
 from wired.commands.connections import connection_settings, identities_of
 from wired.controller.cache import CellCache
 from wired.controller.daemon import Daemon, DaemonSettings
+from wired.controller.locator import Locator
 from wired.controller.memory import MemoryStore
 from wired.controller.publisher import StatusPublisher, View
 from wired.controller.reconciler import Memory
@@ -56,7 +57,9 @@ from wired.observability.logging import configure_logging, get_logger
 from wired.observability.metrics import Metrics
 from wired.observability.sdnotify import Notifier
 from wired.opcua.informer import Informer
-from wired.spec import LoadedSpec, SpecRejected, load_spec, parse_duration
+from wired.opcua.lds import ask_all as ask_discovery_servers
+from wired.spec import SpecRejected, load_spec, parse_duration
+from wired.spec.placement import Placement
 from wired.spec.schema import WiringSpec
 from wired.web import (
     CellSource,
@@ -322,6 +325,7 @@ async def run_daemon(options: RunOptions) -> int:
             working=view.working,
         )
 
+    locator = Locator(ask=ask_discovery_servers)
     publisher = StatusPublisher(
         cache=cache, controller=controller, on_view=viewed, on_plan=planned, memory=memory
     )
@@ -332,17 +336,22 @@ async def run_daemon(options: RunOptions) -> int:
         publisher=publisher,
         reporter=reporter,
         notifier=Notifier.from_environment(),
-        follow=lambda loaded: in_force.follow(loaded, informer),
+        follow=lambda placement: in_force.follow(placement, informer),
         memory=memory,
         share=share,
+        locator=locator,
     )
     # The parts that answer each other, joined now that each exists.
     controller.on_change = publisher.poke
+    locator.on_change = daemon.relocated
 
     def observed(name: str, server: CellServer, requests: int) -> None:
         if requests:
             reporter.scanned(name, requests)
         controller.server_changed(name, server)
+        placement = daemon.placement
+        if not server.reachable and placement is not None and name in placement.located:
+            locator.lost()  # it may have come back elsewhere: ask the discovery servers
 
     informer.on_server = observed
     if coordinator is not None:
@@ -450,14 +459,16 @@ class SpecInForce:
         """``metadata.name`` of the spec in force (the first readable one until then)."""
         return self.spec.metadata.name if self.spec is not None else self.fallback
 
-    def follow(self, loaded: LoadedSpec, informer: Informer) -> None:
-        """``loaded`` is in force: the informer governs its servers, with their settings."""
-        spec = self.spec = loaded.spec
+    def follow(self, placement: Placement, informer: Informer) -> None:
+        """``placement`` is in force: the informer governs its servers that are at an
+        endpoint (given, or found through discovery), with their settings."""
+        self.spec = placement.spec
+        servers = placement.reachable
         informer.follow(
-            {name: normalise_endpoint(s.endpoint) for name, s in spec.servers.items()},
-            settings={name: connection_settings(s) for name, s in spec.servers.items()},
-            timeouts={name: parse_duration(s.timeout) for name, s in spec.servers.items()},
-            identities=identities_of(spec),
+            {name: normalise_endpoint(s.located) for name, s in servers.items()},
+            settings={name: connection_settings(s) for name, s in servers.items()},
+            timeouts={name: parse_duration(s.timeout) for name, s in servers.items()},
+            identities={n: u for n, u in identities_of(placement.spec).items() if n in servers},
         )
 
 

@@ -23,13 +23,16 @@ from typing import Any, Protocol
 
 import watchfiles
 
+from wired.controller.locator import Asked, Locator
 from wired.controller.publisher import StatusPublisher
 from wired.controller.reconciler import Memory, PassReport
 from wired.controller.report import Reporter
 from wired.controller.workers import Controller
+from wired.model.cell import Server
 from wired.model.desired import Desired
 from wired.spec import LoadedSpec, SpecRejected, load_spec, parse_duration
-from wired.spec.desired import desired_from_loaded
+from wired.spec.desired import desired_from_spec
+from wired.spec.placement import Placement, place
 
 KEYS_RESYNC = 20
 """The periodic resync queues every key only every this-many-th time (10 min at the
@@ -115,15 +118,18 @@ class Daemon:
         publisher: StatusPublisher,
         reporter: Reporter,
         notifier: Notifier,
-        follow: Callable[[LoadedSpec], None] = lambda loaded: None,
+        follow: Callable[[Placement], None] = lambda placement: None,
         memory: Memory | None = None,
         share: SpecShare | None = None,
+        locator: Locator | None = None,
         clock: Callable[[], float] = time.monotonic,
         rng: random.Random | None = None,
     ) -> None:
-        """``follow``: told of each spec taken into force before its keys are queued (the
-        informer follows its servers and their connection settings). ``share``: the
-        cell's spec shared in etcd, followed instead of the file (None: the file is it)."""
+        """``follow``: told of each spec taken into force, placed, before its keys are
+        queued (the informer follows its servers and their connection settings); again
+        when a server found by identity moves. ``share``: the cell's spec shared in etcd,
+        followed instead of the file (None: the file is it). ``locator``: where the
+        servers named by ``applicationUri`` only are (None: the spec names none)."""
         self.settings = settings
         self.informer = informer
         self.controller = controller
@@ -133,10 +139,13 @@ class Daemon:
         self.follow = follow
         self.memory = memory
         self.share = share
+        self.locator = locator
         self.clock = clock
         self.rng = rng or random.Random()
         self.loaded: LoadedSpec | None = None
         self.desired: Desired | None = None
+        self.placement: Placement | None = None
+        """The spec in force with every server at an endpoint (``wired.spec.placement``)."""
         self.generation = 0
         self.last_loop = clock()
         self._stop = asyncio.Event()
@@ -206,6 +215,8 @@ class Daemon:
                 group.create_task(self._announce_ready())
                 if self.share is not None:
                     group.create_task(self._follow_share())
+                if self.locator is not None:
+                    group.create_task(self.locator.run())
                 group.create_task(self.publisher.run())
                 informer = group.create_task(self.informer.run())
                 workers = group.create_task(self.controller.run())
@@ -213,6 +224,8 @@ class Daemon:
                 self.controller.stop()
                 await asyncio.wait({workers})  # the calls in flight end or time out
                 self.publisher.stop()
+                if self.locator is not None:
+                    self.locator.stop()
                 self.informer.stop()
                 await asyncio.wait({informer})
         finally:
@@ -406,11 +419,34 @@ class Daemon:
     def _adopt(self, loaded: LoadedSpec, *, generation: int) -> None:
         """Put ``loaded`` in force as ``generation``: its servers followed, its keys queued."""
         self.loaded = loaded
-        self.desired = desired_from_loaded(loaded)
         self.generation = generation
-        self.reporter.spec_loaded(loaded, self.desired, generation=self.generation)
-        self.follow(loaded)
+        if self.locator is not None:
+            self.locator.follow(loaded.spec)
+        self._place(loaded=True)
+
+    def relocated(self, asked: Asked) -> None:
+        """The discovery servers place a server found by identity elsewhere (or nowhere):
+        the spec in force is placed again, and the keys of what moved are queued."""
+        self.reporter.located(asked, placement=self.placement)
+        if self.loaded is not None:
+            self._place(loaded=False)
+
+    def _place(self, *, loaded: bool) -> None:
+        """The spec in force, placed where its servers are now, becomes the desired state."""
+        assert self.loaded is not None
+        located = self.locator.locations if self.locator is not None else None
+        placement = self.placement = place(self.loaded.spec, located)
+        origins = [self.loaded.wire_origin(i) for i in range(len(self.loaded.spec.wires))]
+        self.desired = desired_from_spec(placement.spec, origins=origins)
+        if loaded:
+            self.reporter.spec_loaded(self.loaded, self.desired, generation=self.generation)
+        self.reporter.placed(placement)
+        self.follow(placement)
         self.controller.set_desired(self.desired, generation=self.generation)
+        for name, cause in placement.unplaced.items():  # down, saying why: nothing connects
+            endpoint = self.desired.endpoints[name]
+            unplaced = Server(endpoint=endpoint, name=name, reachable=False, error=cause)
+            self.controller.server_changed(name, unplaced)
 
     async def _probe_lag(self) -> None:
         """Measure how late the event loop wakes a short sleep; report the worst of a window.

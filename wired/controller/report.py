@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable
 from urllib.parse import urlsplit
 
+from wired.controller.locator import Asked
 from wired.controller.reconciler import PassReport, Step
 from wired.controller.status import StatusBook
 from wired.model.actual import Remote
@@ -20,6 +21,7 @@ from wired.model.verdict import judge
 from wired.observability.events import EventLog
 from wired.observability.metrics import Metrics, StateSnapshot
 from wired.spec import LoadedSpec, SpecRejected
+from wired.spec.placement import Placement
 
 
 class Reporter:
@@ -84,6 +86,49 @@ class Reporter:
             errors=errors,
             kept_generation=generation,
         )
+
+    # ------------------------------------------------------------------ discovery servers
+
+    def located(self, asked: Asked, *, placement: Placement | None) -> None:
+        """The discovery servers were asked: which answered (a metric, an event on change)."""
+        for answer in asked.answers:
+            self.metrics.discovery_server_up.labels(answer.source).set(answer.error is None)
+            if answer.error is None:
+                self.events.emit(
+                    "discovery.available", key=f"lds:{answer.source}", url=answer.source
+                )
+            else:
+                self.events.emit(
+                    "discovery.unavailable",
+                    key=f"lds:{answer.source}",
+                    url=answer.source,
+                    error=answer.error,
+                )
+
+    def placed(self, placement: Placement) -> None:
+        """Where the servers named by identity are placed now (an event when one moves)."""
+        for name, location in placement.located.items():
+            self.metrics.server_located.labels(name).set(1)
+            self.events.emit(
+                "server.located",
+                key=f"located:{name}",
+                server=name,
+                application_uri=placement.spec.servers[name].application_uri,
+                endpoint=location.endpoint,
+                by=list(location.sources),
+                stale=location.stale or None,
+            )
+        for name, cause in placement.unplaced.items():
+            self.metrics.server_located.labels(name).set(0)
+            self.events.emit(
+                "server.unlocated",
+                key=f"located:{name}",
+                server=name,
+                application_uri=placement.spec.servers[name].application_uri,
+                cause=cause,
+            )
+        for name in placement.pending:
+            self.metrics.server_located.labels(name).set(0)
 
     # ------------------------------------------------------------------ passes
 

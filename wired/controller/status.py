@@ -15,7 +15,7 @@ from typing import Any
 
 from wired.controller.reconciler import PassReport, Step
 from wired.model.actual import Actual
-from wired.model.cell import IDENTITY_MISMATCH
+from wired.model.cell import IDENTITY_MISMATCH, Server
 from wired.model.desired import Desired, Ref
 from wired.model.plan import REPAIRABLE, DriftKind, name_of
 from wired.model.verdict import Reason, Verdict, judge
@@ -137,12 +137,7 @@ class StatusBook:
             self.providers[gone] = {"desired": None, "actual": uses}
         up = {s.endpoint: s for s in report.cell.servers}
         self.servers = {
-            name: {
-                "endpoint": endpoint,
-                "up": bool(up.get(endpoint) and up[endpoint].reachable)
-                if endpoint in up
-                else False,
-            }
+            name: _server_status(endpoint, up.get(endpoint))
             for name, endpoint in desired.endpoints.items()
         }
         failed = report.failed
@@ -307,3 +302,11 @@ def _iso(moment: float) -> str:
         .isoformat(timespec="milliseconds")
         .replace("+00:00", "Z")
     )
+
+
+def _server_status(endpoint: str, server: Server | None) -> dict[str, Any]:
+    """One server's line of the status: where it is, whether it answers, and if not why."""
+    line: dict[str, Any] = {"endpoint": endpoint, "up": bool(server and server.reachable)}
+    if server is not None and not server.reachable and server.error:
+        line["error"] = server.error
+    return line

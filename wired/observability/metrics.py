@@ -296,6 +296,20 @@ class Metrics:
             ["server"],
             registry=registry,
         )
+        self.discovery_server_up = Gauge(
+            "wired_discovery_server_up",
+            "Whether the OPC UA discovery server (LDS) answered its last FindServers (1) or"
+            " not (0); only discovery servers the spec lists.",
+            ["url"],
+            registry=registry,
+        )
+        self.server_located = Gauge(
+            "wired_server_located",
+            "For a server the spec names by applicationUri only: 1 while the discovery"
+            " servers place it at one endpoint, 0 while they place it nowhere.",
+            ["server"],
+            registry=registry,
+        )
         self.ready = Gauge(
             "wired_ready", "Whether the daemon is ready (1) or not (0).", registry=registry
         )

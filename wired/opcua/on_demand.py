@@ -16,6 +16,7 @@ from wired.model.addressing import normalise_endpoint
 from wired.model.cell import Cell, Server, scanned_cell
 from wired.model.desired import Desired
 from wired.model.interpret import interpret
+from wired.model.location import is_placeholder
 from wired.model.plan import Action
 from wired.opcua.actuator import Actuator, CallOutcome
 from wired.opcua.discovery import Discoverer
@@ -42,6 +43,8 @@ class OnDemandInformer:
         self._dirty: set[str] = set()
         self._connects: dict[str, int] = {}
         self._last: dict[str, int] = {}
+        self.unplaced: Mapping[str, str] = {}
+        """Why each server placed nowhere by the discovery servers is (never connected)."""
 
     def changed(self, name: str) -> None:
         """``name`` announced a change (or lost its session): scan it on the next pass."""
@@ -53,7 +56,8 @@ class OnDemandInformer:
 
     async def observe(self, desired: Desired) -> Cell:
         """Connect what can be connected, then scan the dirty servers; the rest is cached."""
-        self.pool.set_servers(dict(desired.endpoints))
+        placed = {n: e for n, e in desired.endpoints.items() if not is_placeholder(e)}
+        self.pool.set_servers(placed)
         names = {endpoint: name for name, endpoint in desired.endpoints.items()}
         if names != self._names:
             gone = set(self._servers) - set(desired.endpoints)
@@ -66,6 +70,10 @@ class OnDemandInformer:
         sessions: dict[str, Session] = {}
         wanted: dict[str, str] = {}
         for name, endpoint in desired.endpoints.items():
+            if name not in placed:
+                cause = self.unplaced.get(name, "the discovery servers place it nowhere")
+                self._servers[name] = Server(endpoint=endpoint, reachable=False, error=cause)
+                continue
             client = self.pool.client(name)
             if client is None:
                 # Not contacted in this pass: the pool paces reconnects (backoff, jitter).

@@ -30,7 +30,7 @@ def compatible_providers(
     cell: Cell, *, base: WiringSpec | None = None
 ) -> tuple[CompatibleProviders, ...]:
     """Each required capability of ``cell`` that lists no wire, with its best providers."""
-    known = {s.endpoint: n for n, s in base.servers.items()} if base else {}
+    known = {s.endpoint: n for n, s in base.servers.items() if s.endpoint} if base else {}
     desired = desired_of_cell(cell, server_names(cell, known=known), base)
     actual = actual_from_cell(cell, desired)
     return tuple(_entry(a, actual) for a in advise(desired, actual) if a.why == "unwired")

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 from urllib.parse import urlsplit
@@ -70,15 +70,23 @@ def server_names(cell: Cell, *, known: Mapping[str, str] | None = None) -> dict[
 
 
 def render_spec_export(
-    cell: Cell, *, name: str, base: WiringSpec | None = None, hints: bool = True
+    cell: Cell,
+    *,
+    name: str,
+    base: WiringSpec | None = None,
+    hints: bool = True,
+    discovery: Sequence[str] = (),
+    by_identity: Collection[str] = (),
 ) -> str:
     """The YAML spec of ``cell``'s wiring, named ``name``.
 
     ``base``: a spec whose server names, server settings, capability overrides and declared
     compatibility are kept (its wires are not: the cell's are written). ``hints``: comment
-    each unwired required capability with its compatible providers.
+    each unwired required capability with its compatible providers. ``discovery``: the
+    discovery servers of the spec (its ``discovery.servers``); the servers at the endpoints
+    ``by_identity`` are written by their applicationUri alone, found through them.
     """
-    known = {s.endpoint: n for n, s in base.servers.items()} if base else {}
+    known = {s.endpoint: n for n, s in base.servers.items() if s.endpoint} if base else {}
     names = server_names(cell, known=known)
     desired = desired_of_cell(cell, names, base)
     actual = actual_from_cell(cell, desired)
@@ -87,9 +95,12 @@ def render_spec_export(
     lines += ["apiVersion: wired/v1", "kind: WiringSpec", "metadata:", f"  name: {_scalar(name)}"]
     if base and base.metadata.labels:
         lines.append(f"  labels: {_flow(base.metadata.labels)}")
-    lines += _servers(cell, names, base)
+    identity = {normalise_endpoint(e) for e in by_identity} if discovery else set()
+    lines += _servers(cell, names, base, by_identity=identity)
     lines += _wire_lines(adopted, notes, unwired, desired, actual, hints=hints)
     lines += _settings(base, set(desired.endpoints))
+    if discovery:
+        lines += ["discovery:", f"  servers: {_flow(list(discovery))}"]
     return "\n".join(lines) + "\n"
 
 
@@ -271,7 +282,9 @@ def _count(number: int, one: str, many: str = "") -> str:
     return f"{number} {one if number == 1 else (many or one + 's')}"
 
 
-def _servers(cell: Cell, names: Mapping[str, str], base: WiringSpec | None) -> list[str]:
+def _servers(
+    cell: Cell, names: Mapping[str, str], base: WiringSpec | None, *, by_identity: set[str]
+) -> list[str]:
     entries = {normalise_endpoint(s.endpoint): s for s in base.servers.values()} if base else {}
     stating: dict[str, int] = {}
     for server in cell.servers:
@@ -294,6 +307,10 @@ def _servers(cell: Cell, names: Mapping[str, str], base: WiringSpec | None) -> l
                 fields = {"endpoint": fields.pop("endpoint"), "applicationUri": uri, **fields}
             else:
                 about += f"; not pinned: {stating[uri]} servers state {uri}"
+        if key in by_identity and uri and stating[uri] == 1:
+            fields.pop("endpoint", None)  # found through the discovery servers where it is
+            fields = {"applicationUri": uri, **fields}
+            about += f"; now at {server.endpoint}"
         rows.append((_scalar(names[key]) + ":", _flow(fields), about))
     width = max(len(key) for key, _, _ in rows)
     lines = ["servers:"]

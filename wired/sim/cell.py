@@ -15,7 +15,7 @@ import contextlib
 import logging
 import tempfile
 import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +29,7 @@ from wired.sim.machine import Machine
 from wired.sim.physics import Physics
 from wired.sim.plotter import Plotter
 from wired.sim.protocol import SYNC_SERVER_ID, Side, sync_type_uri
+from wired.sim.registration import Registrar
 from wired.sim.right_wiring import PlannedWire, correct_wiring
 from wired.sim.routing import Layout, WiredSide
 from wired.sim.runner import Runner, ServerFactory
@@ -101,9 +102,12 @@ class SimulatedCell:
         proxies: bool,
         factory: ServerFactory,
         security: CellSecurity | None = None,
+        discovery: Sequence[str] = (),
     ) -> None:
         self.topology = topology
         self.security = security
+        self.discovery = tuple(discovery)
+        """The discovery servers (LDS) every machine registers with while it runs."""
         self.physics = Physics(Layout.of(topology.layout))
         self.incident_log = IncidentLog()
         self.machines: dict[str, Machine] = {}
@@ -122,6 +126,7 @@ class SimulatedCell:
         if self._ports == "fixed" and spec.port is None:
             raise ValueError(f"{spec.id} has no port in the topology (needed for fixed ports)")
         machine = self._machine(spec.id, spec.kind)
+        security = self.security.machine(spec.id) if self.security else None
         machine.sync_type = sync_type_uri(spec.sync)
         self.machines[spec.id] = machine
         self.runners[spec.id] = Runner(
@@ -132,7 +137,8 @@ class SimulatedCell:
             proxy=self._proxies,
             factory=self._factory,
             check_timeout=self.topology.timing.call_timeout,
-            security=self.security.machine(spec.id) if self.security else None,
+            security=security,
+            registrar=Registrar(self.discovery, security=security) if self.discovery else None,
         )
 
     def _machine(self, machine_id: str, kind: Kind) -> Machine:
@@ -219,6 +225,12 @@ class SimulatedCell:
         """Switch a stopped machine on again, on the same endpoint, restoring stored wirings."""
         assert self._group is not None, "the cell is not running"
         await self.runners[machine_id].start(self._group)
+
+    async def move_machine(self, machine_id: str) -> str:
+        """Switch one machine off and on again at a new port; its new endpoint (the old
+        one answers no more: only discovery servers know where it went)."""
+        await self.runners[machine_id].move()
+        return self.runners[machine_id].endpoint
 
     async def restart_machine(self, machine_id: str, *, forget_wirings: bool = False) -> None:
         """Stop and start one machine; with ``forget_wirings`` it comes back as a new one."""
@@ -551,6 +563,7 @@ async def start_cell(
     proxies: bool = True,
     factory: ServerFactory | None = None,
     security: CellSecurity | None = None,
+    discovery: Sequence[str] = (),
 ) -> AsyncIterator[SimulatedCell]:
     """Start every machine of ``topology`` (default: the paper's cell), yield, stop them all.
 
@@ -559,6 +572,8 @@ async def start_cell(
     ``timing``: replaces the topology's timing. ``proxies``: False saves a socket per
     machine but disables latency injection. ``factory``: share one between cells of a process.
     ``security``: the secured variant (wired/sim/security.py); None: unsecured, anonymous.
+    ``discovery``: OPC UA discovery servers each machine registers with while it runs
+    (wired/sim/registration.py).
     """
     if topology is None:
         topology = default_topology_path()
@@ -576,6 +591,7 @@ async def start_cell(
             proxies=proxies,
             factory=factory or ServerFactory(),
             security=security,
+            discovery=discovery,
         )
         async with asyncio.TaskGroup() as group:
             try:

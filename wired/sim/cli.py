@@ -68,6 +68,8 @@ class Options:
     """Machines whose Wiring calls answer late: (machine id, seconds; None: hang)."""
     black_holes: tuple[int, ...] = ()
     """Ports of black-hole servers (0: the OS picks)."""
+    discovery: tuple[str, ...] = ()
+    """OPC UA discovery servers (LDS) every machine registers with."""
 
 
 def parser() -> argparse.ArgumentParser:
@@ -143,6 +145,15 @@ def add_arguments(command: argparse.ArgumentParser) -> None:
         " everything else it answers at once (repeatable; default: none)",
     )
     command.add_argument(
+        "--lds",
+        type=_discovery_url,
+        action="append",
+        default=[],
+        metavar="URL",
+        help="register every machine with this OPC UA discovery server while it runs,"
+        " renewed every 30 s (secured with --pki; repeatable; default: none)",
+    )
+    command.add_argument(
         "--black-hole",
         type=int,
         action="append",
@@ -151,6 +162,12 @@ def add_arguments(command: argparse.ArgumentParser) -> None:
         help="also listen on PORT (0: the OS picks), accept connections and never answer,"
         " like a stalled box (repeatable; default: none)",
     )
+
+
+def _discovery_url(text: str) -> str:
+    if not re.fullmatch(r"opc\.tcp://[^/:\s]+:\d{1,5}(/\S*)?", text, re.IGNORECASE):
+        raise argparse.ArgumentTypeError(f"{text!r} is not an opc.tcp://host:port endpoint")
+    return text
 
 
 def parse(argv: list[str] | None = None) -> Options:
@@ -169,6 +186,7 @@ def parse(argv: list[str] | None = None) -> Options:
         password_file=args.password_file,
         slow_wiring=tuple(args.slow_wiring),
         black_holes=tuple(args.black_hole),
+        discovery=tuple(args.lds),
     )
 
 
@@ -310,6 +328,7 @@ async def _serve(
             ports=ports_of(options, topology),
             state_dir=options.state_dir,
             security=security,
+            discovery=options.discovery,
         ) as cell,
         contextlib.AsyncExitStack() as faults,
     ):

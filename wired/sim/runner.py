@@ -28,6 +28,7 @@ from wired.actor.host import STORE_FILE
 from wired.sim.machine import Machine
 from wired.sim.protocol import SYNC, SYNC_V2
 from wired.sim.proxy import LatencyProxy
+from wired.sim.registration import Registrar, Registration
 from wired.sim.security import MachineSecurity
 from wired.sim.tasks import cancel_and_wait
 
@@ -71,8 +72,11 @@ class Runner:
         factory: ServerFactory,
         check_timeout: float,
         security: MachineSecurity | None = None,
+        registrar: Registrar | None = None,
     ) -> None:
+        """``registrar``: the discovery servers the machine registers with while it runs."""
         self.machine = machine
+        self.registrar = registrar
         self.security = security
         self.host = host
         self.port = port
@@ -87,6 +91,8 @@ class Runner:
         self.sdk: ActorHost | None = None
         self.issues: tuple[StoreIssue, ...] = ()
         self._task: asyncio.Task[None] | None = None
+        self._registration: asyncio.Task[None] | None = None
+        self._group: asyncio.TaskGroup | None = None
         self._past_calls: list[CallRecord] = []
 
     @property
@@ -108,6 +114,7 @@ class Runner:
         """Build a fresh server for the machine, start it, restore its wirings, run it."""
         if self.server is not None:
             raise RuntimeError(f"{self.machine.id} is already running")
+        self._group = group
         server_port = 0 if self.proxy is not None else self.port
         secured = self.security
         server = await self.factory.new(
@@ -135,9 +142,29 @@ class Runner:
             await self._shutdown(server, sdk)
             raise
         self._task = group.create_task(self.machine.run(), name=self.machine.id)
+        if self.registrar is not None:
+            about = Registration(server.get_application_uri(), self.machine.id, self.endpoint)
+            await self.registrar.once(about)  # listed before start returns
+            self._registration = group.create_task(
+                self.registrar.keep(about, first=False), name=f"{self.machine.id} registration"
+            )
+
+    async def move(self) -> None:
+        """Switch the machine off and on again at a new port (a replaced box, a new
+        lease): clients that knew the old endpoint find it only through discovery."""
+        group = self._group
+        assert group is not None, f"{self.machine.id} has not been started"
+        await self.stop()
+        self.port = 0
+        if self.proxy is not None:
+            self.proxy.port = 0
+        await self.start(group)
 
     async def stop(self, *, forget_wirings: bool = False) -> None:
         """Switch the machine off (its pallets stay); optionally delete its stored wirings."""
+        registration, self._registration = self._registration, None
+        if registration is not None:  # unregistered first: no client is sent to a dead port
+            await cancel_and_wait(registration)
         task, self._task = self._task, None
         if task is not None:
             await cancel_and_wait(task)

@@ -195,6 +195,16 @@ def _cross_check(spec: WiringSpec, document: Document) -> Iterable[SpecError]:
     names = sorted(spec.servers)
     endpoints: dict[str, str] = {}
     for name, entry in spec.servers.items():
+        if entry.endpoint is None:
+            if spec.discovery is None:
+                yield SpecError(
+                    document.locate(("servers", name)),
+                    f"servers.{name}",
+                    f"no endpoint, and no discovery servers to find {entry.application_uri}"
+                    " through: give servers." + name + ".endpoint, or list them under"
+                    " discovery.servers",
+                )
+            continue
         key = entry.endpoint.lower().rstrip("/")
         if key in endpoints:
             yield SpecError(

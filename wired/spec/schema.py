@@ -109,7 +109,9 @@ class ServerEntry(_Strict):
     # name, with no setting to keep it; nothing publishes or compares the spec's schema).
     model_config = ConfigDict(title="Server")
 
-    endpoint: Endpoint
+    endpoint: Endpoint | None = None
+    """Where the server is; None: wherever the discovery servers (``discovery.servers``)
+    say the server with this ``applicationUri`` is, looked up again when it is lost."""
     suspend: bool = False
     security: Security = Field(default_factory=Security)
     credentials: Credentials | None = None
@@ -120,6 +122,23 @@ class ServerEntry(_Strict):
     application_uri: str | None = Field(default=None, alias="applicationUri", min_length=1)
     """Who the server must be (its ApplicationUri): checked at every scan; a server at the
     endpoint that says it is another is not touched (``IdentityMismatch``)."""
+
+    @property
+    def located(self) -> str:
+        """The endpoint: the given one, or where discovery placed the server
+        (``wired.spec.placement``); LookupError for a server found by identity not placed."""
+        if self.endpoint is None:
+            raise LookupError(f"{self.application_uri} has not been looked up")
+        return self.endpoint
+
+    @model_validator(mode="after")
+    def _findable(self) -> ServerEntry:
+        if self.endpoint is None and self.application_uri is None:
+            raise ValueError(
+                "give an endpoint, or an applicationUri to find the server by through the"
+                " discovery servers (discovery.servers)"
+            )
+        return self
 
 
 class Wire(_Strict):
@@ -143,6 +162,19 @@ class Compatibility(_Strict):
     compatible_with: list[str] = Field(alias="compatibleWith", min_length=1)
 
 
+class Discovery(_Strict):
+    """The OPC UA discovery servers (an LDS, an LDS-ME) that say where the servers given
+    only by their ``applicationUri`` are."""
+
+    servers: list[Endpoint] = Field(min_length=1)
+    """Each asked with FindServers (and FindServersOnNetwork where it is an LDS-ME); what
+    two of them say of one machine must agree, or the machine is not used."""
+    timeout: Duration = "5s"
+    """How long one discovery server may take to answer."""
+    interval: Duration = "30s"
+    """How often they are asked again (and at once when a server found through them is lost)."""
+
+
 class Policy(_Strict):
     """How the daemon reconciles."""
 
@@ -162,4 +194,5 @@ class WiringSpec(_Strict):
     wires: list[Wire] = Field(default_factory=list)
     capabilities: dict[CapabilityRef, CapabilityOverride] = Field(default_factory=dict)
     compatibility: list[Compatibility] = Field(default_factory=list)
+    discovery: Discovery | None = None
     policy: Policy = Field(default_factory=Policy)
