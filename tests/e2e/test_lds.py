@@ -87,9 +87,7 @@ async def test_the_daemon_follows_a_machine_to_its_new_port(
         )
         assert moved["application_uri"] == "urn:wired:plotter1"
         assert await cell.wait_until(
-            lambda: (
-                north.wire is not None and north.wire.wire.remote_endpoint.rstrip("/") == new
-            ),
+            lambda: north.wire is not None and north.wire.wire.remote_endpoint.rstrip("/") == new,
             within=30,
         ), north.wire
         await daemon.ready(within=30)
