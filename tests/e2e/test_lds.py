@@ -7,6 +7,7 @@ The lab cell registers with the LDS (``start_cell(discovery=...)``, what ``wired
 from __future__ import annotations
 
 import asyncio
+import contextlib
 from collections.abc import AsyncIterator, Iterator
 from pathlib import Path
 
@@ -149,3 +150,29 @@ async def test_the_lds_naming_a_stranger_wires_nothing_to_it(
     finally:
         await register(lds, impostor, online=False)
         await stranger.stop()
+
+
+async def test_a_discovery_server_that_goes_down_unwires_nothing(tmp_path: Path) -> None:
+    """The LDS stops after the daemon placed every machine: the machines stay where they
+    were found, a wire cleared behind the daemon's back is still repaired, and the daemon
+    says the LDS is unavailable (an event and wired_discovery_server_up 0)."""
+    with contextlib.ExitStack() as stack:
+        own = stack.enter_context(running_lds(tmp_path / "lds"))
+        async with start_cell(discovery=[own]) as cell:
+            spec = tmp_path / "spec.yaml"
+            spec.write_text(by_identity(cell, own))
+            async with running_daemon(spec) as daemon:
+                await daemon.ready(within=60)
+                stack.close()
+                await daemon.wait_for_event(
+                    "discovery.unavailable", within=30, where=lambda e: e.get("url") == own
+                )
+                code, metrics = await daemon.get("/metrics")
+                assert code == 200
+                assert f'wired_discovery_server_up{{url="{own}"}} 0.0' in metrics
+                await cell.clear_wire("turntable1", "NORTH_CLIENT")
+                assert await cell.wait_until(
+                    lambda: cell.side("turntable1", "NORTH").wire is not None, within=30
+                )
+                await daemon.ready(within=30)
+                assert daemon.named("server.unlocated") == []
