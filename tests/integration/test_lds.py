@@ -14,7 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from tests.discovery_server.process import free_port, needs_node, running_lds
+from tests.discovery_server.process import free_port, needs_node, running_lds, trust_ca
+from tests.waits import eventually
+from wired.actor.pki import create_pki
 from wired.commands.discover import discover_main
 from wired.commands.export import export_main
 from wired.model.location import AMBIGUOUS, locate
@@ -22,6 +24,8 @@ from wired.opcua.lds import ask, ask_all
 from wired.sim.blackhole import black_hole
 from wired.sim.cell import start_cell
 from wired.sim.registration import Registration, register
+from wired.sim.security import CellSecurity
+from wired.sim.topology import default_topology_path, load_topology
 from wired.spec import load_spec_bytes
 
 pytestmark = [pytest.mark.timeout(180), needs_node]
@@ -116,3 +120,28 @@ async def test_an_lds_that_does_not_answer_fails_discover_naming_it() -> None:
     )
     assert code == 1
     assert f"the discovery server {dead} did not answer" in errors.getvalue()
+
+
+async def test_a_secured_cell_registers_where_security_none_is_refused(tmp_path: Path) -> None:
+    """An LDS as node-opcua ships it (no RegisterServer on security None, no unknown
+    certificate; the plant's CA trusted) lists the machines of the secured cell, which
+    register over SignAndEncrypt with their certificates; the unsecured cell's it refuses."""
+    topology = load_topology(default_topology_path())
+    names = [machine.id for machine in topology.machines]
+    pki = create_pki(tmp_path / "pki", names)
+    trust_ca(tmp_path / "lds", pki.ca_certificate, pki.ca_key)
+    with running_lds(
+        tmp_path / "lds", unsecured_registration=False, accept_unknown=False
+    ) as strict:
+        async with start_cell(discovery=[strict]):
+            refused = await ask(strict, request_timeout=5)
+        async with start_cell(security=CellSecurity(pki), discovery=[strict]):
+
+            async def all_listed() -> bool:
+                answer = await ask(strict, request_timeout=5)
+                uris = {r.application_uri for r in answer.registrations}
+                return uris >= {f"urn:wired:{name}" for name in names}
+
+            # a refused registration is tried again within seconds (1 s, doubling)
+            await eventually(all_listed, within=20, what="every secured machine listed")
+    assert {r.application_uri for r in refused.registrations if not r.discovery_server} == set()

@@ -29,6 +29,8 @@ PERIOD = 30.0
 """Seconds between renewals (node-opcua's LDS forgets a server after about 10 minutes)."""
 TIMEOUT = 5.0
 """Seconds one registration may take."""
+RETRY = 1.0
+"""Seconds before the first retry of a refused registration (then doubling, up to PERIOD)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,9 +90,10 @@ class Registrar:
         self.registered = 0
         """Registrations the discovery servers accepted (renewals included)."""
 
-    async def once(self, machine: Registration, *, online: bool = True) -> None:
+    async def once(self, machine: Registration, *, online: bool = True) -> bool:
         """Register (or unregister) ``machine`` with each discovery server now; one that
-        refuses or does not answer is logged, never raised."""
+        refuses or does not answer is logged, never raised. Whether every one accepted."""
+        accepted = True
         for url in self.urls:
             try:
                 async with asyncio.timeout(TIMEOUT):
@@ -98,17 +101,23 @@ class Registrar:
                 self.registered += online
             except Exception as exc:  # a discovery server's trouble is not the machine's
                 verb = "register" if online else "unregister"
-                log.warning("%s could not %s with %s: %s", machine.name, verb, url, exc)
+                reason = f"{type(exc).__name__}: {exc}".rstrip(": ")
+                log.warning("%s could not %s with %s: %s", machine.name, verb, url, reason)
+                accepted = False
+        return accepted
 
-    async def keep(self, machine: Registration, *, first: bool = True) -> None:
-        """Register ``machine`` now (``first``) and every ``period`` until cancelled, then
-        unregister it."""
+    async def keep(self, machine: Registration, *, accepted: bool | None = None) -> None:
+        """Keep ``machine`` registered until cancelled, then unregister it: renewed every
+        ``period``, and after a refusal sooner (1 s, doubling up to ``period``).
+        ``accepted``: how its registration just went (None: register it first, now)."""
+        retry = RETRY
         try:
-            if first:
-                await self.once(machine)
+            if accepted is None:
+                accepted = await self.once(machine)
             while True:
-                await asyncio.sleep(self.period)
-                await self.once(machine)
+                await asyncio.sleep(self.period if accepted else retry)
+                retry = RETRY if accepted else min(retry * 2, self.period)
+                accepted = await self.once(machine)
         except asyncio.CancelledError:
             await asyncio.shield(self.once(machine, online=False))
             raise

@@ -144,9 +144,10 @@ class Runner:
         self._task = group.create_task(self.machine.run(), name=self.machine.id)
         if self.registrar is not None:
             about = Registration(server.get_application_uri(), self.machine.id, self.endpoint)
-            await self.registrar.once(about)  # listed before start returns
+            accepted = await self.registrar.once(about)  # listed before start returns
             self._registration = group.create_task(
-                self.registrar.keep(about, first=False), name=f"{self.machine.id} registration"
+                self.registrar.keep(about, accepted=accepted),
+                name=f"{self.machine.id} registration",
             )
 
     async def move(self) -> None:
