@@ -342,6 +342,56 @@ tests:
               description: "wired on edge1 (cell c1) finds a server at the endpoint of plotter1 that says it is another machine than the applicationUri the spec pins. Nothing of it is called or rewired until the endpoint or the pin is right."
               runbook_url: "file:///usr/share/doc/wired/operations.md#wiredserveridentitymismatch"
 
+  - name: a discovery server silent for five minutes alerts; one that answers does not
+    interval: 1m
+    input_series:
+      - series: 'wired_discovery_server_up{job="wired",instance="edge1",cell="c1",url="opc.tcp://lds:4840"}'
+        values: "1 1 0x10"
+      - series: 'wired_discovery_server_up{job="wired",instance="edge1",cell="c1",url="opc.tcp://lds2:4840"}'
+        values: "1x12"
+    alert_rule_test:
+      - eval_time: 5m
+        alertname: WiredDiscoveryServerDown
+        exp_alerts: []
+      - eval_time: 8m
+        alertname: WiredDiscoveryServerDown
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: wired
+              instance: edge1
+              cell: c1
+              url: "opc.tcp://lds:4840"
+            exp_annotations:
+              summary: "the discovery server opc.tcp://lds:4840 does not answer"
+              description: "wired on edge1 (cell c1) gets no answer from the OPC UA discovery server opc.tcp://lds:4840. Servers found through it stay at their last endpoint; one that moves or restarts elsewhere is not followed until it answers."
+              runbook_url: "file:///usr/share/doc/wired/operations.md#wireddiscoveryserverdown"
+
+  - name: a server placed nowhere for five minutes alerts; a placed one does not
+    interval: 1m
+    input_series:
+      - series: 'wired_server_located{job="wired",instance="edge1",cell="c1",server="plotter1"}'
+        values: "0x12"
+      - series: 'wired_server_located{job="wired",instance="edge1",cell="c1",server="plotter2"}'
+        values: "1x12"
+    alert_rule_test:
+      - eval_time: 3m
+        alertname: WiredServerNotLocated
+        exp_alerts: []
+      - eval_time: 7m
+        alertname: WiredServerNotLocated
+        exp_alerts:
+          - exp_labels:
+              severity: warning
+              job: wired
+              instance: edge1
+              cell: c1
+              server: plotter1
+            exp_annotations:
+              summary: "plotter1 is found at no endpoint"
+              description: "wired on edge1 (cell c1) cannot place plotter1: no discovery server lists its applicationUri, or two list it at different endpoints. Nothing of it is called or rewired until it is placed."
+              runbook_url: "file:///usr/share/doc/wired/operations.md#wiredservernotlocated"
+
   # ------------------------------------------------------------ WiredDriftPersists
   - name: drift that stays 10 minutes alerts; repaired, suspended, ungoverned and unreachable drift does not
     interval: 1m

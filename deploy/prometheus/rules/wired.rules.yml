@@ -146,6 +146,35 @@ groups:
             endpoint or the pin is right.
           runbook_url: "file:///usr/share/doc/wired/operations.md#wiredserveridentitymismatch"
 
+      - alert: WiredDiscoveryServerDown
+        # A discovery server of the spec does not answer FindServers. The machines found
+        # through it stay where they were last found; a machine that moves is not followed.
+        expr: wired_discovery_server_up == 0
+        for: 5m
+        labels:
+          severity: warning
+        annotations:
+          summary: "the discovery server {{ $labels.url }} does not answer"
+          description: >-
+            wired on {{ $labels.instance }} (cell {{ $labels.cell }}) gets no answer from the
+            OPC UA discovery server {{ $labels.url }}. Servers found through it stay at their
+            last endpoint; one that moves or restarts elsewhere is not followed until it answers.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wireddiscoveryserverdown"
+
+      - alert: WiredServerNotLocated
+        # A server the spec names by applicationUri only is placed at no endpoint.
+        expr: wired_server_located == 0
+        for: 5m
+        labels:
+          severity: warning
+        annotations:
+          summary: "{{ $labels.server }} is found at no endpoint"
+          description: >-
+            wired on {{ $labels.instance }} (cell {{ $labels.cell }}) cannot place
+            {{ $labels.server }}: no discovery server lists its applicationUri, or two list it
+            at different endpoints. Nothing of it is called or rewired until it is placed.
+          runbook_url: "file:///usr/share/doc/wired/operations.md#wiredservernotlocated"
+
       - alert: WiredDriftPersists
         # Repairable drift is gone within seconds; what stays needs people. Suspended wires
         # and wires the spec does not name (prune off) are left alone on purpose, and an
