@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from wired.actor import markup
 from wired.actor.remote import ActiveWire, LocalCapability
+from wired.actor.resolved import ResolvedNodes
 from wired.contract import Dialect
 
 
@@ -42,6 +43,7 @@ class Capability:
         scope: object,
         nodes: markup.NativeNodes | markup.PrototypeNodes,
         on_change: OnChange | None,
+        resolved: ResolvedNodes | None = None,
     ) -> None:
         self.id = capability_id
         self.type = type_uri
@@ -52,6 +54,8 @@ class Capability:
         self.scope = scope
         self.nodes = nodes
         self.on_change = on_change
+        self.resolved = resolved
+        """The variables its wire's resolved members are written into (``publish_resolved``)."""
         self.wires: dict[tuple[str, str], ActiveWire] = {}
         self.lock = asyncio.Lock()
 

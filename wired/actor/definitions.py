@@ -76,6 +76,16 @@ class Member:
     """A variable's built-in data type ("" where the definition does not say)."""
     inputs: tuple[Argument, ...] = ()
     outputs: tuple[Argument, ...] = ()
+    signature: bool = False
+    """Whether ``inputs`` and ``outputs`` are a method's whole signature, checked on the remote.
+
+    A published document always states it (absent argument lists are empty); in Python it
+    is implied by giving any argument, and set explicitly for a method of no arguments.
+    """
+
+    def __post_init__(self) -> None:
+        if self.inputs or self.outputs:
+            object.__setattr__(self, "signature", True)
 
 
 @dataclass(frozen=True, slots=True)
@@ -193,6 +203,7 @@ def _member(where: str, item: Any) -> Member:
         _data_type(f"{where}.dataType", data["dataType"]) if "dataType" in data else "",
         _arguments(f"{where}.inputArguments", data.get("inputArguments", [])),
         _arguments(f"{where}.outputArguments", data.get("outputArguments", [])),
+        signature=kind is MemberKind.METHOD,
     )
 
 

@@ -26,6 +26,7 @@ from wired.actor.definitions import CapabilityDefinition, DefinitionRegistry
 from wired.actor.delay import WiringDelay
 from wired.actor.publishing import Publisher
 from wired.actor.remote import ActiveWire, ClientSetup, RemoteChecker
+from wired.actor.resolved import add_resolved
 from wired.actor.store import StoreIssue, WiringStore
 from wired.actor.wire import Wire
 from wired.contract import (
@@ -61,10 +62,24 @@ class Actor:
         role: str | None = None,
         implemented_by: Sequence[Node | ua.NodeId] = (),
         on_change: OnChange | None = None,
+        publish_resolved: bool = False,
     ) -> Capability:
-        """Declare a capability this actor requires (the client side of a wire)."""
+        """Declare a capability this actor requires (the client side of a wire).
+
+        ``publish_resolved``: write its wire's endpoint and the NodeId of each member it
+        resolved into variables under ``Resolved``, for logic that is not Python
+        (``wired.actor.resolved``; its type's definition names the members).
+        """
         return await self.host._declare_native(
-            self, capability_id, type_uri, False, role, implemented_by, None, on_change
+            self,
+            capability_id,
+            type_uri,
+            False,
+            role,
+            implemented_by,
+            None,
+            on_change,
+            publish_resolved=publish_resolved,
         )
 
     async def provide(
@@ -244,6 +259,8 @@ class ActorHost:
         implemented_by: Sequence[Node | ua.NodeId],
         max_wirings: int | None,
         on_change: OnChange | None,
+        *,
+        publish_resolved: bool = False,
     ) -> Capability:
         self._reserve(capability_id)
         nodes = await markup.add_native_capability(
@@ -259,6 +276,10 @@ class ActorHost:
             ],
             max_wirings=max_wirings,
         )
+        resolved = None
+        if publish_resolved:
+            members = [m.browse_name for m in self.checker.definitions.members(type_uri)]
+            resolved = await add_resolved(self.ns, nodes.capability, capability_id, members)
         capability = Capability(
             capability_id=capability_id,
             type_uri=type_uri,
@@ -269,6 +290,7 @@ class ActorHost:
             scope=actor,
             nodes=nodes,
             on_change=on_change,
+            resolved=resolved,
         )
         self.capabilities[capability_id] = capability
         actor.capabilities[capability_id] = capability

@@ -2,7 +2,9 @@
 
 Clients see a capability's wires under its ``Wirings`` folder (native) or in its unit's
 wiring variables (prototype), and learn that they changed from the standard
-GeneralModelChangeEvent, emitted by the Server object and naming the capability.
+GeneralModelChangeEvent, emitted by the Server object and naming the capability. A
+capability declared with ``publish_resolved`` also has its ``Resolved`` variables written
+(``resolved``): logic that is not Python reads its wire's members there.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from asyncua import Server, ua
 
 from wired.actor import markup
 from wired.actor.capability import Capability
+from wired.actor.resolved import write_resolved
 from wired.contract import TypeIds
 
 log = logging.getLogger(__name__)
@@ -45,7 +48,7 @@ class Publisher:
         await self.announce(capability)
 
     async def list_wires(self, capability: Capability) -> None:
-        """Write the capability's current wires into the address space."""
+        """Write the capability's current wires (and resolved members) into the address space."""
         rows = [
             (
                 a.wire.remote_capability_id,
@@ -61,6 +64,8 @@ class Publisher:
             )
         else:
             await markup.write_prototype_wire(capability.nodes, rows[0] if rows else ("",) * 4)
+        if capability.resolved is not None:
+            await write_resolved(self.server, capability.resolved, capability.wires.values())
 
     async def announce(self, capability: Capability) -> None:
         """Emit a GeneralModelChangeEvent naming the capability whose wires changed."""

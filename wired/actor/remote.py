@@ -5,7 +5,9 @@ in time), reads the remote node (``ns=<index>;...``, or ``nsu=<uri>;...`` resolv
 the remote's NamespaceArray) and accepts it only if it is a capability (of either
 dialect) with the given Id, the opposite direction and a compatible type; for a required
 local capability it also resolves every member the type's definition names, through
-ImplementedBy or by browse name beside the capability. Any failure is a ``Refused``.
+ImplementedBy or by browse name beside the capability, and checks each one's signature
+(a method's arguments, a variable's data type) as ``signatures`` judges it. Any failure is
+a ``Refused``.
 
 This is a client inside the vendor's actor, as in the paper (Figure 1, step 3); it is
 not the daemon's client, which lives in ``wired.opcua``.
@@ -19,13 +21,18 @@ from dataclasses import dataclass
 
 from asyncua import Client, Node, ua
 
-from wired.actor.definitions import DefinitionRegistry, Member
+from wired.actor.definitions import DATA_TYPES, Argument, DefinitionRegistry, Member, MemberKind
+from wired.actor.signatures import FoundSignature, checks_signature, mismatch
 from wired.actor.wire import Refused, Wire, normalise_endpoint
 from wired.contract import Dialect, Native, Prototype, Refusal
 from wired.session_close import close_quietly
 
 SESSION_TIMEOUT_MS = 30_000
 """A check lasts seconds; a short session lifetime frees the server if we vanish."""
+BUILT_IN_TYPES: Mapping[int, str] = {getattr(ua.ObjectIds, name): name for name in DATA_TYPES}
+"""The namespace 0 DataType node of each built-in type a definition may name."""
+SUBTYPE_DEPTH = 8
+"""How far up a remote's DataType hierarchy a data type is followed to its built-in type."""
 
 ClientSetup = Callable[[Client], Awaitable[None]]
 """Called on each new client before it connects: set security, certificates, a user."""
@@ -252,6 +259,14 @@ class RemoteChecker:
                     3,
                 )
             resolved[member.browse_name] = found[0].to_string()
+        names = _TypeNames(client)
+        for member in wanted:
+            if not checks_signature(member):
+                continue
+            node_id = candidates[member.browse_name][0]
+            why = mismatch(member, await _signature(client, member, node_id, names, where))
+            if why is not None:
+                raise Refused(Refusal.TYPE_MISMATCH, f"{where}: {why}, as its type states", 3)
         return resolved
 
 
@@ -274,6 +289,70 @@ async def _remote_node(client: Client, wire: Wire) -> Node:
             3,
         )
     return client.get_node(ua.NodeId(node_id.Identifier, namespaces.index(uri), node_id.NodeIdType))
+
+
+async def _signature(
+    client: Client, member: Member, node_id: ua.NodeId, names: _TypeNames, where: str
+) -> FoundSignature:
+    """What the remote member at ``node_id`` says of its data type or arguments."""
+    node = client.get_node(node_id)
+    if member.kind is MemberKind.VARIABLE:
+        return FoundSignature(data_type=await names.name(await node.read_data_type()))
+    properties = await _children(node)
+    lists: dict[str, tuple[Argument, ...]] = {}
+    for name in ("InputArguments", "OutputArguments"):
+        lists[name] = ()
+        if name not in properties:
+            continue  # a method without the property has no such arguments
+        value = await client.get_node(properties[name].NodeId).read_value()
+        if value is not None and not isinstance(value, list):
+            value = [value]
+        found = []
+        for item in value or []:
+            # Duck-typed: asyncua decodes into uaprotocol_auto.Argument, not ua.Argument.
+            data_type, argument_name = getattr(item, "DataType", None), getattr(item, "Name", "")
+            if not isinstance(data_type, ua.NodeId) or not isinstance(argument_name, str | None):
+                raise Refused(
+                    Refusal.TYPE_MISMATCH,
+                    f"{where}: {name} of method {member.browse_name} is malformed",
+                    3,
+                )
+            found.append(Argument(argument_name or "", await names.name(data_type)))
+        lists[name] = tuple(found)
+    return FoundSignature(inputs=lists["InputArguments"], outputs=lists["OutputArguments"])
+
+
+class _TypeNames:
+    """Names a remote's DataType NodeIds by built-in type, following HasSubtype upwards.
+
+    A subtype (``Duration`` of ``Double``, ``LocaleId`` of ``String``) is encoded as its
+    built-in type, so it is named by it; a type that derives from none (a structure, an
+    enumeration, an abstract type) is named by its NodeId text. One per check: the remote's
+    answers are kept only as long as its session.
+    """
+
+    def __init__(self, client: Client) -> None:
+        self.client = client
+        self._known: dict[ua.NodeId, str] = {}
+
+    async def name(self, data_type: ua.NodeId) -> str:
+        """The built-in type name of ``data_type`` on the remote, else its NodeId text."""
+        if data_type not in self._known:
+            self._known[data_type] = await self._lookup(data_type)
+        return self._known[data_type]
+
+    async def _lookup(self, data_type: ua.NodeId) -> str:
+        current = data_type
+        for _ in range(SUBTYPE_DEPTH):
+            if current.NamespaceIndex == 0 and current.Identifier in BUILT_IN_TYPES:
+                return BUILT_IN_TYPES[int(current.Identifier)]
+            parents = await self.client.get_node(current).get_references(
+                ua.ObjectIds.HasSubtype, ua.BrowseDirection.Inverse, includesubtypes=False
+            )
+            if not parents:
+                break
+            current = parents[0].NodeId
+        return str(data_type.to_string())
 
 
 async def _children(node: Node) -> dict[str, ua.ReferenceDescription]:
