@@ -66,10 +66,14 @@ class TypedGripper:
 
 @asynccontextmanager
 async def typed_gripper(
-    members: Members = Members(), *, implemented_by: bool = True
+    members: Members = Members(), *, implemented_by: bool = True, port: int = 0
 ) -> AsyncIterator[TypedGripper]:
-    """A gripper providing GripServer with ``members`` (in ImplementedBy, or beside it)."""
-    server = await new_server(name="typed-gripper")
+    """A gripper providing GripServer with ``members`` (in ImplementedBy, or beside it).
+
+    ``port``: 0 for any free one; a gripper started again on its old port is the same
+    remote to wires stored elsewhere (its NodeIds are the same too).
+    """
+    server = await new_server(name="typed-gripper", port=port)
     host = await ActorHost.attach(server)
     idx = await server.register_namespace("urn:example:typed-gripper")
     device = await server.nodes.objects.add_object(idx, "Gripper")

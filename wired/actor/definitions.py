@@ -3,7 +3,9 @@
 The paper's capabilities are published like XML schemas, identified by a type URI. The
 internal wiring client must be capability-aware: before it accepts a wire of a required
 capability, it resolves every member (method, variable, object) that the type defines on
-the remote side. A vendor registers the definitions its subsystem logic relies on.
+the remote side, and checks the signature the definition states (a method's arguments, a
+variable's data type; ``signatures``). A vendor registers the definitions its subsystem
+logic relies on.
 
 Definitions are published as JSON documents, one per type URI (``docs/information-model.md``,
 *Published capability types*; the schema is ``types/capability-type.schema.json``). Those
