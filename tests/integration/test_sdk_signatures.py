@@ -7,6 +7,7 @@ are real asyncua servers on 127.0.0.1 port 0 (tests/integration/sdk_typed_cell.p
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 import pytest
 from asyncua import Client, ua
@@ -168,3 +169,24 @@ async def test_a_method_of_no_arguments_is_checked_when_the_definition_says_so()
         Client(robot.url) as client,
     ):
         assert status_name(await wire(client, robot, gripper)) == "BadTypeMismatch"
+
+
+async def test_a_stored_wire_whose_remote_changed_its_signature_is_dropped_at_restart(
+    tmp_path: Path,
+) -> None:
+    """At restart a stored wire to a remote that now has another signature is dropped, reported."""
+    async with typed_gripper() as gripper:
+        port = int(gripper.url.rsplit(":", 1)[1])
+        async with typed_robot(state_dir=tmp_path) as robot, Client(robot.url) as client:
+            assert status_name(await wire(client, robot, gripper)) == "Good"
+    changed = Members(grip_inputs=(argument("Close", INT32),))
+    async with (
+        typed_gripper(changed, port=port),
+        typed_robot(state_dir=tmp_path) as again,
+        Client(again.url) as client,
+    ):
+        assert await wires_of(client, again) == []
+        assert again.changes == []
+        [issue] = again.host.issues
+        assert "GripperClient: dropped BadTypeMismatch" in issue.message
+        assert "input argument 0 is Close (Int32)" in issue.message

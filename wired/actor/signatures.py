@@ -17,10 +17,11 @@ from wired.actor.definitions import Argument, Member, MemberKind
 
 @dataclass(frozen=True, slots=True)
 class FoundSignature:
-    """What the remote says of one member, its data types named as ``data_type_name`` does.
+    """What the remote says of one member, each data type by its built-in type's name.
 
-    ``data_type`` is a variable's, "" for a method; ``inputs`` and ``outputs`` a method's
-    (empty where the remote has no InputArguments or OutputArguments property).
+    A data type that derives from no built-in type is given by its NodeId text. ``data_type``
+    is a variable's, "" for a method; ``inputs`` and ``outputs`` a method's (empty where the
+    remote has no InputArguments or OutputArguments property).
     """
 
     data_type: str = ""
