@@ -67,6 +67,10 @@ async def test_a_remote_with_the_published_signatures_is_accepted() -> None:
             Members(opened=ua.Variant(0, ua.VariantType.Int32)),
             "variable Opened is of data type Int32, not Boolean",
         ),
+        (
+            Members(opened_data_type=99_999),
+            "variable Opened is of data type i=99999, not Boolean",
+        ),
     ],
     ids=[
         "wrong-input-type",
@@ -75,6 +79,7 @@ async def test_a_remote_with_the_published_signatures_is_accepted() -> None:
         "extra-input",
         "unexpected-output",
         "wrong-variable-type",
+        "unknown-variable-type",
     ],
 )
 async def test_a_wrong_signature_is_refused_and_changes_nothing(

@@ -346,9 +346,12 @@ class _TypeNames:
         for _ in range(SUBTYPE_DEPTH):
             if current.NamespaceIndex == 0 and current.Identifier in BUILT_IN_TYPES:
                 return BUILT_IN_TYPES[int(current.Identifier)]
-            parents = await self.client.get_node(current).get_references(
-                ua.ObjectIds.HasSubtype, ua.BrowseDirection.Inverse, includesubtypes=False
-            )
+            try:
+                parents = await self.client.get_node(current).get_references(
+                    ua.ObjectIds.HasSubtype, ua.BrowseDirection.Inverse, includesubtypes=False
+                )
+            except ua.UaStatusCodeError:  # a DataType the remote cannot browse is no built-in
+                break
             if not parents:
                 break
             current = parents[0].NodeId
