@@ -6,6 +6,7 @@ IEC 61131 logic on the robot's controller would; every server binds 127.0.0.1 po
 
 from __future__ import annotations
 
+from collections.abc import Awaitable, Callable
 from pathlib import Path
 
 import pytest
@@ -66,6 +67,44 @@ async def test_resolved_variables_follow_set_replace_and_clear() -> None:
         }
         assert status_name(await clear(client, robot)) == "Good"
         assert await resolved(client, robot) == UNWIRED
+
+
+async def test_the_endpoint_is_emptied_first_and_written_last() -> None:
+    """On a rewire RemoteEndpoint turns empty before any member changes and is written last."""
+    async with (
+        typed_gripper() as first,
+        typed_gripper(implemented_by=False) as second,
+        typed_robot(publish_resolved=True) as robot,
+        Client(robot.url) as client,
+    ):
+        assert status_name(await wire(client, robot, first)) == "Good"
+        nodes = robot.gripper_client.resolved
+        assert nodes is not None
+        written: list[tuple[str, object]] = []
+
+        def recorder(name: str) -> Callable[[int, ua.DataValue], Awaitable[None]]:
+            async def record(handle: int, value: ua.DataValue) -> None:
+                written.append((name, value.Value.Value if value.Value is not None else None))
+
+            return record
+
+        space = robot.server.iserver.aspace
+        for name, node in (("RemoteEndpoint", nodes.endpoint), *nodes.members.items()):
+            space.add_datachange_callback(node.nodeid, ua.AttributeIds.Value, recorder(name))
+        assert status_name(await wire(client, robot, second)) == "Good"
+        changed = {
+            name: new
+            for name, old, new in (
+                ("Grip", first.grip, second.grip),
+                ("Opened", first.opened, second.opened),
+            )
+            if old != new
+        }
+        assert changed  # the two grippers' members have other NodeIds
+        assert written[0] == ("RemoteEndpoint", "")
+        assert written[-1] == ("RemoteEndpoint", second.url)
+        assert dict(written[1:-1]) == changed
+        assert len(written) == len(changed) + 2
 
 
 async def test_a_refused_wire_leaves_the_resolved_variables_as_they_were() -> None:
