@@ -40,6 +40,9 @@ async def resolved(client: Client, robot: TypedRobot) -> dict[str, str]:
         node = client.get_node(ua.NodeId(f"capability/GripperClient/Resolved/{name}", ns))
         assert (await node.read_browse_name()).Name == name
         assert await node.read_data_type() == ua.NodeId(ua.ObjectIds.String)
+        access = (await node.read_attribute(ua.AttributeIds.UserAccessLevel)).Value.Value
+        assert access & ua.AccessLevel.CurrentRead.mask
+        assert not access & ua.AccessLevel.CurrentWrite.mask
         values[name] = await node.read_value()
     return values
 
