@@ -34,6 +34,8 @@ ALERTS = {
     "WiredNoLeader",
     "WiredSpecOutOfSync",
     "WiredServerIdentityMismatch",
+    "WiredDiscoveryServerDown",
+    "WiredServerNotLocated",
 }
 
 
