@@ -83,7 +83,7 @@ async def test_the_run_loop_asks_on_follow_and_when_a_server_is_lost() -> None:
         fake.asked.clear()
         assert fake.asks == 1
         locator.follow(spec())  # the same question: not asked again
-        locator.lost()
+        locator.ask_soon()
         await asyncio.wait_for(fake.asked.wait(), 5)
         assert fake.asks == 2
         locator.stop()

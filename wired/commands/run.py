@@ -351,7 +351,7 @@ async def run_daemon(options: RunOptions) -> int:
         controller.server_changed(name, server)
         placement = daemon.placement
         if not server.reachable and placement is not None and name in placement.located:
-            locator.lost()  # it may have come back elsewhere: ask the discovery servers
+            locator.ask_soon()  # it may have come back elsewhere: ask the discovery servers
 
     informer.on_server = observed
     if coordinator is not None:

@@ -255,6 +255,8 @@ class Daemon:
             self._resync_now.clear()
             rounds += 1
             self.informer.invalidate(every=asked)
+            if asked and self.locator is not None:
+                self.locator.ask_soon()  # where the machines found by identity are, too
             if asked or (rounds - 1) % KEYS_RESYNC == 0:
                 self.controller.resync()
             self.reporter.resynced()
@@ -427,7 +429,7 @@ class Daemon:
     def relocated(self, asked: Asked) -> None:
         """The discovery servers place a server found by identity elsewhere (or nowhere):
         the spec in force is placed again, and the keys of what moved are queued."""
-        self.reporter.located(asked, placement=self.placement)
+        self.reporter.located(asked)
         if self.loaded is not None:
             self._place(loaded=False)
 

@@ -72,9 +72,10 @@ class Locator:
 
     @property
     def locations(self) -> dict[str, Location] | None:
-        """ApplicationUri to location; None until the discovery servers of the spec in
-        force have been asked (a URI missing from it is not looked up yet)."""
-        if self._asked_for is None or self._asked_for[1] != self._servers:
+        """ApplicationUri to location; None until the discovery servers were first asked (a
+        URI missing from it is not looked up yet; after an edit of the discovery servers,
+        the places found before stand until the new ones answer)."""
+        if self._asked_for is None:
             return None
         return dict(self._locations)
 
@@ -91,8 +92,9 @@ class Locator:
             self._last_ask = float("-inf")  # a new question is asked at once
             self._soon.set()
 
-    def lost(self) -> None:
-        """A server found through discovery was lost: ask again soon."""
+    def ask_soon(self) -> None:
+        """Ask again soon (paced by ``min_gap``): a server found through discovery was
+        lost, or a resync was asked for."""
         if self._wanted:
             self._soon.set()
 

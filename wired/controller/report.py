@@ -89,7 +89,7 @@ class Reporter:
 
     # ------------------------------------------------------------------ discovery servers
 
-    def located(self, asked: Asked, *, placement: Placement | None) -> None:
+    def located(self, asked: Asked) -> None:
         """The discovery servers were asked: which answered (a metric, an event on change)."""
         for answer in asked.answers:
             self.metrics.discovery_server_up.labels(answer.source).set(answer.error is None)

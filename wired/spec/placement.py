@@ -80,8 +80,8 @@ def place(spec: WiringSpec, locations: Mapping[str, Location] | None) -> Placeme
 def _unplace_shared(
     servers: dict[str, ServerEntry], located: dict[str, Location], unplaced: dict[str, str]
 ) -> None:
-    """A server located at the endpoint of another server of the spec is one of them at
-    most: neither is placed there (which machine answers is for a person to sort out)."""
+    """A server located at the endpoint of another server of the spec (given or located)
+    is not placed there: which machine answers is for a person to sort out."""
     at: dict[str, list[str]] = {}
     for name, entry in servers.items():
         if entry.endpoint is not None and name not in unplaced:
