@@ -25,7 +25,8 @@ def status_text(document: Mapping[str, Any]) -> str:
         width = max(len(n) for n in servers)
         for server, info in sorted(servers.items()):
             state = "up" if info.get("up") else "DOWN"
-            lines.append(f"  {server:<{width}}  {state:<4}  {info.get('endpoint', '')}")
+            why = f"  ({info['error']})" if info.get("error") else ""
+            lines.append(f"  {server:<{width}}  {state:<4}  {info.get('endpoint', '')}{why}")
     wires = document.get("wires", [])
     if wires:
         lines += ["", "Wires (required -> provider the spec names; what it uses if different):"]
