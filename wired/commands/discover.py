@@ -65,7 +65,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="URL",
-        help="also every server registered with this OPC UA discovery server (repeatable)",
+        help="also every server registered with this OPC UA discovery server (repeatable;"
+        " default: none)",
     )
     parser.add_argument("--json", action="store_true", help="same as --format json")
     parser.add_argument("--format", choices=FORMATS, default=None, help="output (default: tree)")

@@ -58,7 +58,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=[],
         metavar="URL",
         help="every server registered with this OPC UA discovery server, written by its"
-        " applicationUri (found through URL at run time, not by its endpoint; repeatable)",
+        " applicationUri (found through URL at run time, not by its endpoint; repeatable;"
+        " default: none)",
     )
     parser.add_argument("-o", "--output", metavar="FILE", help="write here (default: stdout)")
     parser.add_argument("--name", metavar="NAME", help="metadata.name (default: SPEC's, or cell)")
