@@ -96,9 +96,9 @@ async def test_export_with_the_lds_writes_machines_by_identity_and_discover_list
         assert spec.discovery is not None
         assert spec.discovery.servers == [lds]
         assert len(spec.servers) == len(cell.machines)
-        for entry in spec.servers.values():
+        for name, entry in spec.servers.items():  # named as each registered itself
             assert entry.endpoint is None
-            assert (entry.application_uri or "").startswith("urn:wired:")
+            assert entry.application_uri == f"urn:wired:{name}"
         assert len(spec.wires) == len(cell.plan())
         listed, errors = io.StringIO(), io.StringIO()
         code = await asyncio.to_thread(

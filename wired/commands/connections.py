@@ -110,12 +110,13 @@ class DiscoveryServerSilent(Exception):
     """A discovery server named on the command line (``--lds``) did not answer."""
 
 
-def registered_endpoints(urls: list[str], *, timeout: float) -> list[str]:
-    """The endpoints of every server registered with the discovery servers ``urls``
-    (``--lds`` of discover and export), in the order they list them; the discovery servers
-    themselves left out. DiscoveryServerSilent naming the first that did not answer."""
+def registered_endpoints(urls: list[str], *, timeout: float) -> dict[str, str]:
+    """The endpoint of every server registered with the discovery servers ``urls``
+    (``--lds`` of discover and export), in the order they list them, with the name it
+    registered (its ApplicationName); the discovery servers themselves left out.
+    DiscoveryServerSilent naming the first that did not answer."""
     answers = asyncio.run(ask_all(urls, request_timeout=timeout))
-    endpoints: list[str] = []
+    endpoints: dict[str, str] = {}
     for answer in answers:
         if answer.error is not None:
             raise DiscoveryServerSilent(
@@ -123,6 +124,6 @@ def registered_endpoints(urls: list[str], *, timeout: float) -> list[str]:
             )
         for registration in answer.registrations:
             endpoint = registration.endpoint
-            if not registration.discovery_server and endpoint and endpoint not in endpoints:
-                endpoints.append(endpoint)
+            if not registration.discovery_server and endpoint:
+                endpoints.setdefault(endpoint, registration.name)
     return endpoints

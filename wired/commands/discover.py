@@ -172,7 +172,9 @@ def discover_main(
             if spec_document is not None:
                 base = spec_document(args.spec)
         if args.lds:
-            endpoints += connections.registered_endpoints(args.lds, timeout=args.timeout)
+            endpoints += list(connections.registered_endpoints(args.lds, timeout=args.timeout))
+        if not endpoints and args.lds:
+            raise UsageError(f"no server is registered with {', '.join(args.lds)}")
         if not endpoints:
             raise UsageError("name at least one ENDPOINT (or --spec SPEC, or --lds URL)")
     except UsageError as exc:

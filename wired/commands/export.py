@@ -18,7 +18,7 @@ import asyncio
 import os
 import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TextIO
 
@@ -98,9 +98,9 @@ def export_main(
             if spec_settings is not None:
                 settings.update(spec_settings(args.spec))
         registered = (
-            connections.registered_endpoints(args.lds, timeout=args.timeout) if args.lds else []
+            connections.registered_endpoints(args.lds, timeout=args.timeout) if args.lds else {}
         )
-        endpoints += registered
+        endpoints += list(registered)
         discovery, by_identity = list(args.lds), list(registered)
         if base is not None and base.discovery is not None:
             discovery += [u for u in base.discovery.servers if u not in discovery]
@@ -108,6 +108,8 @@ def export_main(
             by_identity += [
                 base.servers[n].located for n, s in as_written.servers.items() if s.endpoint is None
             ]
+        if not endpoints and args.lds:
+            raise UsageError(f"no server is registered with {', '.join(args.lds)}")
         if not endpoints:
             raise UsageError("name at least one ENDPOINT (or --spec SPEC, or --lds URL)")
         name = args.name or (base.metadata.name if base else DEFAULT_NAME)
@@ -135,7 +137,13 @@ def export_main(
     if refused is not None:
         return refused
     checked = _checked_text(
-        cell, name=name, base=base, found=(discovery, by_identity), prog=parser.prog, err=err
+        cell,
+        name=name,
+        base=base,
+        found=(discovery, by_identity),
+        names=registered,
+        prog=parser.prog,
+        err=err,
     )
     if checked is None:
         return EXIT_ERROR
@@ -178,19 +186,27 @@ def _checked_text(
     name: str,
     base: WiringSpec | None,
     found: tuple[list[str], list[str]],
+    names: Mapping[str, str],
     prog: str,
     err: TextIO,
 ) -> tuple[str, WiringSpec] | None:
     """The spec text, loaded back to prove it valid; without hints if too big with them.
-    ``found``: the discovery servers, and the endpoints of the servers written by identity."""
+    ``found``: the discovery servers, and the endpoints of the servers written by identity;
+    ``names``: endpoint to the name a server registered with a discovery server."""
     discovery, by_identity = found
     text = render_spec_export(
-        cell, name=name, base=base, discovery=discovery, by_identity=by_identity
+        cell, name=name, base=base, discovery=discovery, by_identity=by_identity, names=names
     )
     if len(text.encode()) > MAX_BYTES:
         print(f"{prog}: too big with hints for unwired capabilities; written without", file=err)
         text = render_spec_export(
-            cell, name=name, base=base, hints=False, discovery=discovery, by_identity=by_identity
+            cell,
+            name=name,
+            base=base,
+            hints=False,
+            discovery=discovery,
+            by_identity=by_identity,
+            names=names,
         )
     try:
         loaded = load_spec_bytes(text.encode(), source="<wired export>")

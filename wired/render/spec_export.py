@@ -40,6 +40,8 @@ _PER_LINE = 2
 _PLAIN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_./-]*")
 _NUMBER_LIKE = re.compile(r"[0-9][0-9_.:eE+-]*|0[xo][0-9A-Fa-f]+")
 """Plain text that YAML reads as a number or a date (``30`` and ``1e3`` but not ``30s``)."""
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+"""A server name the spec accepts."""
 _NOT_PLAIN = frozenset({"true", "false", "null", "yes", "no", "on", "off", "y", "n"})
 _CONTAINERS = frozenset({"DeviceSet"})
 """Folders that hold many machines (OPC UA DI's DeviceSet): the machine is the next name."""
@@ -77,6 +79,7 @@ def render_spec_export(
     hints: bool = True,
     discovery: Sequence[str] = (),
     by_identity: Collection[str] = (),
+    names: Mapping[str, str] | None = None,
 ) -> str:
     """The YAML spec of ``cell``'s wiring, named ``name``.
 
@@ -85,8 +88,12 @@ def render_spec_export(
     each unwired required capability with its compatible providers. ``discovery``: the
     discovery servers of the spec (its ``discovery.servers``); the servers at the endpoints
     ``by_identity`` are written by their applicationUri alone, found through them.
+    ``names``: endpoint to a name the server goes by (what it registered with a discovery
+    server), used where it is a valid name and ``base`` names it not.
     """
-    known = {s.endpoint: n for n, s in base.servers.items() if s.endpoint} if base else {}
+    given = list((names or {}).values())  # a name two servers registered names neither
+    known = {e: n for e, n in (names or {}).items() if _NAME.fullmatch(n) and given.count(n) == 1}
+    known |= {s.endpoint: n for n, s in base.servers.items() if s.endpoint} if base else {}
     names = server_names(cell, known=known)
     desired = desired_of_cell(cell, names, base)
     actual = actual_from_cell(cell, desired)
