@@ -42,6 +42,8 @@ second on a plant of 1,000 machines."""
 NO_PROBE = 24 * 3600.0
 """asyncua's own probe of a quiet session (a Read of ServerState every so many seconds):
 off, for the subscription's keep-alive proves the same (asyncua's default is every 1 s)."""
+STALE_CHECK = 0.5
+"""asyncua's own interval between looks for a stale subscription: the least we use."""
 RECONNECT_BASE = 0.5
 RECONNECT_CAP = 30.0
 RECENT = 120.0
@@ -178,6 +180,11 @@ class SessionPool:
         probe = NO_PROBE if self.subscribe else self.keepalive
         client = Client(link.endpoint, timeout=self.timeout(name), watchdog_intervall=probe)
         client.session_timeout = SESSION_TIMEOUT_MS
+        # asyncua looks for a stale subscription every 0.5 s and per client (a private
+        # setting, with no public one): 2,000 wake-ups a second at 1,000 servers, 19 % of
+        # the daemon's idle CPU there. A subscription is stale only after 1.5 keep-alives
+        # (15 s), so a look every quarter keep-alive finds it as surely.
+        client._stale_check_interval = max(STALE_CHECK, self.keepalive / 4)
 
         async def connection_lost(exc: Exception) -> None:
             # asyncua's watchdogs saw the link die (the socket closed, or the keep-alives
