@@ -9,7 +9,6 @@ start); each test registers machines of its own and reads what the LDS lists.
 from __future__ import annotations
 
 import contextlib
-import datetime
 import json
 import select
 import shutil
@@ -20,9 +19,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from cryptography import x509
-from cryptography.hazmat.primitives import hashes, serialization
-from cryptography.hazmat.primitives.asymmetric import rsa
+
+from wired.actor.pki import Pki
 
 PACKAGE = Path(__file__).resolve().parent
 START_WAIT = 60.0
@@ -84,27 +82,12 @@ def _url(process: subprocess.Popen[str]) -> str:
     pytest.fail(f"the discovery server did not listen within {START_WAIT:g} s")
 
 
-def trust_ca(lds_pki: Path, ca_certificate: Path, ca_key: Path) -> None:
-    """What a plant's administrator does before the LDS starts: trust the plant's CA (in
-    ``trusted`` and ``issuers``, with an empty CRL: node-opcua refuses a certificate whose
-    issuer's revocation it cannot check, BadCertificateRevocationUnknown)."""
-    ca = x509.load_pem_x509_certificate(ca_certificate.read_bytes())
-    key = serialization.load_pem_private_key(ca_key.read_bytes(), password=None)
-    assert isinstance(key, rsa.RSAPrivateKey)
-    now = datetime.datetime.now(datetime.UTC)
-    crl = (
-        x509.CertificateRevocationListBuilder()
-        .issuer_name(ca.subject)
-        .last_update(now - datetime.timedelta(minutes=5))
-        .next_update(now + datetime.timedelta(days=30))
-        .sign(key, hashes.SHA256())
-    )
+def trust_ca(lds_pki: Path, pki: Pki) -> None:
+    """What a plant's administrator does before the LDS starts: trust the plant's CA, in
+    ``trusted`` and ``issuers``, with its CRL (node-opcua refuses a certificate whose
+    issuer's revocation it cannot check: BadCertificateRevocationUnknown)."""
     for folder in ("trusted", "issuers"):
         (lds_pki / "PKI" / folder / "certs").mkdir(parents=True, exist_ok=True)
         (lds_pki / "PKI" / folder / "crl").mkdir(parents=True, exist_ok=True)
-        (lds_pki / "PKI" / folder / "certs" / "plant-ca.pem").write_bytes(
-            ca_certificate.read_bytes()
-        )
-        (lds_pki / "PKI" / folder / "crl" / "plant-ca.crl").write_bytes(
-            crl.public_bytes(serialization.Encoding.DER)
-        )
+        shutil.copy(pki.ca_certificate, lds_pki / "PKI" / folder / "certs" / "plant-ca.pem")
+        shutil.copy(pki.ca_crl, lds_pki / "PKI" / folder / "crl" / "plant-ca.crl")

@@ -129,7 +129,7 @@ async def test_a_secured_cell_registers_where_security_none_is_refused(tmp_path:
     topology = load_topology(default_topology_path())
     names = [machine.id for machine in topology.machines]
     pki = create_pki(tmp_path / "pki", names)
-    trust_ca(tmp_path / "lds", pki.ca_certificate, pki.ca_key)
+    trust_ca(tmp_path / "lds", pki)
     with running_lds(
         tmp_path / "lds", unsecured_registration=False, accept_unknown=False
     ) as strict:

@@ -68,6 +68,12 @@ class Pki:
         return self.root / "ca" / "ca.key.pem"
 
     @property
+    def ca_crl(self) -> Path:
+        """The CA's certificate revocation list (DER; empty until someone revokes): stacks
+        such as node-opcua refuse a certificate whose issuer's revocation they cannot check."""
+        return self.root / "ca" / "ca.crl"
+
+    @property
     def trust_dir(self) -> Path:
         """The trust list every application of the cell loads (the CA certificate)."""
         return self.root / "trusted"
@@ -92,11 +98,26 @@ def create_pki(
     ca_key, ca_cert = _ca(pki, days)
     pki.trust_dir.mkdir(parents=True, exist_ok=True)
     (pki.trust_dir / "ca.pem").write_bytes(ca_cert.public_bytes(serialization.Encoding.PEM))
+    if not pki.ca_crl.is_file():
+        pki.ca_crl.write_bytes(_empty_crl(ca_key, ca_cert, days))
     wanted = [*names, *([client] if client else [])]
     for name in wanted:
         extra = [ASYNCUA_CLIENT_URI] if name == client else []
         _issue(pki.identity(name), ca_key, ca_cert, hosts, addresses, days, extra)
     return pki
+
+
+def _empty_crl(key: rsa.RSAPrivateKey, ca: x509.Certificate, days: int) -> bytes:
+    """A CRL of ``ca`` that revokes nothing, valid for ``days`` (DER)."""
+    start = _now()
+    crl = (
+        x509.CertificateRevocationListBuilder()
+        .issuer_name(ca.subject)
+        .last_update(start)
+        .next_update(start + datetime.timedelta(days=days))
+        .sign(key, hashes.SHA256())
+    )
+    return crl.public_bytes(serialization.Encoding.DER)
 
 
 def _ca(pki: Pki, days: int) -> tuple[rsa.RSAPrivateKey, x509.Certificate]:
