@@ -1,5 +1,5 @@
 """The kit against a second OPC UA stack: a robot and a gripper on node-opcua, written from
-docs/information-model.md and the published types alone (tests/conformance/node_opcua).
+docs/information-model.md and the published types alone (examples/node_opcua).
 
 ``.ci/run`` installs the package (``npm ci``); without ``node`` the tests skip, saying so.
 """
@@ -20,7 +20,7 @@ import pytest
 from wired.conformance import Cases, Report, RunOptions, Verdict, run_conformance
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGE = ROOT / "tests/conformance/node_opcua"
+PACKAGE = ROOT / "examples/node_opcua"
 TYPES = ROOT / "wired/actor/types"
 START_WAIT = 120.0
 """Seconds node-opcua may take to start both servers (it makes its certificates first)."""
