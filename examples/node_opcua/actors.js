@@ -215,7 +215,7 @@ async function inspect(context, session, local, wire) {
     if (!local.provided) await resolveMembers(context, session, nodeId, kids, dialect, local.type);
 }
 
-// IM-46: through ImplementedBy if given, else the capability's children, then the actor's.
+// IM-45: through ImplementedBy if given, else the capability's children, then the actor's.
 async function resolveMembers(context, session, nodeId, kids, dialect, type) {
     const definition = context.types.get(type);
     const wanted = definition ? definition.members : [];
@@ -296,8 +296,10 @@ class Actor {
 
     wiringEndpoint() {
         // IM-17, IM-18: one Wiring capability, Provided = true, methods as HasComponent.
-        const wiring = this.namespace.addObject({ organizedBy: this.folder, browseName: "Wiring", nodeId: `s=${this.node.browseName.name}/Wiring` });
-        property(this.namespace, wiring, "Id", DataType.String, `${this.node.browseName.name}Wiring`);
+        // IM-5, IM-6: an Id unique on the server, and the browse name equal to it.
+        const id = `${this.node.browseName.name}Wiring`;
+        const wiring = this.namespace.addObject({ organizedBy: this.folder, browseName: id, nodeId: `s=${this.node.browseName.name}/Wiring` });
+        property(this.namespace, wiring, "Id", DataType.String, id);
         property(this.namespace, wiring, "Type", DataType.String, WIRING_TYPE);
         property(this.namespace, wiring, "Provided", DataType.Boolean, true);
         folder(this.namespace, wiring, "Wirings", `s=${wiring.nodeId.value}/Wirings`);

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from asyncua import Server, ua
+from asyncua import Node, Server, ua
 
 from tests.integration.sdk_cell import GRIPPER, GRIPPER_URI, PICK_URI
 from wired.actor import (
@@ -240,8 +240,12 @@ async def station(
         await running.stop()
 
 
+PrototypePatch = Callable[[ActorHost, dict[str, Node]], Awaitable[None]]
+"""Changes the prototype station once built, before it starts (host, its units by name)."""
+
+
 @contextlib.asynccontextmanager
-async def prototype_station() -> AsyncIterator[str]:
+async def prototype_station(*, patch: PrototypePatch | None = None) -> AsyncIterator[str]:
     """A server with two prototype units: Loader requires a gripper, Offer provides one."""
     server = await new_server(name="prototype")
     host = await ActorHost.attach(server, definitions=[GRIPPER])
@@ -256,6 +260,8 @@ async def prototype_station() -> AsyncIterator[str]:
     await host.prototype_unit(
         offer, capability_id="OFFER_SERVER", type_uri=GRIPPER_URI, provided=True, wiring=False
     )
+    if patch is not None:
+        await patch(host, {"Loader": loader, "Offer": offer})
     await server.start()
     try:
         yield endpoint_url(server)

@@ -150,7 +150,12 @@ def choose_targets(server: Server) -> Targets:
         ),
         None,
     )
-    limits = [t for t in candidates if t.native and t.capability.max_wirings is not None]
+    # MaxWirings means nothing on a required capability (IM-37): read.max-wirings says so.
+    limits = [
+        t
+        for t in candidates
+        if t.native and t.capability.provided and t.capability.max_wirings is not None
+    ]
     limited = next((t for t in limits if (t.capability.max_wirings or 0) <= MAX_FILL), None)
     too_big = limits[0].capability if limits and limited is None else None
     primary = required or provided or limited

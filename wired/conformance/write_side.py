@@ -18,6 +18,7 @@ from wired.conformance.catalogue import (
     Case,
     Cases,
     Result,
+    Side,
     failed,
     not_applicable,
     passed,
@@ -75,8 +76,53 @@ class WriteRun:
         return self.gate[key]
 
 
+NO_METHOD = "NoMethod"
+"""What the probe answers for a method it does not find through HasComponent."""
+
+
+async def _uncallable(run: WriteRun) -> str | None:
+    """Why the kit cannot call a native target's Wiring methods, or None when it can.
+
+    Discovery lists a Wiring capability's methods under any hierarchical reference; a client
+    calls those it finds through ``HasComponent`` (IM-3). The first ClearWiring of each target
+    (the reset every case starts with) tells the two apart before any case depends on it.
+    """
+    run.rig.case_id = "preflight"
+    for target in run.targets.all():
+        if not target.native:
+            continue
+        answer, _ = await run.rig.clear(target)
+        if answer.code == NO_METHOD:
+            return (
+                f"no ClearWiring is a HasComponent child of {target.method_object}, the Wiring"
+                f" capability of {target.name}'s actor"
+            )
+    return None
+
+
+def _cannot_call(why: str) -> list[Result]:
+    """write.required-replaces fails (it checks IM-3); the others have nothing to call."""
+    results = [
+        failed(
+            Cases.REQUIRED_REPLACES,
+            "SetWiring and ClearWiring as HasComponent children of the Wiring capability, where"
+            " clients look for methods",
+            why,
+        )
+    ]
+    results += [
+        not_applicable(case, f"the kit cannot call the Wiring methods ({why})")
+        for case in Cases.all()
+        if case.side is Side.WRITE and case is not Cases.REQUIRED_REPLACES
+    ]
+    return results
+
+
 async def run_write_side(run: WriteRun) -> list[Result]:
     """Every write case, in catalogue order."""
+    why = await _uncallable(run)
+    if why is not None:
+        return _cannot_call(why)
     results: list[Result] = []
     for case, step in (
         (Cases.REQUIRED_REPLACES, required_replaces),
