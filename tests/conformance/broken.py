@@ -433,8 +433,9 @@ async def max_wirings_int32(host: ActorHost, actor: Any) -> None:
 
 
 async def max_wirings_on_required(host: ActorHost, actor: Any) -> None:
-    """The conveyor's required Transport declares MaxWirings (IM-37)."""
-    capability = _nodes(host, "Transport").capability
+    """The station's required GripperClient declares MaxWirings (IM-37); the kit tests
+    write.max-wirings on the provided ToolServer all the same."""
+    capability = _nodes(host, "GripperClient").capability
     await _replace_property(
         host, capability, Native.MAX_WIRINGS, ua.Variant(1, ua.VariantType.UInt32)
     )
