@@ -17,7 +17,7 @@ from typing import Any
 
 from asyncua import Client, Node, Server, ua
 
-from tests.conformance.servers import Patch, UncheckedHost
+from tests.conformance.servers import Patch
 from wired.actor import ActiveWire, ActorHost, Capability, RemoteCapability, Wire
 from wired.actor.markup import NativeNodes, find_child, replace_native_wires
 from wired.actor.methods import refusal_result, strings
@@ -532,21 +532,3 @@ async def prototype_says_replaced(host: ActorHost, units: dict[str, Node]) -> No
         ua.NodeId.from_string(f"ns={host.ns};s=prototype/{capability.id}/{Prototype.SET_WIRING}")
     )
     host.server.link_method(method, handler)
-
-
-__all__ = [
-    "AnyNodeHost",
-    "AnyTypeHost",
-    "ClearConnectsHost",
-    "ClearsAllOnMatchHost",
-    "ClearsOneHost",
-    "ForgetfulHost",
-    "MemberBlindHost",
-    "MislistingHost",
-    "RemoteUncheckedHost",
-    "ReplacingProviderHost",
-    "SwappedHost",
-    "TimeoutCodeHost",
-    "UncheckedHost",
-    "UnknownLocalHost",
-]
