@@ -6,7 +6,10 @@ docs/information-model.md and the published types alone (examples/node_opcua).
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
+import io
+import json
 import shutil
 from collections.abc import AsyncIterator
 from pathlib import Path
@@ -14,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from tests.conformance.node_cell import PACKAGE, NodeCell, node_cell
+from wired.commands.conformance import conformance_main
 from wired.conformance import Cases, Report, RunOptions, Verdict, run_conformance
 
 pytestmark = pytest.mark.skipif(
@@ -54,6 +58,7 @@ async def test_node_opcua_robot_passes_every_case_that_applies(tmp_path: Path) -
         Cases.MODEL_CHANGE_EVENT.id,
         Cases.RESTART.id,
     } <= outcome["pass"]
+    assert set(outcome) == {"pass", "not applicable"}
     assert all(r.note for r in report.results if r.verdict is Verdict.NOT_APPLICABLE)
 
 
@@ -72,3 +77,31 @@ async def test_node_opcua_gripper_passes_every_case_that_applies(tmp_path: Path)
         Cases.IMPLEMENTED_BY.id,
         Cases.RESTART.id,
     } <= _outcome(report)["pass"]
+    assert set(_outcome(report)) == {"pass", "not applicable"}
+    assert all(r.note for r in report.results if r.verdict is Verdict.NOT_APPLICABLE)
+
+
+async def test_command_on_node_opcua_robot_exits_0(tmp_path: Path) -> None:
+    """``wired conformance ROBOT --write --remote GRIPPER --restart-cmd ... --json`` exits 0:
+    every case passes or is not applicable with its reason, and the wires are restored."""
+    async with started(tmp_path / "state") as cell:
+        out = io.StringIO()
+        argv = [
+            cell.robot,
+            "--write",
+            "--remote",
+            cell.gripper,
+            "--restart-cmd",
+            f"kill -USR2 {cell.process.pid}",
+            "--json",
+        ]
+        code = await asyncio.to_thread(conformance_main, argv, stdout=out)
+    [server] = json.loads(out.getvalue())["servers"]
+    results = server["results"]
+    assert code == 0, [
+        (r["id"], r["expected"], r["got"]) for r in results if r["verdict"] == "fail"
+    ]
+    assert {r["verdict"] for r in results} == {"pass", "not applicable"}
+    assert all(r["note"] for r in results if r["verdict"] == "not applicable")
+    assert {r["id"]: r["verdict"] for r in results}[Cases.RESTART.id] == "pass"
+    assert server["restored"] is True
