@@ -104,9 +104,8 @@ BROKEN = [
         fails=frozenset(),
         why="unseen: write.clear-one names a wire whose remote (the kit's reference server)"
         " answers, and write.clear-all sends no endpoint at all, so a ClearWiring that connects"
-        " answers both as it should; only a clear of a wire whose remote is gone would show it,"
-        " and that is write.clear-missing's call (IM-34), which a refusal of a missing wire"
-        " already fails",
+        " answers both as it should. Only a clear naming an endpoint nobody answers at shows"
+        " it, and that wire is not listed: a case making it would fail IM-34's server too",
     ),
     Broken("clear-one-clears-all", ("IM-32",), broken.ClearsAllOnMatchHost),
     Broken("clear-all-clears-one", ("IM-33",), broken.ClearsOneHost),
