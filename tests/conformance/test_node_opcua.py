@@ -82,26 +82,20 @@ async def test_node_opcua_gripper_passes_every_case_that_applies(tmp_path: Path)
 
 
 async def test_command_on_node_opcua_robot_exits_0(tmp_path: Path) -> None:
-    """``wired conformance ROBOT --write --remote GRIPPER --restart-cmd ... --json`` exits 0:
-    every case passes or is not applicable with its reason, and the wires are restored."""
+    """``wired conformance ROBOT --write --remote GRIPPER --json`` exits 0: every case passes
+    or is not applicable with its reason (the restart, tested above, is skipped), and the
+    wires are restored."""
     async with started(tmp_path / "state") as cell:
         out = io.StringIO()
-        argv = [
-            cell.robot,
-            "--write",
-            "--remote",
-            cell.gripper,
-            "--restart-cmd",
-            f"kill -USR2 {cell.process.pid}",
-            "--json",
-        ]
+        argv = [cell.robot, "--write", "--remote", cell.gripper, "--json"]
         code = await asyncio.to_thread(conformance_main, argv, stdout=out)
     [server] = json.loads(out.getvalue())["servers"]
     results = server["results"]
     assert code == 0, [
         (r["id"], r["expected"], r["got"]) for r in results if r["verdict"] == "fail"
     ]
-    assert {r["verdict"] for r in results} == {"pass", "not applicable"}
+    verdicts = {r["id"]: r["verdict"] for r in results}
+    assert verdicts.pop(Cases.RESTART.id) == "skipped"
+    assert set(verdicts.values()) == {"pass", "not applicable"}
     assert all(r["note"] for r in results if r["verdict"] == "not applicable")
-    assert {r["id"]: r["verdict"] for r in results}[Cases.RESTART.id] == "pass"
     assert server["restored"] is True
