@@ -122,7 +122,8 @@ async def test_operation_limits_split_requests_and_are_read_once(strange: Strang
         )
     discoverer = Discoverer()
     try:
-        async with open_session(strange.url, ConnectionSettings(), request_timeout=5) as session:
+        async with open_session(strange.url, ConnectionSettings(), request_timeout=5) as inner:
+            session = ReadCounting(inner)
             split = await discoverer.discover([strange.url], sessions={strange.url: session})
             again = await discoverer.discover([strange.url], sessions={strange.url: session})
     finally:
@@ -132,7 +133,33 @@ async def test_operation_limits_split_requests_and_are_read_once(strange: Strang
             )
     assert split.model_dump(exclude={"servers"}) == plain.model_dump(exclude={"servers"})
     assert split.servers[0].requests >= BIG // 50  # the 3000 objects, 50 at a time
-    assert again.servers[0].requests == split.servers[0].requests - 1  # limits read once
+    assert again.model_dump(exclude={"servers"}) == plain.model_dump(exclude={"servers"})
+    assert session.reads[limits[0]] == 1  # limits read once
+    assert again.servers[0].requests >= BIG // 50  # the layout's guess split at the limits too
+
+
+class ReadCounting:
+    """A real session that counts how often each numeric NodeId is read."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.reads: dict[int, int] = {}
+
+    async def browse(self, parameters: Any) -> list[Any]:
+        """Browse, passed through."""
+        return list(await self.inner.browse(parameters))
+
+    async def browse_next(self, parameters: Any) -> list[Any]:
+        """BrowseNext, passed through."""
+        return list(await self.inner.browse_next(parameters))
+
+    async def read(self, parameters: Any) -> list[Any]:
+        """Read, counted."""
+        for item in parameters.NodesToRead:
+            if isinstance(item.NodeId.Identifier, int) and item.NodeId.NamespaceIndex == 0:
+                key = item.NodeId.Identifier
+                self.reads[key] = self.reads.get(key, 0) + 1
+        return list(await self.inner.read(parameters))
 
 
 class ChoppingSession:

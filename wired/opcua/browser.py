@@ -8,18 +8,33 @@ Server, Types and Views subtrees. Each node is recorded once (cycles end there),
 (split only at MaxNodesPerRead), and the server's NamespaceArray with them: what each
 ``ns=<index>`` means there, so that NodeIds compare as nodes. The operation limits are
 read once per session.
+
+A kept session remembers the layout of its last scan (``SessionMemory``): the nodes it
+browsed and the variables it read. The next scan of that session asks for all of them at
+once, one Browse and one Read side by side, then walks the tree level by level as before
+on those answers, asking only for what the guess missed (a new node, a new wire). The
+layout is a guess of what to ask, never an answer: every node the scan records comes
+from an answer of this scan, so the result is the level-by-level one, in two requests
+instead of one per level when nothing moved. Without a layout, the Root and the Objects
+folder are asked together (a level saved).
+
+``rescan`` is the targeted scan of a model-change event: only the wire lists of the
+capabilities it names are browsed and read again, and spliced into the last scan's tree;
+``None`` when the event names nothing it can follow (then a full scan is due).
 """
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import weakref
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Collection, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from asyncua import ua
 
+from wired.contract import Dialect, Native, Prototype
 from wired.model.address_space import BrowsedNode, BrowsedTree, assemble, variables_to_read
 from wired.model.address_space import wants_variables as _wants_variables
 from wired.model.scan import Scalar, ServerScan, Value
@@ -27,6 +42,7 @@ from wired.opcua.session import Session
 from wired.opcua.settings import DiscoveryOptions
 
 ROOT = ua.NodeId(ua.ObjectIds.RootFolder)
+_OBJECTS = ua.NodeId(ua.ObjectIds.ObjectsFolder)
 _NAMESPACE_ARRAY = ua.NodeId(ua.ObjectIds.Server_NamespaceArray)
 _SERVER_ARRAY = ua.NodeId(ua.ObjectIds.Server_ServerArray)
 _HIERARCHICAL = ua.NodeId(ua.ObjectIds.HierarchicalReferences)
@@ -48,23 +64,67 @@ class Limits:
     max_nodes_per_browse: int = 0
 
 
-class LimitsCache:
-    """Operation limits by session, so that a kept session reads them only once."""
+Ask = tuple[str, ua.NodeId, bool]
+"""A node to browse: its NodeId as recorded, as sent, and whether its variables are wanted."""
+
+
+@dataclass(slots=True)
+class Layout:
+    """What one scan of a session browsed and read: the guess of what the next scan will
+    ask, and the tree that a targeted rescan splices new wire lists into."""
+
+    scan: ServerScan
+    tree: BrowsedTree
+    browsed: dict[tuple[str, bool], ua.NodeId]
+    """Every node browsed (by NodeId and whether its variables were asked for)."""
+    read: dict[str, ua.NodeId]
+    """Every variable read, the NamespaceArray and ServerArray with them."""
+    values: dict[str, Value]
+    repeats: frozenset[str] = frozenset()
+    """Nodes that more than one reference reached: where the first path wins, a splice of
+    part of the tree cannot tell which path a full browse would take."""
+
+
+class SessionMemory:
+    """What discovery learnt of each kept session: its operation limits (read once) and
+    the layout of its last scan. Forgotten with the session."""
 
     def __init__(self) -> None:
-        self._by_session: weakref.WeakKeyDictionary[Any, Limits] = weakref.WeakKeyDictionary()
+        self._limits: weakref.WeakKeyDictionary[Any, Limits] = weakref.WeakKeyDictionary()
+        self._layouts: weakref.WeakKeyDictionary[Any, Layout] = weakref.WeakKeyDictionary()
 
     def get(self, session: Session) -> Limits | None:
         """The limits read earlier on ``session``, if any."""
         try:
-            return self._by_session.get(session)
+            return self._limits.get(session)
         except TypeError:  # a session that cannot be weakly referenced is never cached
             return None
 
     def put(self, session: Session, limits: Limits) -> None:
         """Remember ``limits`` for as long as ``session`` lives."""
         with contextlib.suppress(TypeError):
-            self._by_session[session] = limits
+            self._limits[session] = limits
+
+    def layout(self, session: Session) -> Layout | None:
+        """The layout of the last scan made on ``session``, if any."""
+        try:
+            return self._layouts.get(session)
+        except TypeError:
+            return None
+
+    def keep(self, session: Session, layout: Layout) -> None:
+        """Remember ``layout`` as the last scan of ``session``."""
+        with contextlib.suppress(TypeError):
+            self._layouts[session] = layout
+
+    def forget(self, session: Session) -> None:
+        """Drop the layout of ``session`` (its next scan walks level by level)."""
+        with contextlib.suppress(TypeError):
+            self._layouts.pop(session, None)
+
+
+LimitsCache = SessionMemory
+"""The name the discoverer and the conformance probe know it by."""
 
 
 def _chunks(items: Sequence[Any], size: int) -> Iterable[Sequence[Any]]:
@@ -217,31 +277,60 @@ class ServerBrowser:
                 values[node_id] = _value(data)
         return values
 
-    async def scan(self, endpoint: str) -> ServerScan:
-        """Browse the whole tree level by level, then read every property in one go."""
-        limits = await self.limits()
-        tree = BrowsedTree()
-        root_id = str(ROOT.to_string())
-        tree.add(BrowsedNode(root_id, None, "Root", "Root", "Object"))
-        frontier: list[tuple[ua.NodeId, bool]] = [(ROOT, False)]
-        frontier_ids = [root_id]
-        truncated = False
+    async def _ask(
+        self, nodes: Sequence[Ask], variables: Sequence[str], limits: Limits
+    ) -> tuple[dict[tuple[str, bool], list[Any]], dict[str, Value]]:
+        """Browse ``nodes`` and read ``variables`` side by side: the answers of a guess.
+
+        A server that refuses the larger requests of a guess (an operation limit it does
+        not state) answers nothing here, and the walk asks level by level."""
+        if not nodes and not variables:
+            return {}, {}
+        try:
+            async with asyncio.TaskGroup() as group:
+                browsed = group.create_task(self.browse([(n, f) for _, n, f in nodes], limits))
+                read = group.create_task(self.read(variables, limits)) if variables else None
+        except BaseExceptionGroup as failed:  # one request's error, as a walk would raise it
+            first = failed.exceptions[0]
+            if isinstance(first, ua.UaStatusCodeError):
+                return {}, {}
+            raise first from None
+        answers = {(s, f): refs for (s, _, f), refs in zip(nodes, browsed.result(), strict=True)}
+        return answers, (read.result() if read is not None else {})
+
+    async def _walk(
+        self,
+        tree: BrowsedTree,
+        frontier: list[Ask],
+        known: Mapping[tuple[str, bool], list[Any]],
+        limits: Limits,
+    ) -> _Walk:
+        """Record the subtrees below ``frontier`` level by level, each level from the
+        answers ``known`` or else from one Browse of what they lack."""
+        walk = _Walk()
         skipped = self.options.skipped
-        while frontier and not truncated:
-            answers = await self.browse(frontier, limits)
-            next_frontier: list[tuple[ua.NodeId, bool]] = []
-            next_ids: list[str] = []
-            for parent_id, references in zip(frontier_ids, answers, strict=True):
+        while frontier and not walk.truncated:
+            missing = [ask for ask in frontier if (ask[0], ask[2]) not in known]
+            answers = dict(known)
+            if missing:
+                fresh = await self.browse([(n, f) for _, n, f in missing], limits)
+                answers.update(zip([(s, f) for s, _, f in missing], fresh, strict=True))
+            next_frontier: list[Ask] = []
+            for parent_id, parent_node_id, full in frontier:
+                walk.browsed[(parent_id, full)] = parent_node_id
                 parent = tree.nodes[parent_id]
-                for reference in references:
+                for reference in answers[(parent_id, full)]:
                     target = reference.NodeId
                     if getattr(target, "ServerIndex", 0):
                         continue  # a node on another server: never followed
                     node_id = str(target.to_string())
-                    if node_id in tree.nodes or node_id in skipped:
+                    if node_id in tree.nodes:
+                        walk.repeats.add(node_id)
+                        continue
+                    if node_id in skipped:
                         continue
                     if len(tree.nodes) >= self.options.max_nodes:
-                        truncated = True
+                        walk.truncated = True
                         break
                     name = reference.BrowseName.Name if reference.BrowseName else None
                     shown = reference.DisplayName.Text if reference.DisplayName else None
@@ -253,26 +342,214 @@ class ServerBrowser:
                         node_class=ua.NodeClass(reference.NodeClass).name,
                     )
                     tree.add(node)
-                    self._ids[node_id] = _plain(target)
+                    walk.added.append(node_id)
+                    plain = _plain(target)
+                    self._ids[node_id] = plain
                     if node.node_class == "Object":
-                        next_frontier.append((_plain(target), _wants_variables(node, parent)))
-                        next_ids.append(node_id)
-                if truncated:
+                        next_frontier.append((node_id, plain, _wants_variables(node, parent)))
+                if walk.truncated:
                     break
-            frontier, frontier_ids = next_frontier, next_ids
-        namespace_array = str(_NAMESPACE_ARRAY.to_string())
-        server_array = str(_SERVER_ARRAY.to_string())
-        self._ids.setdefault(namespace_array, _NAMESPACE_ARRAY)  # Server is never browsed
-        self._ids.setdefault(server_array, _SERVER_ARRAY)
-        values = await self.read([*variables_to_read(tree), namespace_array, server_array], limits)
-        namespaces = _uris(values.get(namespace_array))
-        stated = _uris(values.get(server_array))  # index 0 is the server itself
+            frontier = next_frontier
+        return walk
+
+    async def _values(
+        self, wanted: Sequence[str], known: Mapping[str, Value], limits: Limits
+    ) -> dict[str, Value]:
+        """The values of ``wanted``: those ``known`` as they are, the others read now."""
+        missing = [node_id for node_id in dict.fromkeys(wanted) if node_id not in known]
+        fresh = await self.read(missing, limits) if missing else {}
+        return {
+            node_id: fresh[node_id] if node_id in fresh else known[node_id] for node_id in wanted
+        }
+
+    async def scan(self, endpoint: str) -> ServerScan:
+        """Browse the whole tree level by level, then read every property in one go (on
+        the answers to the last scan's layout where this session has one)."""
+        limits = await self.limits()
+        layout = self.cache.layout(self.session)
+        tree = BrowsedTree()
+        root_id = str(ROOT.to_string())
+        tree.add(BrowsedNode(root_id, None, "Root", "Root", "Object"))
+        self._ids.setdefault(_NAMESPACE_ARRAY_ID, _NAMESPACE_ARRAY)  # Server is never browsed
+        self._ids.setdefault(_SERVER_ARRAY_ID, _SERVER_ARRAY)
+        if layout is None:
+            # The Objects folder is where every machine's nodes are: asked with the Root.
+            guess: list[Ask] = [(root_id, ROOT, False), (_OBJECTS_ID, _OBJECTS, False)]
+            variables: list[str] = []
+        else:
+            guess = [(node_id, nid, full) for (node_id, full), nid in layout.browsed.items()]
+            self._ids.update(layout.read)
+            variables = list(layout.read)
+        known, read = await self._ask(guess, variables, limits)
+        walk = await self._walk(tree, [(root_id, ROOT, False)], known, limits)
+        wanted = [*variables_to_read(tree), _NAMESPACE_ARRAY_ID, _SERVER_ARRAY_ID]
+        values = await self._values(wanted, read, limits)
+        stated = _uris(values.get(_SERVER_ARRAY_ID))  # index 0 is the server itself
         scan = assemble(
             endpoint,
             tree,
             values,
-            truncated=truncated,
+            truncated=walk.truncated,
             max_nodes=self.options.max_nodes,
             requests=self.requests,
         )
-        return replace(scan, namespaces=namespaces, application_uri=stated[0] if stated else None)
+        scan = replace(
+            scan,
+            namespaces=_uris(values.get(_NAMESPACE_ARRAY_ID)),
+            application_uri=stated[0] if stated else None,
+        )
+        self.cache.keep(
+            self.session,
+            Layout(
+                scan=scan,
+                tree=tree,
+                browsed=walk.browsed,
+                read={node_id: self._ids[node_id] for node_id in wanted},
+                values=values,
+                repeats=frozenset(walk.repeats),
+            ),
+        )
+        return scan
+
+    async def rescan(self, endpoint: str, affected: Collection[str]) -> ServerScan | None:
+        """The last scan with the wire lists of the ``affected`` capabilities (or Wirings
+        folders) browsed and read again; None when a full scan is due instead: no last
+        scan, a node that is neither, a namespace array that moved, a wire list whose
+        nodes other paths reach too, or more nodes than ``max_nodes``."""
+        layout = self.cache.layout(self.session)
+        if layout is None or layout.scan.truncated or not affected:
+            return None
+        folders = _wire_folders(layout, affected)
+        if folders is None:
+            return None
+        old = _below(layout.tree, [folder for folder, _ in folders])
+        if old & layout.repeats or any(f in layout.repeats for f, _ in folders):
+            return None
+        limits = await self.limits()
+        frontier: list[Ask] = [(f, layout.browsed[(f, full)], full) for f, full in folders]
+        guess = [
+            (node_id, nid, full)
+            for (node_id, full), nid in layout.browsed.items()
+            if node_id in old
+        ]
+        self._ids.update(layout.read)
+        self._ids[_NAMESPACE_ARRAY_ID] = _NAMESPACE_ARRAY
+        variables = [node_id for node_id in layout.read if node_id in old]
+        known, read = await self._ask(
+            [*frontier, *guess], [*variables, _NAMESPACE_ARRAY_ID], limits
+        )
+        if _NAMESPACE_ARRAY_ID not in read:
+            read.update(await self.read([_NAMESPACE_ARRAY_ID], limits))
+        if _uris(read[_NAMESPACE_ARRAY_ID]) != layout.scan.namespaces:
+            return None  # every NodeId may mean another node now
+        tree = _without(layout.tree, old, [folder for folder, _ in folders])
+        walk = await self._walk(tree, frontier, known, limits)
+        if walk.truncated or any(node_id not in walk.added for node_id in walk.repeats):
+            return None
+        tree = _in_browse_order(tree)
+        wanted = [*variables_to_read(tree), _NAMESPACE_ARRAY_ID, _SERVER_ARRAY_ID]
+        added = set(walk.added)
+        kept = {k: v for k, v in layout.values.items() if k not in old and k not in added}
+        values = await self._values(wanted, {**kept, **read}, limits)
+        scan = assemble(
+            endpoint,
+            tree,
+            values,
+            truncated=False,
+            max_nodes=self.options.max_nodes,
+            requests=self.requests,
+        )
+        scan = replace(
+            scan, namespaces=layout.scan.namespaces, application_uri=layout.scan.application_uri
+        )
+        browsed = {k: v for k, v in layout.browsed.items() if k[0] not in old}
+        browsed.update(walk.browsed)
+        self.cache.keep(
+            self.session,
+            Layout(
+                scan=scan,
+                tree=tree,
+                browsed=browsed,
+                read={node_id: self._ids[node_id] for node_id in wanted},
+                values=values,
+                repeats=layout.repeats | walk.repeats,
+            ),
+        )
+        return scan
+
+
+_NAMESPACE_ARRAY_ID = str(_NAMESPACE_ARRAY.to_string())
+_SERVER_ARRAY_ID = str(_SERVER_ARRAY.to_string())
+_OBJECTS_ID = str(_OBJECTS.to_string())
+
+
+@dataclass(slots=True)
+class _Walk:
+    """What one walk recorded."""
+
+    browsed: dict[tuple[str, bool], ua.NodeId] = field(default_factory=dict)
+    added: list[str] = field(default_factory=list)
+    repeats: set[str] = field(default_factory=set)
+    truncated: bool = False
+
+
+def _wire_folders(layout: Layout, affected: Collection[str]) -> list[tuple[str, bool]] | None:
+    """The folders that list the wires of the ``affected`` nodes (a capability, or a native
+    capability's Wirings folder), each as it was browsed; None if one names neither."""
+    tree = layout.tree
+    by_node: dict[str, str | None] = {}
+    for capability in layout.scan.capabilities:
+        if capability.dialect is Dialect.NATIVE:
+            folder = tree.child(capability.node_id, Native.WIRINGS)
+        else:
+            folder = tree.child(capability.actor_node_id, Prototype.WIRING_INFO)
+        by_node[capability.node_id] = folder.node_id if folder is not None else None
+        if folder is not None and capability.dialect is Dialect.NATIVE:
+            by_node[folder.node_id] = folder.node_id
+    folders: dict[str, bool] = {}
+    for node_id in affected:
+        folder_id = by_node.get(node_id)
+        if folder_id is None:
+            return None
+        browsed = [full for full in (False, True) if (folder_id, full) in layout.browsed]
+        if len(browsed) != 1:
+            return None
+        folders[folder_id] = browsed[0]
+    return list(folders.items())
+
+
+def _below(tree: BrowsedTree, roots: Iterable[str]) -> set[str]:
+    """Every node recorded below ``roots`` (not the roots themselves)."""
+    found: set[str] = set()
+    stack = [kid for root in roots for kid in tree.children.get(root, ())]
+    while stack:
+        node_id = stack.pop()
+        if node_id not in found:
+            found.add(node_id)
+            stack.extend(tree.children.get(node_id, ()))
+    return found
+
+
+def _without(tree: BrowsedTree, removed: Collection[str], emptied: Iterable[str]) -> BrowsedTree:
+    """A copy of ``tree`` without the ``removed`` nodes, the ``emptied`` ones childless."""
+    copy = BrowsedTree(
+        nodes={k: v for k, v in tree.nodes.items() if k not in removed},
+        children={k: list(v) for k, v in tree.children.items() if k not in removed},
+    )
+    for node_id in emptied:
+        copy.children.pop(node_id, None)
+    return copy
+
+
+def _in_browse_order(tree: BrowsedTree) -> BrowsedTree:
+    """``tree`` recorded in the order a level-by-level browse reaches its nodes."""
+    ordered = BrowsedTree()
+    roots = [node for node in tree.nodes.values() if node.parent is None]
+    for root in roots:
+        ordered.add(root)
+    queue = [root.node_id for root in roots]
+    for node_id in queue:  # grows while it is read: breadth first
+        for kid in tree.children.get(node_id, ()):
+            ordered.add(tree.nodes[kid])
+            queue.append(kid)
+    return ordered
