@@ -8,7 +8,12 @@ keys of work.
 
 A server is scanned again when it is dirty: it announced a model change (its event,
 through the pool), its session was (re)made, a call of ours was made on it, or the resync
-(``invalidate``) asks. A scan asked for while one runs is made once that one ends.
+(``invalidate``) asks. A scan asked for while one runs is made once that one ends. When
+every reason for a scan is an event that names the capabilities whose wires changed
+(IM-38's Affected), only those wire lists are browsed and read again, spliced into the
+server's last scan (``ServerBrowser.rescan``); anything else (an event that names nothing
+or a node that is no capability, a new session, a call whose event did not come, the
+resync, a namespace array that moved) scans the whole server.
 
 The resync is the safety net for a change no event announced. A server that has shown it
 announces its wiring changes (a model-change event came within ``PROOF_WINDOW`` of a call
@@ -24,15 +29,18 @@ makes steady progress instead of collapsing under its own handshakes.
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable, Container, Iterable, Mapping
+from collections.abc import Callable, Collection, Container, Iterable, Mapping
 
 from asyncua import Client
 
 from wired.model.cell import Server
 from wired.model.interpret import interpret
 from wired.model.plan import Action
+from wired.model.scan import ServerScan
 from wired.opcua.actuator import Actuator, CallOutcome
+from wired.opcua.browser import ServerBrowser
 from wired.opcua.discovery import Discoverer
+from wired.opcua.errors import describe
 from wired.opcua.pool import SessionPool
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
 
@@ -100,6 +108,12 @@ class Informer:
         self._scan_bound = asyncio.Semaphore(max(1, self.discoverer.options.concurrency))
         self._dirty: set[str] = set()
         """Servers to scan now: an event, a call, a new session, a new spec."""
+        self._whole: set[str] = set()
+        """Dirty servers whose next scan must be whole (a reason other than a named change)."""
+        self._affected: dict[str, set[str]] = {}
+        """The nodes that model-change events named since each server's last scan began."""
+        self.rescans = 0
+        """Targeted rescans made (the wire lists an event named), beside the full scans."""
         self._resync: set[str] = set()
         """Servers to scan again for the resync, a few at a time, after the dirty ones."""
         self._connecting: set[str] = set()
@@ -145,28 +159,42 @@ class Informer:
         self._dirty &= set(self._endpoints)
         self._resync &= set(self._endpoints)
         self._dirty |= changed
+        self._whole |= changed
+        memory = self.discoverer.limits  # what kept sessions taught: theirs, whatever the spec
         self.discoverer = Discoverer(
             options=DiscoveryOptions(timeout=max(timeouts.values(), default=DEFAULT_TIMEOUT)),
             settings={endpoints[n]: s for n, s in settings.items() if n in endpoints},
             identities={endpoints[n]: u for n, u in self._identities.items() if n in endpoints},
         )
+        self.discoverer.limits = memory
         self._wake.set()
 
     def changed(self, name: str) -> None:
-        """``name`` announced a change (or lost its session): scan it again."""
+        """Something of ``name`` may have changed (its session was lost, a call of ours
+        ended): scan it again, whole."""
         if name in self._endpoints:
             self._dirty.add(name)
+            self._whole.add(name)
             self._wake.set()
 
-    def announced(self, name: str) -> None:
-        """``name`` sent a model-change event: one that follows a call of ours proves it
-        announces its changes."""
+    def announced(self, name: str, affected: Collection[str] = ()) -> None:
+        """``name`` sent a model-change event naming ``affected``: scan what it names (the
+        whole server when it names nothing). One that follows a call of ours proves the
+        server announces its changes."""
         called = self._called.pop(name, None)
         if called is not None and self.pool.clock() - called <= PROOF_WINDOW:
             self.announcers.add(name)
         late = self._awaiting.pop(name, None)
         if late is not None:
-            late.cancel()  # the event's own change (told next) scans it
+            late.cancel()  # this event scans it
+        if name not in self._endpoints:
+            return
+        if affected:
+            self._affected.setdefault(name, set()).update(affected)
+        else:
+            self._whole.add(name)
+        self._dirty.add(name)
+        self._wake.set()
 
     def _await_event(self, name: str) -> None:
         """Scan ``name`` when its announcement of our call comes, or after ``EVENT_GRACE``."""
@@ -207,24 +235,30 @@ class Informer:
                         group.create_task(self._connect(name))
                     for name in sorted(self._dirty - self._scanning - self._connecting):
                         self._dirty.discard(name)
-                        self._resync.discard(name)
+                        if name in self._resync:  # then the resync's scan, whole
+                            self._resync.discard(name)
+                            self._whole.add(name)
                         self._start_scan(group, name)
                     for name in sorted(self._resync - self._scanning - self._connecting):
                         if len(self._scanning) >= RESYNC_AT_ONCE:
                             break
                         self._resync.discard(name)
+                        self._whole.add(name)
                         self._start_scan(group, name)
                     await self._sleep()
         finally:
             await self.pool.close()
 
     def _start_scan(self, group: asyncio.TaskGroup, name: str) -> None:
+        affected = self._affected.pop(name, set())
+        whole = name in self._whole or not affected
+        self._whole.discard(name)
         client = self.pool.client(name)
         if client is None:
             self._report_down(name)
             return
         self._scanning.add(name)
-        group.create_task(self._scan(name, client))
+        group.create_task(self._scan(name, client, None if whole else affected))
 
     def stop(self) -> None:
         """End ``run``: no new connection or scan is started."""
@@ -249,16 +283,24 @@ class Informer:
             self._connecting.discard(name)
             self._wake.set()
         if connected:
-            self._dirty.add(name)  # a new session: see what the server holds now
+            self._dirty.add(name)  # a new session: see what the server holds now, whole
+            self._whole.add(name)
         elif name in self._endpoints:
             self._report_down(name)
 
-    async def _scan(self, name: str, client: Client) -> None:
+    async def _scan(self, name: str, client: Client, affected: set[str] | None) -> None:
+        """Scan ``name``: the wire lists ``affected`` names when it is given and they can
+        be followed, else the whole server."""
         endpoint = self._endpoints.get(name, "")
         calls = self._calls.get(name, 0)
+        scan: ServerScan | None = None
         try:
             async with self._scan_bound:
-                scan = await self.discoverer.scan(endpoint, client.uaclient)
+                if affected is not None:
+                    scan = await self._rescan(endpoint, client, affected)
+                if scan is None:
+                    scan = await self.discoverer.scan(endpoint, client.uaclient)
+                    affected = None
         finally:
             self._scanning.discard(name)
             self._wake.set()
@@ -267,18 +309,37 @@ class Informer:
         if self._calls.get(name, 0) != calls:
             # A call of ours was made while it browsed: it may show the server before the
             # call, and would undo what the controller assumes of it. The server is dirty
-            # since that call: it is scanned again at once.
+            # since that call: it is scanned again at once (what this scan was asked to
+            # look at with it).
+            if affected is not None:
+                self._affected.setdefault(name, set()).update(affected)
             return
         server = interpret(scan).server
         if not server.reachable and self.pool.client(name) is client:
             self.pool.lost(name, server.error or "discovery failed")
-        if server.reachable:
-            self._seen_round[name] = self._round
+        if server.reachable and affected is None:
+            self._seen_round[name] = self._round  # a whole scan: as good as the resync's
             if any(actor.wiring is not None for actor in server.all_actors()):
                 self.fixed.discard(name)
             else:
                 self.fixed.add(name)
         self.on_server(name, server, scan.requests)
+
+    async def _rescan(
+        self, endpoint: str, client: Client, affected: Collection[str]
+    ) -> ServerScan | None:
+        """The last scan with the wire lists ``affected`` names read again; None when a
+        whole scan is due instead. Bounded like a scan; a failure is the scan's error."""
+        options = self.discoverer.options
+        browser = ServerBrowser(client.uaclient, options=options, limits=self.discoverer.limits)
+        try:
+            async with asyncio.timeout(options.timeout):
+                scan = await browser.rescan(endpoint, affected)
+        except Exception as exc:  # the server's failure, as a whole scan would say it
+            return ServerScan(endpoint=endpoint, error=describe(exc, timeout=options.timeout))
+        if scan is not None:
+            self.rescans += 1
+        return scan
 
     def _report_down(self, name: str) -> None:
         endpoint = self._endpoints[name]

@@ -82,11 +82,12 @@ class SessionPool:
         subscribe: bool = True,
         client_name: str = "wired",
         keepalive: float = KEEPALIVE,
-        on_event: Callable[[str], None] | None = None,
+        on_event: Callable[[str, tuple[str, ...]], None] | None = None,
     ) -> None:
         """``client_name``: the application and session name servers see (``wired box-a``);
         ``keepalive``: seconds between the servers' keep-alives (``KEEPALIVE``);
-        ``on_event``: told of each model-change event (before ``on_change``)."""
+        ``on_event``: told of each model-change event instead of ``on_change``, with the
+        NodeIds its changes name as Affected (empty when it names none)."""
         self.subscribe = subscribe
         self.on_event = on_event
         self.keepalive = keepalive
@@ -215,9 +216,13 @@ class SessionPool:
 
         class Handler:
             def event_notification(self, event: Any) -> None:
-                if pool.on_event is not None:
-                    pool.on_event(name)
-                pool.on_change(name)
+                if pool.on_event is None:
+                    pool.on_change(name)
+                    return
+                changes = getattr(event, "Changes", None) or []
+                named = (getattr(change, "Affected", None) for change in changes)
+                affected = tuple(str(n.to_string()) for n in named if isinstance(n, ua.NodeId))
+                pool.on_event(name, affected)
 
             def status_change_notification(self, status: Any) -> None:
                 pool.lost(name, "the subscription reported a status change")
