@@ -25,7 +25,7 @@ from wired.model.address_space import (
     wants_variables,
 )
 from wired.model.scan import ServerScan
-from wired.opcua.browser import ROOT, ServerBrowser, SessionMemory
+from wired.opcua.browser import ROOT, ServerBrowser, SessionMemory, value_of
 from wired.opcua.settings import DiscoveryOptions
 from wired.sim import start_cell
 
@@ -38,20 +38,24 @@ on_module_loop = pytest.mark.asyncio(loop_scope="module")
 
 
 async def reference_scan(client: Client, endpoint: str) -> ServerScan:
-    """The whole tree browsed level by level from the Root, then every property read."""
-    browser = ServerBrowser(client.uaclient, options=DiscoveryOptions(), limits=SessionMemory())
-    limits = await browser.limits()
+    """The whole tree browsed level by level from the Root, then every property read, each
+    answer decoded by asyncua."""
+    session = client.uaclient
     tree = BrowsedTree()
     root_id = str(ROOT.to_string())
     tree.add(BrowsedNode(root_id, None, "Root", "Root", "Object"))
+    ids: dict[str, ua.NodeId] = {}
     frontier: list[tuple[str, ua.NodeId, bool]] = [(root_id, ROOT, False)]
-    skipped = browser.options.skipped
+    skipped = DiscoveryOptions().skipped
     while frontier:
-        answers = await browser.browse([(n, full) for _, n, full in frontier], limits)
+        parameters = ua.BrowseParameters()
+        parameters.NodesToBrowse = [ServerBrowser._description(n, full) for _, n, full in frontier]
+        answers = await session.browse(parameters)
         next_frontier: list[tuple[str, ua.NodeId, bool]] = []
-        for (parent_id, _, _), references in zip(frontier, answers, strict=True):
+        for (parent_id, _, _), answer in zip(frontier, answers, strict=True):
+            assert not answer.ContinuationPoint
             parent = tree.nodes[parent_id]
-            for reference in references:
+            for reference in answer.References:
                 target = reference.NodeId
                 node_id = str(target.to_string())
                 if getattr(target, "ServerIndex", 0) or node_id in tree.nodes or node_id in skipped:
@@ -66,18 +70,21 @@ async def reference_scan(client: Client, endpoint: str) -> ServerScan:
                 )
                 tree.add(node)
                 plain = ua.NodeId(target.Identifier, target.NamespaceIndex, target.NodeIdType)
-                browser._ids[node_id] = plain
+                ids[node_id] = plain
                 if node.node_class == "Object":
                     next_frontier.append((node_id, plain, wants_variables(node, parent)))
         frontier = next_frontier
-    extra = [str(NAMESPACE_ARRAY.to_string()), str(SERVER_ARRAY.to_string())]
-    browser._ids.update(zip(extra, [NAMESPACE_ARRAY, SERVER_ARRAY], strict=True))
-    values = await browser.read([*variables_to_read(tree), *extra], limits)
-    namespaces, servers = (values[key] for key in extra)
+    wanted = variables_to_read(tree)
+    parameters = ua.ReadParameters()
+    parameters.NodesToRead = [
+        ServerBrowser._read_id(node)
+        for node in [*(ids[n] for n in wanted), NAMESPACE_ARRAY, SERVER_ARRAY]
+    ]
+    *answers, namespaces, servers = [value_of(data) for data in await session.read(parameters)]
     assert isinstance(namespaces.value, tuple)
     assert isinstance(servers.value, tuple)
     return replace(
-        assemble(endpoint, tree, values, max_nodes=browser.options.max_nodes),
+        assemble(endpoint, tree, dict(zip(wanted, answers, strict=True)), max_nodes=50_000),
         namespaces=tuple(str(uri) for uri in namespaces.value),
         application_uri=str(servers.value[0]),
     )

@@ -38,6 +38,13 @@ from wired.contract import Dialect, Native, Prototype
 from wired.model.address_space import BrowsedNode, BrowsedTree, assemble, variables_to_read
 from wired.model.address_space import wants_variables as _wants_variables
 from wired.model.scan import Scalar, ServerScan, Value
+from wired.opcua.answers import (
+    BrowseAnswer,
+    Reference,
+    browse_answers,
+    from_asyncua,
+    read_values,
+)
 from wired.opcua.session import Session
 from wired.opcua.settings import DiscoveryOptions
 
@@ -133,11 +140,6 @@ def _chunks(items: Sequence[Any], size: int) -> Iterable[Sequence[Any]]:
         yield items[start : start + step]
 
 
-def _plain(node_id: ua.NodeId) -> ua.NodeId:
-    """A NodeId without the ExpandedNodeId parts a Browse answer may carry."""
-    return ua.NodeId(node_id.Identifier, node_id.NamespaceIndex, node_id.NodeIdType)
-
-
 def _scalar(value: Any) -> Scalar:
     if value is None or isinstance(value, str | bool | int | float):
         return value
@@ -167,7 +169,8 @@ def _uris(value: Value | None) -> tuple[str, ...]:
     return tuple(str(uri) for uri in value.value)
 
 
-def _value(data: ua.DataValue) -> Value:
+def value_of(data: ua.DataValue) -> Value:
+    """A property as read, from the DataValue asyncua decoded."""
     status = data.StatusCode
     if status is not None and not status.is_good():
         return Value(type="Null", status=_status_name(status))
@@ -202,7 +205,7 @@ class ServerBrowser:
         params.TimestampsToReturn = ua.TimestampsToReturn.Neither
         params.NodesToRead = [self._read_id(ua.NodeId(node)) for node in _LIMIT_NODES]
         self.requests += 1
-        values = [_value(dv) for dv in await self.session.read(params)]
+        values = await self._read(params)
         numbers = [v.value if isinstance(v.value, int) and v.value > 0 else 0 for v in values]
         limits = Limits(max_nodes_per_read=int(numbers[0]), max_nodes_per_browse=int(numbers[1]))
         self.cache.put(self.session, limits)
@@ -217,9 +220,9 @@ class ServerBrowser:
 
     async def browse(
         self, nodes: Sequence[tuple[ua.NodeId, bool]], limits: Limits
-    ) -> list[list[Any]]:
+    ) -> list[list[Reference]]:
         """The forward hierarchical references of each node (variables too where asked)."""
-        references: list[list[Any]] = [[] for _ in nodes]
+        references: list[list[Reference]] = [[] for _ in nodes]
         pending: list[tuple[int, bytes]] = []
         offset = 0
         for chunk in _chunks(nodes, limits.max_nodes_per_browse):
@@ -227,7 +230,7 @@ class ServerBrowser:
             params.RequestedMaxReferencesPerNode = self.options.max_references_per_node
             params.NodesToBrowse = [self._description(node, full) for node, full in chunk]
             self.requests += 1
-            results = await self.session.browse(params)
+            results = await self._browse(params)
             for index, result in enumerate(results[: len(chunk)]):
                 self._collect(references, pending, offset + index, result)
             offset += len(chunk)
@@ -238,20 +241,47 @@ class ServerBrowser:
                 params.ReleaseContinuationPoints = False
                 params.ContinuationPoints = [point for _, point in chunk]
                 self.requests += 1
-                results = await self.session.browse_next(params)
+                results = await self._browse(params)
                 for (index, _), result in zip(chunk, results, strict=False):
                     self._collect(references, pending, index, result)
         return references
 
     @staticmethod
     def _collect(
-        references: list[list[Any]], pending: list[tuple[int, bytes]], index: int, result: Any
+        references: list[list[Reference]],
+        pending: list[tuple[int, bytes]],
+        index: int,
+        result: BrowseAnswer,
     ) -> None:
-        if result.StatusCode is not None and not result.StatusCode.is_good():
+        if not result.good:
             return  # a node the server cannot browse contributes nothing
-        references[index].extend(result.References or [])
-        if result.ContinuationPoint:
-            pending.append((index, result.ContinuationPoint))
+        references[index].extend(result.references)
+        if result.continuation:
+            pending.append((index, result.continuation))
+
+    async def _browse(self, params: Any) -> list[BrowseAnswer]:
+        """One Browse or BrowseNext, its answer decoded for discovery (``answers``).
+
+        asyncua's ``UaClient`` sends a request and hands back the answer's bytes in
+        ``_send_request`` (what its own ``browse`` calls before decoding); another
+        session (a test's wrapper) is asked through its services."""
+        next_ = isinstance(params, ua.BrowseNextParameters)
+        send = getattr(self.session, "_send_request", None)
+        if send is None:
+            service = self.session.browse_next if next_ else self.session.browse
+            return [from_asyncua(result) for result in await service(params)]
+        request: Any = ua.BrowseNextRequest() if next_ else ua.BrowseRequest()
+        request.Parameters = params
+        return browse_answers(await send(request), next_=next_)
+
+    async def _read(self, params: ua.ReadParameters) -> list[Value]:
+        """One Read, its answer decoded for discovery (as ``_browse``)."""
+        send = getattr(self.session, "_send_request", None)
+        if send is None:
+            return [value_of(data) for data in await self.session.read(params)]
+        request = ua.ReadRequest()
+        request.Parameters = params
+        return read_values(await send(request), value_of)
 
     @staticmethod
     def _description(node_id: ua.NodeId, full: bool) -> ua.BrowseDescription:
@@ -272,14 +302,14 @@ class ServerBrowser:
             params.TimestampsToReturn = ua.TimestampsToReturn.Neither
             params.NodesToRead = [self._read_id(self._ids[n]) for n in chunk]
             self.requests += 1
-            answers = await self.session.read(params)
-            for node_id, data in zip(chunk, answers, strict=False):
-                values[node_id] = _value(data)
+            answers = await self._read(params)
+            for node_id, value in zip(chunk, answers, strict=False):
+                values[node_id] = value
         return values
 
     async def _ask(
         self, nodes: Sequence[Ask], variables: Sequence[str], limits: Limits
-    ) -> tuple[dict[tuple[str, bool], list[Any]], dict[str, Value]]:
+    ) -> tuple[dict[tuple[str, bool], list[Reference]], dict[str, Value]]:
         """Browse ``nodes`` and read ``variables`` side by side: the answers of a guess.
 
         A server that refuses the larger requests of a guess (an operation limit it does
@@ -302,7 +332,7 @@ class ServerBrowser:
         self,
         tree: BrowsedTree,
         frontier: list[Ask],
-        known: Mapping[tuple[str, bool], list[Any]],
+        known: Mapping[tuple[str, bool], list[Reference]],
         limits: Limits,
     ) -> _Walk:
         """Record the subtrees below ``frontier`` level by level, each level from the
@@ -320,10 +350,9 @@ class ServerBrowser:
                 walk.browsed[(parent_id, full)] = parent_node_id
                 parent = tree.nodes[parent_id]
                 for reference in answers[(parent_id, full)]:
-                    target = reference.NodeId
-                    if getattr(target, "ServerIndex", 0):
+                    if reference.server_index:
                         continue  # a node on another server: never followed
-                    node_id = str(target.to_string())
+                    node_id = reference.node_id
                     if node_id in tree.nodes:
                         walk.repeats.add(node_id)
                         continue
@@ -332,18 +361,17 @@ class ServerBrowser:
                     if len(tree.nodes) >= self.options.max_nodes:
                         walk.truncated = True
                         break
-                    name = reference.BrowseName.Name if reference.BrowseName else None
-                    shown = reference.DisplayName.Text if reference.DisplayName else None
+                    name, shown = reference.browse_name, reference.display_name
                     node = BrowsedNode(
                         node_id=node_id,
                         parent=parent_id,
                         browse_name=str(name or ""),
                         display_name=str(shown or name or ""),
-                        node_class=ua.NodeClass(reference.NodeClass).name,
+                        node_class=ua.NodeClass(reference.node_class).name,
                     )
                     tree.add(node)
                     walk.added.append(node_id)
-                    plain = _plain(target)
+                    plain = reference.target()
                     self._ids[node_id] = plain
                     if node.node_class == "Object":
                         next_frontier.append((node_id, plain, _wants_variables(node, parent)))

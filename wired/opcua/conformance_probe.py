@@ -201,13 +201,9 @@ class ConformanceProbe:
         return [
             [
                 Child(
-                    browse_name=str(r.BrowseName.Name if r.BrowseName else ""),
-                    node_id=str(
-                        ua.NodeId(
-                            r.NodeId.Identifier, r.NodeId.NamespaceIndex, r.NodeId.NodeIdType
-                        ).to_string()
-                    ),
-                    node_class=ua.NodeClass(r.NodeClass).name,
+                    browse_name=str(r.browse_name or ""),
+                    node_id=str(r.target().to_string()),
+                    node_class=ua.NodeClass(r.node_class).name,
                 )
                 for r in references
             ]
