@@ -24,7 +24,8 @@ async def whole(url: str) -> Server:
 async def test_an_event_naming_a_capability_rescans_its_wires_only() -> None:
     """Wires set and cleared behind the informer's back are each announced by an event
     naming the capability: each is seen by a targeted rescan of a few requests, and the
-    server it reports equals a whole scan's; an event naming nothing scans it whole."""
+    server it reports equals a whole scan's; an event naming nothing, or one that comes
+    with the resync, scans it whole."""
     async with gripper_server() as gripper, robot_server() as robot:
         endpoints = {"robot": robot.url, "gripper": gripper.url}
         seen: dict[str, Server] = {}
@@ -74,6 +75,13 @@ async def test_an_event_naming_a_capability_rescans_its_wires_only() -> None:
             )
             assert informer.rescans == rescans
             assert seen["robot"].model_copy(update={"requests": 0}) == await whole(robot.url)
+            scans = len(costs["robot"])
+            informer.invalidate(every=True)  # the resync, and an event naming a capability
+            informer.announced("robot", [robot.gripper_client.node_id])
+            await eventually(
+                lambda: len(costs["robot"]) > scans, within=10, what="the robot resynced"
+            )
+            assert informer.rescans == rescans  # the resync's scan is whole
         finally:
             informer.stop()
             await asyncio.wait_for(running, 10)
