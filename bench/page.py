@@ -7,9 +7,12 @@ copy a ``group`` in the spec) ``wired run`` runs as deployed and, once Ready, th
 
 1. ``/api/cell``: its bytes.
 2. Draw: headless Chromium (Debian's, through Selenium) opens the page; the time from the
-   navigation's start to the drawing complete (``performance.now()`` when the page has drawn
-   every machine, ``data-drawn-at``), and the layout's share (``data-layout-ms``); the median
-   of ``--loads`` loads (each a fresh navigation, so ELK's shape cache starts empty).
+   navigation's start to the drawing on screen (``data-drawn-at``: ``performance.now()`` at
+   the frame after every machine was drawn, so the browser's style, layout and paint of it
+   are in), and the layout's share (``data-layout-ms``); the median of ``--loads`` loads of
+   each kind: *cold*, the browser keeping no layout (its localStorage cleared before each:
+   ELK compiles in its worker and lays the cell out), and *warm*, a page opened again (the
+   layouts the browser kept from the previous load, ELK not started).
 3. A one-wire repair: a turntable side cleared behind the daemon's back (asyncua
    ClearWiring); an SSE client on ``/api/stream`` records every event until the side is ok
    again: the largest event's bytes and their sum; the page in Chromium meanwhile reports
@@ -49,6 +52,7 @@ class Result:
     cell_bytes: int = 0
     draws: list[float] = field(default_factory=list)
     layouts: list[float] = field(default_factory=list)
+    warm: list[float] = field(default_factory=list)
     event_max: list[int] = field(default_factory=list)
     event_sum: list[int] = field(default_factory=list)
     events: list[int] = field(default_factory=list)
@@ -145,14 +149,21 @@ async def measure(copies: int, *, loads: int, repairs: int, workdir: Path) -> Re
                 await ready(daemon.url, session, within=600)
                 async with session.get(daemon.url + "/api/cell") as reply:
                     result.cell_bytes = len(await reply.read())
-                for _ in range(loads):
-                    await asyncio.to_thread(driver.get, "about:blank")
-                    await asyncio.to_thread(driver.get, daemon.url + "/")
-                    drawn, layout = await asyncio.to_thread(
-                        poll, driver, DRAWN.replace("arguments[0]", str(result.servers)), 60
-                    )
-                    result.draws.append(drawn)
-                    result.layouts.append(layout)
+                drawn_script = DRAWN.replace("arguments[0]", str(result.servers))
+                for kind in ("cold", "warm"):
+                    for _ in range(loads):
+                        await asyncio.to_thread(driver.get, "about:blank")
+                        await asyncio.to_thread(driver.get, daemon.url + "/")
+                        drawn, layout = await asyncio.to_thread(poll, driver, drawn_script, 60)
+                        if kind == "cold":
+                            await asyncio.to_thread(driver.execute_script, "localStorage.clear()")
+                            result.draws.append(drawn)
+                            result.layouts.append(layout)
+                        else:
+                            result.warm.append(drawn)
+                    if kind == "cold":  # a load that keeps its layouts for the warm ones
+                        await asyncio.to_thread(driver.get, daemon.url + "/")
+                        await asyncio.to_thread(poll, driver, drawn_script, 60)
                 turntables = sorted({w.turntable for t in topologies for w in correct_wiring(t)})
                 for index in range(repairs):
                     victim = turntables[(index * 7) % len(turntables)]
@@ -210,7 +221,8 @@ def row(r: Result) -> str:
     median = statistics.median
     return (
         f"| {r.servers} | {r.cell_bytes / 1024:.0f} KiB | {median(r.draws):.0f} ms"
-        f" (layout {median(r.layouts):.0f} ms) | {max(r.event_max) / 1024:.1f} KiB"
+        f" (layout {median(r.layouts):.0f} ms) | {median(r.warm):.0f} ms"
+        f" | {max(r.event_max) / 1024:.1f} KiB"
         f" ({median(r.events):.0f} events, {median(r.event_sum) / 1024:.1f} KiB in all) |"
         f" {max(r.update_ms, default=0):.1f} ms |"
     )
@@ -231,8 +243,11 @@ async def main() -> int:
             )
             rows.append(row(result))
             print(rows[-1], flush=True)
-    print("| machines | /api/cell | drawn (median) | largest event of a repair | redraw |")
-    print("|---|---|---|---|---|")
+    print(
+        "| machines | /api/cell | drawn, cold (median) | drawn, warm (median)"
+        " | largest event of a repair | redraw |"
+    )
+    print("|---|---|---|---|---|---|")
     print("\n".join(rows))
     return 0
 

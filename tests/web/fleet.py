@@ -9,6 +9,7 @@ loop when told (``settle``), and serves the page on loopback, port 0, as the dae
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -57,14 +58,21 @@ def lab_servers(prefix: str) -> dict[str, FakeServer]:
     return servers
 
 
-def spec_of(copies: int, *, groups: bool) -> str:
-    """The spec of ``copies`` lab cells (``c000-`` ...), each cell a group if ``groups``."""
+def spec_of(
+    copies: int, *, groups: bool, positions: Mapping[int, tuple[int, int]] | None = None
+) -> str:
+    """The spec of ``copies`` lab cells (``c000-`` ...), each cell a group if ``groups``; the
+    turntable1 of a cell in ``positions`` (its index: row, column) with that position hint."""
     lines = ["apiVersion: wired/v1", "kind: WiringSpec", "metadata: {name: line}", "servers:"]
     for index in range(copies):
         prefix = f"c{index:03d}-" if copies > 1 else ""
         group = f", group: c{index:03d}" if groups else ""
         for name in lab_servers(prefix):
-            lines.append(f'  {name}: {{endpoint: "{endpoint(name)}"{group}}}')
+            hint = ""
+            if positions and index in positions and name.endswith("turntable1"):
+                row, column = positions[index]
+                hint = f", position: {{row: {row}, column: {column}}}"
+            lines.append(f'  {name}: {{endpoint: "{endpoint(name)}"{group}{hint}}}')
     lines.append("wires:")
     for index in range(copies):
         prefix = f"c{index:03d}-" if copies > 1 else ""
@@ -76,13 +84,20 @@ def spec_of(copies: int, *, groups: bool) -> str:
 class FleetPage:
     """The page over ``copies`` fake lab cells; ``url`` once started."""
 
-    def __init__(self, tmp_path: Path, *, copies: int, groups: bool = True) -> None:
+    def __init__(
+        self,
+        tmp_path: Path,
+        *,
+        copies: int,
+        groups: bool = True,
+        positions: Mapping[int, tuple[int, int]] | None = None,
+    ) -> None:
         servers: dict[str, FakeServer] = {}
         for index in range(copies):
             servers |= lab_servers(f"c{index:03d}-" if copies > 1 else "")
         self.world = FakeWorld(servers)
         self.spec = tmp_path / "spec.yaml"
-        self.spec.write_text(spec_of(copies, groups=groups))
+        self.spec.write_text(spec_of(copies, groups=groups, positions=positions))
         self.loaded = load_spec(self.spec)
         self.desired = desired_from_loaded(self.loaded)
         self.reconciler = Reconciler(

@@ -3,7 +3,7 @@ checked on the geometry the browser computes (the wires' points, the boxes' rect
 
 from __future__ import annotations
 
-import time
+import os
 from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
@@ -52,6 +52,32 @@ NOT_OK = (
     "const p = document.querySelector(`path.wire[data-required='${arguments[0]}']`);"
     " return p && p.dataset.state !== 'ok'"
 )
+
+
+FOCUSED = """
+const g = document.getElementById('graph');
+if (g.dataset.focus !== arguments[0]) return null;
+const all = [...document.querySelectorAll('g.machine')];
+const hit = document.querySelector(`g.machine[data-server='${arguments[0]}']`);
+const r = hit.getBoundingClientRect(), pane = g.getBoundingClientRect();
+return {matched: all.filter(m => m.classList.contains('match')).map(m => m.dataset.server),
+        shown: all.length,
+        onScreen: r.left >= pane.left && r.right <= pane.right && r.top >= pane.top
+          && r.bottom <= pane.bottom};
+"""
+SCREENSHOTS = "WIRED_PAGE_SCREENSHOT"
+"""Where the lab cell's drawing is saved (docs/page.png), when set."""
+LINE_SCREENSHOT = "WIRED_LINE_SCREENSHOT"
+"""Where the 200 machines' drawing is saved (docs/page-line.png), when set."""
+
+
+async def search(browser: Browser, words: str) -> None:
+    """Type ``words`` into the search box, as an operator would."""
+    await browser.js(
+        "const s = document.getElementById('search'); s.value = arguments[0];"
+        " s.dispatchEvent(new Event('input'))",
+        words,
+    )
 
 
 def drawn_ok(machines: int, wires: int) -> str:
@@ -103,6 +129,13 @@ async def test_the_lab_cell_reads_as_the_line_and_a_repair_moves_nothing(
         await browser.until(drawn_ok(8, 8), within=20, what="the wire repaired")
         assert await browser.js(POSITIONS) == before
         assert await browser.js(DATA, "drawn") == layouts  # recoloured, not laid out again
+        await search(browser, "plotter3")
+        focused = await browser.until(FOCUSED, "plotter3", within=5, what="the view on plotter3")
+        assert focused == {"matched": ["plotter3"], "shown": 8, "onScreen": True}
+        if path := os.environ.get(SCREENSHOTS):  # WIRED_PAGE_SCREENSHOT=docs/page.png
+            await search(browser, "")
+            await browser.click("#fit")
+            await browser.screenshot(Path(path))
 
 
 @pytest.fixture
@@ -115,13 +148,11 @@ async def line(tmp_path: Path) -> AsyncIterator[FleetPage]:
 async def test_200_machines_are_drawn_in_groups_with_no_wire_out_or_through_a_box(
     line: FleetPage, browser: Browser
 ) -> None:
-    """At 200 machines every machine is drawn within its group's box, within 5 s of the
-    navigation (the benchmark measures the figure), and no wire leaves the drawing or
-    crosses a box; the groups are packed in rows, not stacked in one column."""
-    began = time.monotonic()
+    """At 200 machines every machine is drawn within its group's box, and no wire leaves the
+    drawing or crosses a box; the groups are packed in rows, not stacked in one column (how
+    fast: bench/page.py)."""
     await browser.open(line.url + "/")
     await browser.until(drawn_ok(200, 200), within=20, what="200 machines and 200 wires")
-    assert time.monotonic() - began < 5
     assert_clean(await browser.js(GEOMETRY))
     groups = await browser.js(
         "return [...document.querySelectorAll('g.group')].map(g => {"
@@ -178,37 +209,61 @@ async def test_groups_collapse_to_one_box_with_their_wire_counts(
 async def test_search_highlights_and_focuses_a_machine_of_200(
     line: FleetPage, browser: Browser
 ) -> None:
-    """Typing a machine's name highlights it, dims the others (none hidden) and moves the
-    view onto it, its box then on the screen at a readable zoom."""
+    """Fitted, 200 machines read by group: each group's name written across its box, the
+    capabilities' rows not drawn; typing a machine's name highlights it, dims the others
+    (none hidden) and moves the view onto it, its box then on the screen with its rows."""
     await browser.open(line.url + "/")
     await browser.until(drawn_ok(200, 200), within=20, what="200 machines")
+    far = await browser.js(
+        "return {far: document.getElementById('graph').classList.contains('far'),"
+        " labels: [...document.querySelectorAll('text.glabel')]"
+        "  .filter(t => getComputedStyle(t).display !== 'none').map(t => t.textContent),"
+        " rows: document.querySelectorAll('g.cap').length}"
+    )
+    assert far == {"far": True, "labels": [f"c{i:03d}" for i in range(25)], "rows": 0}
+    if path := os.environ.get(LINE_SCREENSHOT):  # WIRED_LINE_SCREENSHOT=docs/page-line.png
+        await browser.screenshot(Path(path))
     fitted = float(await browser.js(DATA, "zoom"))
-    await browser.js(
-        "const s = document.getElementById('search'); s.value = arguments[0];"
-        " s.dispatchEvent(new Event('input'))",
-        "c013-turntable2",
+    await search(browser, "c013-turntable2")
+    state = await browser.until(
+        FOCUSED, "c013-turntable2", within=5, what="the view on c013-turntable2"
     )
-    await browser.until(
-        "return document.getElementById('graph').dataset.focus === 'c013-turntable2'",
-        within=5,
-        what="the view on c013-turntable2",
-    )
-    state = await browser.js(
-        "const all = [...document.querySelectorAll('g.machine')];"
-        "const hit = document.querySelector(\"g.machine[data-server='c013-turntable2']\");"
-        "const r = hit.getBoundingClientRect(), pane = document.getElementById('graph')"
-        ".getBoundingClientRect();"
-        "return {matched: all.filter(g => g.classList.contains('match'))"
-        " .map(g => g.dataset.server),"
-        " shown: all.length, dimmed: getComputedStyle(all[0]).opacity,"
-        " onScreen: r.left >= pane.left && r.right <= pane.right && r.top >= pane.top"
-        "  && r.bottom <= pane.bottom}"
-    )
-    assert state["matched"] == ["c013-turntable2"]
-    assert state["shown"] == 200
-    assert float(state["dimmed"]) < 1
-    assert state["onScreen"]
+    assert state == {"matched": ["c013-turntable2"], "shown": 200, "onScreen": True}
     assert float(await browser.js(DATA, "zoom")) > 3 * fitted
+    near = await browser.js(
+        "const all = [...document.querySelectorAll('g.machine')];"
+        "return {dimmed: getComputedStyle(all[0]).opacity,"
+        " rows: document.querySelectorAll(\"g.machine[data-server='c013-turntable2'] g.cap\")"
+        "  .length, far: document.getElementById('graph').classList.contains('far')}"
+    )
+    assert float(near["dimmed"]) < 1
+    assert (near["rows"], near["far"]) == (8, False)
+
+
+async def test_a_position_hint_places_its_group_on_the_plan_of_the_line(
+    tmp_path: Path, browser: Browser
+) -> None:
+    """Cells whose turntable1 has a position stand at their row and column of the plan (c003
+    top left, c002 top right, c001 and c000 below), whatever the spec's order; a cell with
+    none is drawn below the plan; no wire leaves the drawing or crosses a box."""
+    plan = {0: (1, 1), 1: (1, 0), 2: (0, 1), 3: (0, 0)}
+    async with FleetPage(tmp_path, copies=5, positions=plan) as page:
+        await browser.open(page.url + "/")
+        await browser.until(drawn_ok(40, 40), within=20, what="40 machines")
+        boxes = await browser.js(
+            "return Object.fromEntries([...document.querySelectorAll('g.group')].map(g => {"
+            " const m = g.transform.baseVal.getItem(0).matrix;"
+            " const r = g.querySelector('rect.gbox');"
+            " return [g.dataset.group, [m.e, m.f, r.width.baseVal.value, r.height.baseVal.value]];"
+            " }))"
+        )
+        assert_clean(await browser.js(GEOMETRY))
+    x = {name: box[0] for name, box in boxes.items()}
+    y = {name: box[1] for name, box in boxes.items()}
+    assert x["c003"] == x["c001"] < x["c002"] == x["c000"]
+    assert y["c003"] == y["c002"] < y["c001"] == y["c000"]
+    bottom = max(box[1] + box[3] for name, box in boxes.items() if name != "c004")
+    assert y["c004"] > bottom
 
 
 async def test_a_repair_arrives_as_a_delta_and_a_gap_resyncs(

@@ -193,13 +193,11 @@ async def test_every_answer_carries_the_security_headers(served: Served) -> None
 
 
 def test_the_page_has_no_inline_script() -> None:
-    """index.html loads its scripts (ELK, the layout, the page) from /assets and has no inline
+    """index.html loads its scripts (the layout, the page) from /assets and has no inline
     script, handler or style attribute, so script-src and style-src 'self' let it run."""
     html = resources.files("wired.web").joinpath("assets", "index.html").read_text()
     scripts = re.findall(r"<script([^>]*)>(.*?)</script>", html, flags=re.S)
-    assert scripts == [
-        (f' src="/assets/{name}"', "") for name in ("elk.bundled.js", "layout.js", "page.js")
-    ]
+    assert scripts == [(f' src="/assets/{name}"', "") for name in ("layout.js", "page.js")]
     assert not re.search(r"\son[a-z]+\s*=", html)
     assert not re.search(r"\sstyle\s*=", html)
     assert "javascript:" not in html

@@ -154,6 +154,23 @@ async def test_the_page_and_its_assets_come_from_the_package(reading: Any) -> No
     assert (await client.get("/assets/secrets.txt")).status == 404
 
 
+async def test_an_asset_unchanged_since_the_browser_got_it_is_304(reading: Any) -> None:
+    """An asset has an ETag; asked again with it (If-None-Match) it is 304 with no body, so the
+    browser keeps its compiled copy; with another tag it is sent whole."""
+    _, client = reading
+    first = await client.get("/assets/elk.bundled.js")
+    tag = first.headers["ETag"]
+    assert first.status == 200
+    assert len(await first.read()) > 1_000_000
+    again = await client.get("/assets/elk.bundled.js", headers={"If-None-Match": tag})
+    assert (again.status, await again.read(), again.headers["ETag"]) == (304, b"", tag)
+    other = await client.get("/assets/elk.bundled.js", headers={"If-None-Match": '"other"'})
+    assert other.status == 200
+    worker = await client.get("/assets/layout-worker.js")
+    assert worker.headers["Content-Type"].startswith("text/javascript")
+    assert worker.headers["ETag"] != tag
+
+
 async def test_a_path_outside_the_routes_is_404(reading: Any) -> None:
     """An unknown path is 404 naming it."""
     _, client = reading

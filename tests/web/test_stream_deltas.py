@@ -144,3 +144,26 @@ async def test_a_reconnect_gets_the_missed_delta_and_a_stale_or_foreign_id_the_w
             _, kind, body = await resync.next()
             assert (kind, body["seq"]) == ("cell", change["seq"]), stale
             resync.response.close()
+
+
+async def test_a_page_that_read_api_cell_starts_its_stream_from_that_version(
+    fleet: FleetPage,
+) -> None:
+    """``/api/cell`` names its version (X-Wired-Version); a stream opened ``?since=`` it sends
+    no whole document, only the delta of the next change; a ``since`` of another daemon
+    gets the whole."""
+    async with aiohttp.ClientSession() as session:
+        async with session.get(fleet.url + "/api/cell") as reply:
+            version = reply.headers["X-Wired-Version"]
+            document = await reply.json()
+        assert version.endswith(f".{document['seq']}")
+        since = await session.get(fleet.url + "/api/stream", params={"since": version})
+        fleet.world.servers["c001-turntable2"].capabilities["EAST_CLIENT"].wires = []
+        await fleet.settle()
+        _, kind, change = await Stream(since).next()
+        assert (kind, change["base"]) == ("delta", document["seq"])
+        since.close()
+        foreign = await session.get(fleet.url + "/api/stream", params={"since": "other.1"})
+        _, kind, _ = await Stream(foreign).next()
+        assert kind == "cell"
+        foreign.close()

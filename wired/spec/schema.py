@@ -101,6 +101,14 @@ class Credentials(_Strict):
         return self
 
 
+class Position(_Strict):
+    """Where a server's part of the line stands on the hall's plan, for the page: ``row``
+    from the top, ``column`` from the left, both counted from 0."""
+
+    row: int = Field(ge=0, le=999)
+    column: int = Field(ge=0, le=999)
+
+
 class ServerEntry(_Strict):
     """One OPC UA server of the cell that the daemon may contact."""
 
@@ -117,6 +125,9 @@ class ServerEntry(_Strict):
     group: ServerName | None = None
     """The part of the line it belongs to (a cell, a station): the page draws a group as one
     box that collapses, and lays it out together. Nothing else reads it."""
+    position: Position | None = None
+    """Where its group (or what its wires join) is drawn on the page: at that row and column
+    of a plan of the line, the others below it. Nothing else reads it."""
     application_uri: str | None = Field(default=None, alias="applicationUri", min_length=1)
     """Who the server must be (its ApplicationUri): checked at every scan; a server at the
     endpoint that says it is another is not touched (``IdentityMismatch``)."""

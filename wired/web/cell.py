@@ -28,6 +28,7 @@ from wired.model.cell import Actor, Cell
 from wired.model.desired import Desired, Ref
 from wired.observability.console import sentence_of
 from wired.spec import LoadedSpec
+from wired.spec.schema import ServerEntry
 from wired.web.recent import LatestPlan, RecentEvents
 
 HOLDS = frozenset(
@@ -178,6 +179,7 @@ def cell_document(source: CellSource, *, edit: Mapping[str, object]) -> dict[str
         {
             "name": name,
             "group": spec_servers[name].group if name in spec_servers else None,
+            "position": _position(spec_servers.get(name)),
             "endpoint": servers_status.get(name, {}).get("endpoint", ""),
             "up": bool(servers_status.get(name, {}).get("up", False)),
             "suspended": name in suspended,
@@ -221,6 +223,13 @@ def cell_document(source: CellSource, *, edit: Mapping[str, object]) -> dict[str
         "calls": [e for e in events if e.get("event") in CALL_EVENTS][:20],
         "events": events,
     }
+
+
+def _position(entry: ServerEntry | None) -> dict[str, int] | None:
+    """The spec's position hint of a server, as the page reads it."""
+    if entry is None or entry.position is None:
+        return None
+    return {"row": entry.position.row, "column": entry.position.column}
 
 
 def _name(actual: Actual, remote: Any) -> str:

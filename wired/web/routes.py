@@ -18,6 +18,8 @@ refused before any of these routes run (``wired.observability.guard``).
 from __future__ import annotations
 
 import asyncio
+import functools
+import hashlib
 import secrets
 import time
 from collections.abc import Callable
@@ -48,6 +50,7 @@ ASSETS = {
     "page.js": "text/javascript",
     "layout.js": "text/javascript",
     "page.css": "text/css",
+    "layout-worker.js": "text/javascript",  # ELK in a Web Worker
     "elk.bundled.js": "text/javascript",  # elkjs, vendored: see assets/ELK.md
     "ELK-LICENSE.md": "text/markdown",
 }
@@ -56,8 +59,16 @@ NAME_LIMIT = 64
 Emit = Callable[..., object]
 
 
+@functools.cache
 def _asset(name: str) -> bytes:
     return resources.files("wired.web").joinpath("assets", name).read_bytes()
+
+
+@functools.cache
+def _etag(name: str) -> str:
+    """The asset's validator: a browser asks again (no-cache) and gets 304 if unchanged, so
+    it keeps its compiled copy of the scripts (ELK's 1.6 MB among them)."""
+    return '"' + hashlib.sha256(_asset(name)).hexdigest()[:20] + '"'
 
 
 def _ref(value: object, field: str) -> Ref:
@@ -145,16 +156,22 @@ class Page:
         name = request.match_info["name"]
         if name not in ASSETS:
             return text(404, f"no route {request.path}")
+        headers = {"Cache-Control": "no-cache", "ETag": _etag(name)}
+        if request.headers.get("If-None-Match") == headers["ETag"]:
+            return web.Response(status=304, headers=headers)
         return web.Response(
-            body=_asset(name),
-            content_type=ASSETS[name],
-            charset="utf-8",
-            headers={"Cache-Control": "no-cache"},
+            body=_asset(name), content_type=ASSETS[name], charset="utf-8", headers=headers
         )
 
     async def cell(self, request: web.Request) -> web.Response:
-        """The cell as the daemon holds it, with the number of its version (``seq``)."""
-        return web.Response(text=self._step().body, content_type="application/json")
+        """The cell as the daemon holds it, with the number of its version (``seq``); its
+        ``X-Wired-Version`` (``EPOCH.SEQ``) is what ``/api/stream?since=`` takes."""
+        step = self._step()
+        return web.Response(
+            text=step.body,
+            content_type="application/json",
+            headers={"X-Wired-Version": f"{self._epoch}.{step.seq}"},
+        )
 
     async def stream(self, request: web.Request) -> web.StreamResponse:
         """The cell document each time it changes, as Server-Sent Events."""
@@ -182,7 +199,10 @@ class Page:
         await response.prepare(request)
         await response.write(f"retry: {RETRY_MILLISECONDS}\n\n".encode())
         stopping = request.app[STOPPING]
-        held = _seq_of(request.headers.get("Last-Event-ID"), epoch=self._epoch)
+        # The version the page holds: the last event it got (a browser's reconnect), else
+        # the one of the /api/cell it read first (the page fetches it with its scripts).
+        since = request.headers.get("Last-Event-ID") or request.query.get("since")
+        held = _seq_of(since, epoch=self._epoch)
         quiet_since = time.monotonic()
         # A closed tab ends its stream within a tick (not at the next write): it frees its
         # place under MAX_STREAMS.

@@ -7,13 +7,18 @@
 // 25 cells tall. A block's layout is kept by its shape (sizes, ports, wires, names left
 // out): the identical cells of a line are laid out once.
 //
+// ELK runs in a Web Worker (layout-worker.js); every distinct shape is sent at once.
+//
 // Hints: a group (the spec's `group`) is laid out as one box; a required capability named
 // after a compass side says where its provider stands (EAST_*: to the right, the line
 // flowing on; WEST_*: to the left; NORTH_*/SOUTH_*: above or below, as the lab cell's
 // turntables name their neighbours).
 "use strict";
 (function () {
-  const elk = new ELK();
+  const ELK_VERSION = "0.13.0";
+  const STORE = `wired.layouts.elk-${ELK_VERSION}`;
+  const KEEP = 256;
+  const stored = restore();
   const shapes = new Map();
   const BLOCK_GAP = 48;
   const OPTIONS = {
@@ -32,6 +37,40 @@
     "elk.padding": "[top=10,left=10,bottom=10,right=10]",
   };
   const GROUP_PADDING = "[top=34,left=14,bottom=14,right=14]";
+
+  // ELK in its worker: started with the page when the browser keeps no layout (so that it
+  // compiles while the cell is read), else at the first shape it does not know.
+  let worker = null;
+  const waiting = new Map();
+  let asked = 0;
+  let compiled = null;
+  function start() {
+    worker = new Worker("/assets/layout-worker.js");
+    worker.onmessage = (ev) => {
+      const { id, data, error } = ev.data;
+      const answer = waiting.get(id);
+      if (!answer) return;
+      waiting.delete(id);
+      if (error) answer.reject(new Error(`ELK: ${error.message || error}`));
+      else answer.resolve(data);
+    };
+    worker.onerror = (ev) => {
+      for (const answer of waiting.values()) answer.reject(new Error(`ELK's worker: ${ev.message}`));
+      waiting.clear();
+    };
+    // When ELK has compiled (its first answer), for the benchmark's account of a load.
+    compiled = ask({ cmd: "algorithms" }).then(() => Math.round(performance.now()));
+  }
+  function ask(message) {
+    if (!worker) start();
+    return new Promise((resolve, reject) => {
+      const id = asked++;
+      waiting.set(id, { resolve, reject });
+      worker.postMessage({ id, ...message });
+    });
+  }
+  const elkLayout = (graph) => ask({ cmd: "layout", graph });
+  const ready = () => compiled;
 
   // Where a required capability's provider stands, from its name: 1 after it (to the right),
   // -1 before (left, the default: providers feed consumers), with an order hint above/below.
@@ -64,8 +103,9 @@
       blocks.get(root).units.push(u);
     }
     for (const e of model.edges) blocks.get(find(parent, e.from.unit)).edges.push(e);
-    const laid = [];
-    for (const block of blocks.values()) laid.push(await layBlock(block));
+    const laid = await Promise.all([...blocks.values()].map(layBlock));
+    // A block stands where the first of its units with a position hint says.
+    [...blocks.values()].forEach((b, i) => { laid[i].position = (b.units.find((u) => u.position) || {}).position || null; });
     return pack(laid);
   }
 
@@ -107,17 +147,33 @@
     }
     const graph = { id: "root", layoutOptions: OPTIONS, children, edges };
     const shape = JSON.stringify(graph);
-    let result = shapes.get(shape);
-    if (!result) {
-      result = await elk.layout(JSON.parse(shape));
-      shapes.set(shape, result);
+    if (!shapes.has(shape)) {
+      const known = stored.get(shape);
+      const asking = known ? Promise.resolve(known) : elkLayout(graph).then((result) => keep(shape, compact(result)));
+      asking.catch(() => shapes.delete(shape));  // a failure is not kept: the next layout asks again
+      shapes.set(shape, asking);
     }
-    const out = { width: result.width, height: result.height, units: {}, groups: {}, edges: {} };
+    const laid = await shapes.get(shape);
+    const out = { width: laid.width, height: laid.height, units: {}, groups: {}, edges: {} };
     const byLocal = new Map(units.map((u) => [local.get(u.id), u.id]));
     const groupOf = new Map(groups.map((g) => [groupName.get(g), g]));
+    for (const [id, [x, y, w, h]] of Object.entries(laid.nodes)) {
+      if (byLocal.has(id)) out.units[byLocal.get(id)] = { x, y, w, h };
+      else if (groupOf.has(id)) out.groups[groupOf.get(id)] = { x, y, w, h };
+    }
+    for (const [id, points] of Object.entries(laid.edges)) {
+      const original = block.edges[Number(id.slice(1))];
+      out.edges[original.id] = original.reverse ? [...points].reverse() : points;
+    }
+    return out;
+  }
+
+  // What the page keeps of ELK's answer: each node's box and each edge's points, by the
+  // block's local names.
+  function compact(result) {
+    const laid = { width: result.width, height: result.height, nodes: {}, edges: {} };
     function visit(node) {
-      if (byLocal.has(node.id)) out.units[byLocal.get(node.id)] = { x: node.x, y: node.y, w: node.width, h: node.height };
-      else if (groupOf.has(node.id)) out.groups[groupOf.get(node.id)] = { x: node.x, y: node.y, w: node.width, h: node.height };
+      laid.nodes[node.id] = [node.x, node.y, node.width, node.height];
       (node.children || []).forEach(visit);
     }
     (result.children || []).forEach(visit);
@@ -128,11 +184,35 @@
         (s.bendPoints || []).forEach((p) => points.push([p.x, p.y]));
         points.push([s.endPoint.x, s.endPoint.y]);
       }
-      const original = block.edges[Number(edge.id.slice(1))];
-      if (original.reverse) points.reverse();
-      out.edges[original.id] = points;
+      laid.edges[edge.id] = points;
     }
-    return out;
+    return laid;
+  }
+
+  // Layouts kept by the browser (localStorage, per daemon address) from one load to the
+  // next: a page opened again draws at once, without waiting for ELK to compile. Keyed by
+  // the whole graph given to ELK (sizes, ports, wires, options) and ELK's version; the
+  // most recent KEEP shapes are kept.
+  function restore() {
+    try {
+      const saved = JSON.parse(localStorage.getItem(STORE) || "[]");
+      return new Map(Array.isArray(saved) ? saved : []);
+    } catch (_) {
+      return new Map();
+    }
+  }
+  let saving = null;
+  function keep(shape, laid) {
+    stored.delete(shape);
+    stored.set(shape, laid);
+    while (stored.size > KEEP) stored.delete(stored.keys().next().value);
+    if (!saving) {
+      saving = setTimeout(() => {
+        saving = null;
+        try { localStorage.setItem(STORE, JSON.stringify([...stored])); } catch (_) { /* full or off: laid out again next time */ }
+      }, 0);
+    }
+    return laid;
   }
 
   function allEdges(node) {
@@ -153,25 +233,58 @@
     return [...block.units].sort((a, b) => rank.get(a.id) - rank.get(b.id) || a.order - b.order);
   }
 
-  // Blocks in rows (shelves) about as wide as a 16:10 screen would show them all.
+  // Blocks with a position hint on the plan's grid, in its rows and columns (each as wide
+  // and tall as its largest block; two blocks of one place side by side; a row or column
+  // nobody names takes no room). The others below it, in rows (shelves) about as wide as a
+  // 16:10 screen would show them all.
   function pack(laid) {
-    const area = laid.reduce((sum, b) => sum + (b.width + BLOCK_GAP) * (b.height + BLOCK_GAP), 0);
-    const widest = laid.reduce((w, b) => Math.max(w, b.width), 0);
-    const target = Math.max(widest, Math.sqrt(area * 1.6));
     const all = { width: 0, height: 0, units: {}, groups: {}, edges: {} };
-    let x = 0, y = 0, row = 0;
-    for (const b of laid) {
-      if (x > 0 && x + b.width > target) { x = 0; y += row + BLOCK_GAP; row = 0; }
+    function place(b, x, y) {
       for (const [id, r] of Object.entries(b.units)) all.units[id] = { ...r, x: r.x + x, y: r.y + y };
       for (const [id, r] of Object.entries(b.groups)) all.groups[id] = { ...r, x: r.x + x, y: r.y + y };
       for (const [id, pts] of Object.entries(b.edges)) all.edges[id] = pts.map(([px, py]) => [px + x, py + y]);
       all.width = Math.max(all.width, x + b.width);
+      all.height = Math.max(all.height, y + b.height);
+    }
+    const places = new Map();
+    for (const b of laid.filter((b) => b.position)) {
+      const key = `${b.position.row} ${b.position.column}`;
+      if (!places.has(key)) places.set(key, { ...b.position, blocks: [], w: -BLOCK_GAP, h: 0 });
+      const p = places.get(key);
+      p.blocks.push(b);
+      p.w += BLOCK_GAP + b.width;
+      p.h = Math.max(p.h, b.height);
+    }
+    const widths = new Map(), heights = new Map();
+    for (const p of places.values()) {
+      widths.set(p.column, Math.max(widths.get(p.column) || 0, p.w));
+      heights.set(p.row, Math.max(heights.get(p.row) || 0, p.h));
+    }
+    const offsets = (sizes) => {
+      const at = new Map();
+      let sum = 0;
+      for (const k of [...sizes.keys()].sort((a, b) => a - b)) { at.set(k, sum); sum += sizes.get(k) + BLOCK_GAP; }
+      return [at, sum];
+    };
+    const [columnX] = offsets(widths), [rowY, planHeight] = offsets(heights);
+    for (const p of places.values()) {
+      let x = columnX.get(p.column);
+      for (const b of p.blocks) { place(b, x, rowY.get(p.row)); x += b.width + BLOCK_GAP; }
+    }
+    const rest = laid.filter((b) => !b.position);
+    const area = rest.reduce((sum, b) => sum + (b.width + BLOCK_GAP) * (b.height + BLOCK_GAP), 0);
+    const widest = rest.reduce((w, b) => Math.max(w, b.width), 0);
+    const target = Math.max(widest, all.width, Math.sqrt(area * 1.6));
+    let x = 0, y = planHeight, row = 0;
+    for (const b of rest) {
+      if (x > 0 && x + b.width > target) { x = 0; y += row + BLOCK_GAP; row = 0; }
+      place(b, x, y);
       row = Math.max(row, b.height);
       x += b.width + BLOCK_GAP;
     }
-    all.height = y + row;
     return all;
   }
 
-  window.WiredLayout = { compute, compass, shapes };
+  if (!stored.size) start();
+  window.WiredLayout = { compute, compass, ready };
 })();

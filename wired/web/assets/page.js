@@ -6,7 +6,6 @@
 // Plain JavaScript, no network beyond the daemon: plant networks are offline.
 "use strict";
 (function () {
-  const NS = "http://www.w3.org/2000/svg";
   const W = 240, HEAD = 24, ROW = 19, PAD = 16, INDENT = 10;
   const GROUP_W = 240, GROUP_H = 64;
   const TOKEN_KEY = "wired.editToken";
@@ -30,12 +29,9 @@
   }
   function editToken() { return $("token").value.trim() || sessionStorage.getItem(TOKEN_KEY) || ""; }
 
-  function el(tag, attrs, text) {
-    const node = document.createElementNS(NS, tag);
-    for (const [k, v] of Object.entries(attrs || {})) node.setAttribute(k, v);
-    if (text !== undefined) node.textContent = text;
-    return node;
-  }
+  const ESCAPES = { "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" };
+  const esc = (text) => String(text).replace(/[&<>"']/g, (c) => ESCAPES[c]);
+  const attrs = (a) => Object.entries(a).map(([k, v]) => ` ${k}="${esc(v)}"`).join("");
   function li(parent, text, cls) {
     const item = document.createElement("li");
     item.textContent = text;
@@ -118,14 +114,15 @@
         unitOf.set(s.name, `group:${g}`);
         if (!groupUnits.has(g)) {
           groupUnits.set(g, true);
-          units.push({ id: `group:${g}`, w: GROUP_W, h: GROUP_H, group: null, order });
+          const hinted = cell.servers.find((x) => x.group === g && x.position);
+          units.push({ id: `group:${g}`, w: GROUP_W, h: GROUP_H, group: null, order, position: hinted ? hinted.position : null });
         }
         return;
       }
       const rows = rowsOf(s);
       rowsByServer.set(s.name, rows);
       unitOf.set(s.name, s.name);
-      units.push({ id: s.name, w: W, h: rows.height, group: g, order });
+      units.push({ id: s.name, w: W, h: rows.height, group: g, order, position: s.position || null });
     });
     function end(ref) {
       const server = serverOf(ref);
@@ -151,7 +148,7 @@
 
   function shapeOf() {
     return JSON.stringify([
-      cell.servers.map((s) => [s.name, s.group, s.capabilities.map((c) => c.ref), (s.actors || []).map((a) => [a.id, a.parent])]),
+      cell.servers.map((s) => [s.name, s.group, s.position, s.capabilities.map((c) => c.ref), (s.actors || []).map((a) => [a.id, a.parent])]),
       cell.wires.map(wireKey),
       [...collapsedGroups].sort(), [...collapsedActors].sort(),
     ]);
@@ -159,6 +156,9 @@
 
   // ------------------------------------------------------------------ drawing
 
+  // Timed for the benchmark: the layout (ELK in its worker), the markup built, and the next
+  // frame (the browser's style, layout and paint of it): `drawnAt` is when it is on screen.
+  const nextFrame = () => new Promise((resolve) => requestAnimationFrame(() => setTimeout(resolve, 0)));
   async function relayout() {
     const run = ++layoutRun;
     const began = performance.now();
@@ -167,32 +167,33 @@
     if (run !== layoutRun) return;  // a newer layout is under way
     const laidAt = performance.now();
     draw(m, laid);
+    const built = performance.now();
+    await nextFrame();
     const drawn = performance.now();
     graph.dataset.layoutMs = String(Math.round(laidAt - began));
-    graph.dataset.drawMs = String(Math.round(drawn - laidAt));
+    graph.dataset.drawMs = String(Math.round(built - laidAt));
+    graph.dataset.paintMs = String(Math.round(drawn - built));
     graph.dataset.drawnAt = String(Math.round(drawn));
     graph.dataset.drawn = String(Number(graph.dataset.drawn || 0) + 1);
+    const compiled = WiredLayout.ready();
+    if (compiled) compiled.then((at) => { graph.dataset.elkReadyAt = String(at); });
   }
 
+  // The drawing is written as one piece of SVG markup and parsed once (innerHTML): at 200
+  // machines that is about 8,000 elements, several times faster than one createElementNS
+  // and its setAttribute calls each. Clicks and keys are handled once, on the drawing
+  // (see `act`), not by a listener per capability.
   function draw(m, laid) {
     const width = laid.width + 2 * PAD, height = laid.height + 2 * PAD;
     const firstDrawing = drawing === null;
-    drawing = { width, height, laid, m };
-    els = { caps: new Map(), wires: new Map(), machines: new Map(), groups: new Map() };
-    graph.textContent = "";
-    const scene = el("g", { id: "scene", transform: `translate(${PAD},${PAD})` });
-    graph.appendChild(el("rect", { class: "drawing", "data-testid": "drawing", x: 0, y: 0, width, height }));
-    graph.appendChild(scene);
-    const groupsLayer = el("g", { class: "groups" });
-    const machinesLayer = el("g", { class: "machines" });
-    const wiresLayer = el("g", { class: "wires" });
-    scene.append(groupsLayer, machinesLayer, wiresLayer);
-    for (const [name, r] of Object.entries(laid.groups)) groupsLayer.appendChild(groupBox(name, r, false));
+    drawing = { width, height, laid, m, detailed: false };
+    const byName = new Map(cell.servers.map((s) => [s.name, s]));
+    const groups = [], machines = [], wires = [];
+    for (const [name, r] of Object.entries(laid.groups)) groups.push(groupBox(name, r, false));
     for (const u of m.units) {
       const r = laid.units[u.id];
-      if (u.id.startsWith("group:")) { machinesLayer.appendChild(groupBox(u.id.slice(6), r, true)); continue; }
-      const server = cell.servers.find((s) => s.name === u.id);
-      machinesLayer.appendChild(machine(server, m.rowsByServer.get(u.id), r));
+      if (u.id.startsWith("group:")) machines.push(groupBox(u.id.slice(6), r, true));
+      else machines.push(machine(byName.get(u.id), r));
     }
     for (const e of m.edges) {
       const points = laid.edges[e.id];
@@ -200,93 +201,118 @@
       const d = "M" + points.map(([x, y]) => `${x},${y}`).join(" L");
       if (e.id.startsWith("wire ")) {
         const w = e.wires[0];
-        const path = el("path", { d, "data-required": w.required, "data-provider": w.provider });
-        path.appendChild(el("title"));
-        wiresLayer.appendChild(path);
-        els.wires.set(wireKey(w), path);
+        wires.push(`<path d="${d}"${attrs({ "data-required": w.required, "data-provider": w.provider })}><title></title></path>`);
       } else {
-        const g = el("g", { class: "bundle", "data-count": String(e.wires.length) });
-        g.appendChild(el("path", { d, class: "bundle" }));
         const [mx, my] = points[Math.floor(points.length / 2)];
-        g.appendChild(el("text", { x: mx + 4, y: my - 4, class: "count" }, `${e.wires.length} wire${e.wires.length === 1 ? "" : "s"}`));
-        g.appendChild(el("title", {}, e.wires.map((w) => `${w.required} → ${w.provider}: ${w.state}`).join("\n")));
-        wiresLayer.appendChild(g);
+        const n = e.wires.length;
+        wires.push(`<g class="bundle" data-count="${n}"><path d="${d}" class="bundle"></path>`
+          + `<text x="${mx + 4}" y="${my - 4}" class="count">${n} wire${n === 1 ? "" : "s"}</text>`
+          + `<title>${esc(e.wires.map((w) => `${w.required} → ${w.provider}: ${w.state}`).join("\n"))}</title></g>`);
       }
     }
+    graph.innerHTML = `<rect class="drawing" data-testid="drawing" x="0" y="0" width="${width}" height="${height}"></rect>`
+      + `<g id="scene" transform="translate(${PAD},${PAD})"><g class="groups">${groups.join("")}</g>`
+      + `<g class="machines">${machines.join("")}</g><g class="wires">${wires.join("")}</g></g>`;
+    els = { caps: new Map(), wires: new Map(), machines: new Map(), groups: new Map() };
+    for (const g of graph.querySelectorAll("g.machine")) els.machines.set(g.dataset.server, g);
+    for (const g of graph.querySelectorAll("g.cap")) els.caps.set(g.dataset.ref, g);
+    for (const g of graph.querySelectorAll("g.group")) els.groups.set(g.dataset.group, g);
+    for (const p of graph.querySelectorAll("path[data-required]")) els.wires.set(wireKey({ required: p.dataset.required, provider: p.dataset.provider }), p);
     graph.dataset.width = String(width);
     graph.dataset.height = String(height);
-    updateStates();
     if (firstDrawing || !view) fit(); else setView(view);
+    if (!drawing.detailed) updateStates();  // (addDetail, when near, has)
     highlight(false);
   }
 
   function groupBox(name, r, collapsed) {
-    const members = cell.servers.filter((s) => s.group === name);
-    const g = el("g", { class: `group${collapsed ? " collapsed" : ""}`, "data-group": name, transform: `translate(${r.x},${r.y})` });
-    g.appendChild(el("rect", { class: "gbox", width: r.w, height: r.h, rx: 6 }));
-    const head = el("g", { class: "ghead", tabindex: "0", role: "button", "aria-label": `${collapsed ? "expand" : "collapse"} group ${name}` });
-    head.appendChild(el("rect", { class: "ghead", width: r.w, height: 24, rx: 6 }));
-    head.appendChild(el("text", { class: "gname", x: 10, y: 16 }, `${collapsed ? "▸" : "▾"} ${name}`));
-    head.appendChild(el("text", { class: "gcount", x: r.w - 10, y: 16, "text-anchor": "end" }, `${members.length} machines`));
-    const toggle = () => { if (collapsedGroups.has(name)) collapsedGroups.delete(name); else collapsedGroups.add(name); rerender(); };
-    head.addEventListener("click", toggle);
-    head.addEventListener("keydown", (ev) => { if (ev.key === "Enter" || ev.key === " ") { ev.preventDefault(); toggle(); } });
-    g.appendChild(head);
-    if (collapsed) g.appendChild(el("text", { class: "gwires", x: 10, y: 46, "data-testid": "group-wires" }));
-    els.groups.set(name, g);
-    return g;
+    const members = cell.servers.filter((s) => s.group === name).length;
+    // The group's name written large across its box, shown only when the view is far out
+    // (at 200 machines' fit, 12-pixel words are 2 pixels high): the line then reads by group.
+    const big = Math.max(14, Math.min(r.w / 7, r.h / 3));
+    return `<g${attrs({ class: `group${collapsed ? " collapsed" : ""}`, "data-group": name })} transform="translate(${r.x},${r.y})">`
+      + `<rect class="gbox" width="${r.w}" height="${r.h}" rx="6"></rect>`
+      + `<g${attrs({ class: "ghead", tabindex: "0", role: "button", "aria-label": `${collapsed ? "expand" : "collapse"} group ${name}` })}>`
+      + `<rect class="ghead" width="${r.w}" height="24" rx="6"></rect>`
+      + `<text class="gname" x="10" y="16">${collapsed ? "▸" : "▾"} ${esc(name)}</text>`
+      + `<text class="gcount" x="${r.w - 10}" y="16" text-anchor="end">${members} machines</text></g>`
+      + (collapsed ? `<text class="gwires" x="10" y="46" data-testid="group-wires"></text>` : "")
+      + `<text class="glabel" x="${r.w / 2}" y="${r.h / 2}" font-size="${big.toFixed(0)}" text-anchor="middle" dominant-baseline="middle">${esc(name)}</text>`
+      + "</g>";
   }
 
-  function machine(server, layout, r) {
-    const g = el("g", { class: "machine", "data-server": server.name, transform: `translate(${r.x},${r.y})` });
-    g.appendChild(el("rect", { class: "box", width: W, height: r.h, rx: 4 }));
-    g.appendChild(el("rect", { class: "head", width: W, height: HEAD, rx: 4 }));
-    g.appendChild(el("text", { class: "name", x: 8, y: 16 }, server.name));
-    g.appendChild(el("text", { class: "badge", x: W - 8, y: 16, "text-anchor": "end", "data-testid": "server-state" }));
-    g.appendChild(el("title"));
+  // A machine's box, head and name. Its rows (actors, capabilities) are written by
+  // `rowsMarkup` once the view is near enough to read them (see `setView`): far out, 200
+  // machines are about 1,500 elements to draw instead of 8,000.
+  function machine(server, r) {
+    return `<g class="machine"${attrs({ "data-server": server.name })} transform="translate(${r.x},${r.y})">`
+      + `<rect class="box" width="${W}" height="${r.h}" rx="4"></rect><rect class="head" width="${W}" height="${HEAD}" rx="4"></rect>`
+      + `<text class="name" x="8" y="16">${esc(server.name)}</text>`
+      + `<text class="badge" x="${W - 8}" y="16" text-anchor="end" data-testid="server-state"></text><title></title></g>`;
+  }
+
+  function rowsMarkup(layout) {
+    const out = [];
     layout.rows.forEach((row, i) => {
       const ry = HEAD + 3 + i * ROW;
       const x0 = 8 + (row.depth || 0) * INDENT;
       if (row.actor) {
-        const a = el("g", { class: "actor-row", "data-actor": row.actor.id });
-        a.appendChild(el("text", { class: "actor", x: x0, y: ry + 13 }, `${row.key ? (row.collapsed ? "▸ " : "▾ ") : ""}actor ${row.actor.name}${row.collapsed ? ` (${row.count})` : ""}`));
-        if (row.key) {
-          a.setAttribute("tabindex", "0");
-          a.setAttribute("role", "button");
-          const toggle = () => { if (collapsedActors.has(row.key)) collapsedActors.delete(row.key); else collapsedActors.add(row.key); rerender(); };
-          a.addEventListener("click", toggle);
-          a.addEventListener("keydown", (ev) => { if (ev.key === "Enter" || ev.key === " ") { ev.preventDefault(); toggle(); } });
-        }
-        g.appendChild(a);
+        const words = `${row.key ? (row.collapsed ? "▸ " : "▾ ") : ""}actor ${row.actor.name}${row.collapsed ? ` (${row.count})` : ""}`;
+        const toggle = row.key ? attrs({ tabindex: "0", role: "button", "data-key": row.key }) : "";
+        out.push(`<g class="actor-row"${attrs({ "data-actor": row.actor.id })}${toggle}><text class="actor" x="${x0}" y="${ry + 13}">${esc(words)}</text></g>`);
         return;
       }
-      if (row.note) { g.appendChild(el("text", { class: "actor", x: x0, y: ry + 13 }, row.note)); return; }
+      if (row.note) { out.push(`<text class="actor" x="${x0}" y="${ry + 13}">${esc(row.note)}</text>`); return; }
       const c = row.cap;
       const kind = c.provided ? "provided" : "required";
-      const cg = el("g", { class: `cap ${kind}`, "data-ref": c.ref, "data-kind": kind });
-      cg.appendChild(el("rect", { class: "row", x: 2, y: ry, width: W - 4, height: ROW - 1 }));
       const mx = x0 + 6;
-      if (c.provided) {
-        cg.appendChild(el("circle", { class: "prov", cx: mx, cy: ry + 9, r: 7 }));
-        cg.appendChild(el("text", { class: "marker", x: mx, y: ry + 12, "text-anchor": "middle" }, "P"));
-      } else {
-        cg.appendChild(el("rect", { class: "req", x: mx - 7, y: ry + 2, width: 14, height: 14 }));
-        cg.appendChild(el("text", { class: "marker", x: mx, y: ry + 12, "text-anchor": "middle" }, "R"));
-        cg.setAttribute("tabindex", "0");
-        cg.setAttribute("role", "button");
-        cg.addEventListener("click", () => openPick(c.ref));
-        cg.setAttribute("aria-label", `wire ${c.ref}: pick a provider`);
-        cg.addEventListener("keydown", (ev) => { if (ev.key === "Enter" || ev.key === " ") { ev.preventDefault(); openPick(c.ref); } });
-      }
-      cg.appendChild(el("text", { class: "id", x: mx + 12, y: ry + 13 }, c.id));
-      cg.appendChild(el("text", { class: "type", x: W - 8, y: ry + 13, "text-anchor": "end" }));
-      cg.appendChild(el("title"));
-      g.appendChild(cg);
-      els.caps.set(c.ref, cg);
+      const marker = c.provided
+        ? `<circle class="prov" cx="${mx}" cy="${ry + 9}" r="7"></circle><text class="marker" x="${mx}" y="${ry + 12}" text-anchor="middle">P</text>`
+        : `<rect class="req" x="${mx - 7}" y="${ry + 2}" width="14" height="14"></rect><text class="marker" x="${mx}" y="${ry + 12}" text-anchor="middle">R</text>`;
+      // Only a required row is picked, hovered or focused: only it has a row to colour.
+      const pick = c.provided ? "" : attrs({ tabindex: "0", role: "button", "aria-label": `wire ${c.ref}: pick a provider` });
+      const band = c.provided ? "" : `<rect class="row" x="2" y="${ry}" width="${W - 4}" height="${ROW - 1}"></rect>`;
+      out.push(`<g class="cap ${kind}"${attrs({ "data-ref": c.ref, "data-kind": kind })}${pick}>${band}${marker}`
+        + `<text class="id" x="${mx + 12}" y="${ry + 13}">${esc(c.id)}</text>`
+        + `<text class="type" x="${W - 8}" y="${ry + 13}" text-anchor="end"></text><title></title></g>`);
     });
-    els.machines.set(server.name, g);
-    return g;
+    return out.join("");
   }
+
+  // The machines' rows, written once the view is near (and at once on a small cell).
+  function addDetail() {
+    if (!drawing || drawing.detailed) return;
+    drawing.detailed = true;
+    for (const [name, rows] of drawing.m.rowsByServer) {
+      const g = els.machines.get(name);
+      if (g) g.insertAdjacentHTML("beforeend", rowsMarkup(rows));
+    }
+    for (const g of graph.querySelectorAll("g.cap")) els.caps.set(g.dataset.ref, g);
+    updateStates();
+    if (query) highlight(false);  // updateStates wrote the machines' classes afresh
+  }
+
+  // A click, Enter or Space on the drawing: a required capability opens the editor, a
+  // group's header or an actor folds. True when something was done.
+  function act(target) {
+    const node = target.closest ? target : target.parentElement;
+    if (!node) return false;
+    const cap = node.closest("g.cap.required");
+    if (cap) { openPick(cap.dataset.ref); return true; }
+    const head = node.closest("g.ghead");
+    if (head) { toggle(collapsedGroups, head.parentElement.dataset.group); return true; }
+    const actor = node.closest("g.actor-row[data-key]");
+    if (actor) { toggle(collapsedActors, actor.dataset.key); return true; }
+    return false;
+  }
+  function toggle(set, key) {
+    if (set.has(key)) set.delete(key); else set.add(key);
+    rerender();
+  }
+  graph.addEventListener("click", (ev) => act(ev.target));
+  graph.addEventListener("keydown", (ev) => {
+    if ((ev.key === "Enter" || ev.key === " ") && act(ev.target)) ev.preventDefault();
+  });
 
   // States, colours and words of what is drawn: all a delta that keeps the shape changes.
   // `touched` (a delta's servers and wires): only those, and the machines whose attention
@@ -338,17 +364,29 @@
       path.querySelector("title").textContent = `${w.required} → ${w.provider}: ${w.state}${w.reason ? " (" + w.reason + ")" : ""}${w.missing ? ", the spec's wire, not in the cell" : ""}`;
     }
     const groupsTouched = names ? new Set([...names].map((n) => (byName.get(n) || {}).group)) : null;
+    const tally = new Map();  // group -> its wires, those not ok, its machines down
+    const count = (group) => {
+      if (!tally.has(group)) tally.set(group, { wires: 0, bad: 0, down: 0 });
+      return tally.get(group);
+    };
+    for (const w of cell.wires) {
+      const ends = new Set([(byName.get(serverOf(w.required)) || {}).group, (byName.get(serverOf(w.provider)) || {}).group]);
+      for (const group of ends) {
+        if (!group || !els.groups.has(group)) continue;
+        const t = count(group);
+        t.wires += 1;
+        if (w.state !== "ok") t.bad += 1;
+      }
+    }
+    for (const s of cell.servers) if (s.group && !s.up) count(s.group).down += 1;
     for (const [name, g] of els.groups) {
       if (groupsTouched && !groupsTouched.has(name) && !g.classList.contains("collapsed")) continue;
-      const members = new Set(cell.servers.filter((s) => s.group === name).map((s) => s.name));
-      const inside = cell.wires.filter((w) => members.has(serverOf(w.required)) || members.has(serverOf(w.provider)));
-      const bad = inside.filter((w) => w.state !== "ok").length;
-      const down = cell.servers.filter((s) => members.has(s.name) && !s.up).length;
+      const { wires: inside, bad, down } = tally.get(name) || { wires: 0, bad: 0, down: 0 };
       g.classList.toggle("attention", bad > 0 || down > 0);
       const words = g.querySelector("[data-testid='group-wires']");
       if (words) {
-        words.textContent = `${inside.length} wires${bad ? ` · ${bad} not ok` : " · all ok"}${down ? ` · ${down} down` : ""}`;
-        g.dataset.wires = String(inside.length);
+        words.textContent = `${inside} wires${bad ? ` · ${bad} not ok` : " · all ok"}${down ? ` · ${down} down` : ""}`;
+        g.dataset.wires = String(inside);
         g.dataset.notOk = String(bad);
       }
     }
@@ -356,14 +394,36 @@
 
   // ------------------------------------------------------------------ zoom, pan, focus
 
+  // The pane's size, kept (a ResizeObserver follows it): asking the browser for it after
+  // the drawing changed would make it lay out thousands of elements there and then.
+  let pane = null;
+  function paneSize() {
+    if (!pane) { const r = graph.getBoundingClientRect(); pane = { width: r.width, height: r.height }; }
+    return pane;
+  }
+  new ResizeObserver((entries) => {
+    const r = entries[entries.length - 1].contentRect;
+    if (pane && r.width === pane.width && r.height === pane.height) return;
+    pane = { width: r.width, height: r.height };
+    if (view) setView(view);
+  }).observe(graph);
+  paneSize();
+
+  // Far out (words under about 5 pixels), the drawing leaves out the capabilities' words and
+  // writes each group's name across its box: the line reads by group, and the browser lays
+  // out a few dozen words instead of thousands.
+  const FAR = 0.42;
   function setView(v) {
-    const pane = graph.getBoundingClientRect();
-    const aspect = pane.width / Math.max(1, pane.height);
+    const { width, height } = paneSize();
+    const aspect = width / Math.max(1, height);
     let { x, y, w, h } = v;
     if (w / h > aspect) { const nh = w / aspect; y -= (nh - h) / 2; h = nh; } else { const nw = h * aspect; x -= (nw - w) / 2; w = nw; }
     view = { x, y, w, h };
     graph.setAttribute("viewBox", `${x} ${y} ${w} ${h}`);
-    graph.dataset.zoom = (pane.width / w).toFixed(3);
+    graph.dataset.zoom = (width / w).toFixed(3);
+    const far = width / w < FAR;
+    graph.classList.toggle("far", far);
+    if (!far) addDetail();
   }
   function fit() { if (drawing) setView({ x: 0, y: 0, w: drawing.width, h: drawing.height }); }
   function zoom(factor, cx, cy) {
@@ -386,8 +446,7 @@
   });
   graph.addEventListener("pointermove", (ev) => {
     if (!dragging) return;
-    const pane = graph.getBoundingClientRect();
-    const k = dragging.view.w / pane.width;
+    const k = dragging.view.w / paneSize().width;
     setView({ ...dragging.view, x: dragging.view.x - (ev.clientX - dragging.x) * k, y: dragging.view.y - (ev.clientY - dragging.y) * k });
   });
   graph.addEventListener("pointerup", () => { dragging = null; });
@@ -583,10 +642,12 @@
     drawSide();
     return rerender(touched);
   }
-  function whole(doc) { cell = doc; seq = doc.seq || 0; render(); }
+  function whole(doc) {
+    if (!graph.dataset.cellAt) graph.dataset.cellAt = String(Math.round(performance.now()));
+    cell = doc; seq = doc.seq || 0; render();
+  }
 
-  function applyDelta(d) {
-    const began = performance.now();
+  function applyDelta(d, began) {
     Object.assign(cell, d.set);
     const changed = new Map(d.servers.map((s) => [s.name, s]));
     cell.servers = cell.servers.map((s) => changed.get(s.name) || s);
@@ -597,7 +658,12 @@
     cell.events = [...d.events, ...cell.events].slice(0, EVENT_LIMIT);
     seq = d.seq;
     const touched = { servers: d.servers.map((x) => x.name), wires: [...d.wires.map(wireKey), ...d.wiresRemoved] };
+    // Timed for the benchmark from the message's arrival (before its JSON is parsed) to
+    // the frame that shows it.
     render(touched).then(() => {
+      graph.dataset.updateScriptMs = (performance.now() - began).toFixed(1);
+      return nextFrame();
+    }).then(() => {
       graph.dataset.updateMs = (performance.now() - began).toFixed(1);
       graph.dataset.updates = String(Number(graph.dataset.updates || 0) + 1);
     });
@@ -605,10 +671,10 @@
 
   // One message of the stream. A delta for another version than the one held: one was
   // missed (or the page was given a stale one); the whole document is asked for again.
-  function receive(kind, data) {
+  function receive(kind, data, began) {
     if (kind === "cell") { whole(data); return; }
     if (!cell || data.base !== seq) { resync(); return; }
-    applyDelta(data);
+    applyDelta(data, began === undefined ? performance.now() : began);
   }
   function resync() {
     resyncs += 1;
@@ -772,12 +838,13 @@
   $("collapse").addEventListener("click", () => { cell.servers.forEach((s) => s.group && collapsedGroups.add(s.group)); rerender().then(fit); });
   $("expand").addEventListener("click", () => { collapsedGroups.clear(); rerender().then(fit); });
   $("event-machine").addEventListener("change", () => { if (cell) drawEvents(); });
-  window.addEventListener("resize", () => { if (view) setView(view); });
 
-  function connect() {
-    stream = new EventSource("/api/stream");
+  // The stream, from the version the page holds (`since`, EPOCH.SEQ), or from the whole.
+  function connect(since) {
+    stream = new EventSource(`/api/stream${since ? `?since=${encodeURIComponent(since)}` : ""}`);
+    if (!graph.dataset.streamAt) graph.dataset.streamAt = String(Math.round(performance.now()));
     stream.addEventListener("cell", (e) => receive("cell", JSON.parse(e.data)));
-    stream.addEventListener("delta", (e) => receive("delta", JSON.parse(e.data)));
+    stream.addEventListener("delta", (e) => { const began = performance.now(); receive("delta", JSON.parse(e.data), began); });
     stream.onopen = () => { $("live").textContent = "live"; $("live").className = "live on"; };
     const mine = stream;
     stream.onerror = () => {
@@ -789,8 +856,21 @@
       setTimeout(connect, 5000);
     };
   }
+  // The first document is /api/cell, which index.html preloads beside the scripts; the
+  // stream then starts from its version. Without it (an error), the stream sends the whole.
+  async function begin() {
+    try {
+      const reply = await fetch("/api/cell");
+      const version = reply.headers.get("X-Wired-Version");
+      if (!reply.ok || !version) throw new Error(`/api/cell: ${reply.status}`);
+      whole(await reply.json());
+      connect(version);
+    } catch (_) {
+      connect();
+    }
+  }
   // For the browser tests: a message as the stream would deliver it (a gap, made on purpose).
   window.wiredPage = { receive };
   keepToken();
-  connect();
+  begin();
 })();
