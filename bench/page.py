@@ -1,6 +1,6 @@
 """Benchmark of the operator's page at scale (issue 25): a measurement, not a test.
 
-    PYTHONPATH=. .venv/bin/python bench/page.py [--sizes 1,25] [--repairs 5]
+    PYTHONPATH=. .venv/bin/python bench/page.py [--sizes 1,25] [--repairs 5] [--world fake]
 
 For each size (copies of the 8-server lab cell, served by ``wired.sim.scale.Fleet``; each
 copy a ``group`` in the spec) ``wired run`` runs as deployed and, once Ready, this measures:
@@ -16,7 +16,12 @@ copy a ``group`` in the spec) ``wired run`` runs as deployed and, once Ready, th
 3. A one-wire repair: a turntable side cleared behind the daemon's back (asyncua
    ClearWiring); an SSE client on ``/api/stream`` records every event until the side is ok
    again: the largest event's bytes and their sum; the page in Chromium meanwhile reports
-   the time it took to apply each delta (``data-update-ms``, parse to recoloured).
+   the time it took to apply each delta (``data-update-ms``: from the message's arrival,
+   before its JSON is parsed, to the frame that shows it).
+
+``--world fake`` measures the same over ``tests.web.fleet.FleetPage`` (the page's routes and
+stream over a fake world, the side ``ClearWiring`` cleared in it and two passes run): the
+page's own figures, without 200 OPC UA servers and a daemon sharing the machine.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -127,7 +133,12 @@ async def record_stream(
                 opened.set()
 
 
+Clear = Callable[[str, str], Awaitable[None]]
+"""Clears one turntable side (turntable, side) behind the daemon's back."""
+
+
 async def measure(copies: int, *, loads: int, repairs: int, workdir: Path) -> Result:
+    """The figures over ``copies`` simulated lab cells (OPC UA servers) and ``wired run``."""
     result = Result(copies)
     topologies = replicate(load_topology(default_topology_path()), copies)
     wires = [
@@ -135,6 +146,7 @@ async def measure(copies: int, *, loads: int, repairs: int, workdir: Path) -> Re
         for t in topologies
         for w in correct_wiring(t)
     ]
+    turntables = sorted({w.turntable for t in topologies for w in correct_wiring(t)})
     driver = await asyncio.to_thread(chromium)
     try:
         with Fleet(load_topology(default_topology_path()), copies=copies, processes=4) as fleet:
@@ -147,67 +159,117 @@ async def measure(copies: int, *, loads: int, repairs: int, workdir: Path) -> Re
                 aiohttp.ClientSession() as session,
             ):
                 await ready(daemon.url, session, within=600)
-                async with session.get(daemon.url + "/api/cell") as reply:
-                    result.cell_bytes = len(await reply.read())
-                drawn_script = DRAWN.replace("arguments[0]", str(result.servers))
-                for kind in ("cold", "warm"):
-                    for _ in range(loads):
-                        await asyncio.to_thread(driver.get, "about:blank")
-                        await asyncio.to_thread(driver.get, daemon.url + "/")
-                        drawn, layout = await asyncio.to_thread(poll, driver, drawn_script, 60)
-                        if kind == "cold":
-                            await asyncio.to_thread(driver.execute_script, "localStorage.clear()")
-                            result.draws.append(drawn)
-                            result.layouts.append(layout)
-                        else:
-                            result.warm.append(drawn)
-                    if kind == "cold":  # a load that keeps its layouts for the warm ones
-                        await asyncio.to_thread(driver.get, daemon.url + "/")
-                        await asyncio.to_thread(poll, driver, drawn_script, 60)
-                turntables = sorted({w.turntable for t in topologies for w in correct_wiring(t)})
-                for index in range(repairs):
-                    victim = turntables[(index * 7) % len(turntables)]
-                    side = ("NORTH_CLIENT", "SOUTH_CLIENT")[index % 2]
-                    ref = f"{victim}/{side}"
-                    updates = int(
-                        await asyncio.to_thread(
-                            driver.execute_script,
-                            "return Number(document.getElementById('graph').dataset.updates||0)",
-                        )
-                    )
-                    sink: list[str] = []
-                    opened = asyncio.Event()  # the whole document came: the stream is open
-                    recorder = asyncio.create_task(record_stream(daemon.url, session, sink, opened))
-                    await opened.wait()
-                    async with Client(endpoints[victim]) as client:
+
+                async def clear(turntable: str, side: str) -> None:
+                    async with Client(endpoints[turntable]) as client:
                         wiring = client.get_node("ns=2;s=capability/Wiring")
                         method = client.get_node("ns=2;s=capability/Wiring/ClearWiring")
                         args = [ua.Variant(x, ua.VariantType.String) for x in (side, "", "")]
                         await wiring.call_method(method, *args)
-                    seen_bad = False
-                    deadline = time.monotonic() + 60
-                    while time.monotonic() < deadline:
-                        await asyncio.sleep(0.05)
-                        states = [_state(json.loads(e), ref) for e in sink[1:]]
-                        seen_bad = seen_bad or any(s not in (None, "ok") for s in states)
-                        if seen_bad and states and states[-1] == "ok":
-                            break
-                    await asyncio.sleep(0.5)  # the events that follow the repair (a view)
-                    recorder.cancel()
-                    events = [len(e.encode()) for e in sink[1:]]
-                    result.events.append(len(events))
-                    result.event_max.append(max(events))
-                    result.event_sum.append(sum(events))
-                    after = await asyncio.to_thread(
-                        driver.execute_script,
-                        "const g = document.getElementById('graph').dataset;"
-                        " return [Number(g.updates||0), Number(g.updateMs||0)]",
-                    )
-                    if after[0] > updates:
-                        result.update_ms.append(after[1])
+
+                await page_figures(
+                    driver, daemon.url, session, result, loads=loads, repairs=repairs,
+                    turntables=turntables, clear=clear,
+                )  # fmt: skip
     finally:
         await asyncio.to_thread(driver.quit)
     return result
+
+
+async def measure_fake(copies: int, *, loads: int, repairs: int, workdir: Path) -> Result:
+    """The same figures over ``tests.web.fleet.FleetPage``: the page, its document and its
+    stream as ``wired run`` serves them, over a fake world instead of OPC UA servers (the
+    daemon's side then costs nothing: the page's own figures, on a loaded machine)."""
+    from tests.web.fleet import FleetPage
+
+    result = Result(copies)
+    driver = await asyncio.to_thread(chromium)
+    try:
+        fleet = FleetPage(workdir, copies=copies, groups=copies > 1)
+        async with fleet as page, aiohttp.ClientSession() as session:
+            result.servers = len(page.world.servers)
+
+            async def clear(turntable: str, side: str) -> None:
+                page.world.servers[turntable].capabilities[side].wires = []
+                for _ in range(2):  # the pass that calls, then the pass that sees it
+                    await page.settle()
+                    await asyncio.sleep(0.5)  # each pass's document streamed on its own
+
+            turntables = sorted(n for n in page.world.servers if "turntable" in n)
+            await page_figures(
+                driver, page.url, session, result, loads=loads, repairs=repairs,
+                turntables=turntables, clear=clear,
+            )  # fmt: skip
+    finally:
+        await asyncio.to_thread(driver.quit)
+    return result
+
+
+async def page_figures(
+    driver: Any,
+    url: str,
+    session: aiohttp.ClientSession,
+    result: Result,
+    *,
+    loads: int,
+    repairs: int,
+    turntables: list[str],
+    clear: Clear,
+) -> None:
+    """The document's bytes, cold and warm draws, and ``repairs`` one-wire repairs."""
+    async with session.get(url + "/api/cell") as reply:
+        result.cell_bytes = len(await reply.read())
+    drawn_script = DRAWN.replace("arguments[0]", str(result.servers))
+    for kind in ("cold", "warm"):
+        for _ in range(loads):
+            await asyncio.to_thread(driver.get, "about:blank")
+            await asyncio.to_thread(driver.get, url + "/")
+            drawn, layout = await asyncio.to_thread(poll, driver, drawn_script, 60)
+            if kind == "cold":
+                await asyncio.to_thread(driver.execute_script, "localStorage.clear()")
+                result.draws.append(drawn)
+                result.layouts.append(layout)
+            else:
+                result.warm.append(drawn)
+        if kind == "cold":  # a load that keeps its layouts for the warm ones
+            await asyncio.to_thread(driver.get, url + "/")
+            await asyncio.to_thread(poll, driver, drawn_script, 60)
+    for index in range(repairs):
+        victim = turntables[(index * 7) % len(turntables)]
+        side = ("NORTH_CLIENT", "SOUTH_CLIENT")[index % 2]
+        ref = f"{victim}/{side}"
+        updates = int(
+            await asyncio.to_thread(
+                driver.execute_script,
+                "return Number(document.getElementById('graph').dataset.updates||0)",
+            )
+        )
+        sink: list[str] = []
+        opened = asyncio.Event()  # the whole document came: the stream is open
+        recorder = asyncio.create_task(record_stream(url, session, sink, opened))
+        await opened.wait()
+        await clear(victim, side)
+        seen_bad = False
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            await asyncio.sleep(0.05)
+            states = [_state(json.loads(e), ref) for e in sink[1:]]
+            seen_bad = seen_bad or any(s not in (None, "ok") for s in states)
+            if seen_bad and states and states[-1] == "ok":
+                break
+        await asyncio.sleep(0.5)  # the events that follow the repair (a view)
+        recorder.cancel()
+        events = [len(e.encode()) for e in sink[1:]]
+        result.events.append(len(events))
+        result.event_max.append(max(events))
+        result.event_sum.append(sum(events))
+        after = await asyncio.to_thread(
+            driver.execute_script,
+            "const g = document.getElementById('graph').dataset;"
+            " return [Number(g.updates||0), Number(g.updateMs||0)]",
+        )
+        if after[0] > updates:
+            result.update_ms.append(after[1])
 
 
 def _state(event: dict[str, Any], ref: str) -> str | None:
@@ -233,12 +295,19 @@ async def main() -> int:
     parser.add_argument("--sizes", default="1,25", help="copies of the 8-server lab cell")
     parser.add_argument("--loads", type=int, default=5)
     parser.add_argument("--repairs", type=int, default=5)
+    parser.add_argument(
+        "--world",
+        choices=("sim", "fake"),
+        default="sim",
+        help="sim: OPC UA servers and wired run; fake: the page over a fake world",
+    )
     options = parser.parse_args()
+    how = measure if options.world == "sim" else measure_fake
     logging.getLogger("asyncua").setLevel(logging.CRITICAL)
     rows = []
     with tempfile.TemporaryDirectory() as workdir:
         for copies in (int(s) for s in options.sizes.split(",")):
-            result = await measure(
+            result = await how(
                 copies, loads=options.loads, repairs=options.repairs, workdir=Path(workdir)
             )
             rows.append(row(result))

@@ -65,10 +65,9 @@ return {matched: all.filter(m => m.classList.contains('match')).map(m => m.datas
         onScreen: r.left >= pane.left && r.right <= pane.right && r.top >= pane.top
           && r.bottom <= pane.bottom};
 """
-SCREENSHOTS = "WIRED_PAGE_SCREENSHOT"
-"""Where the lab cell's drawing is saved (docs/page.png), when set."""
 LINE_SCREENSHOT = "WIRED_LINE_SCREENSHOT"
-"""Where the 200 machines' drawing is saved (docs/page-line.png), when set."""
+"""Where the 200 machines' drawing is saved (docs/page-line.png), when set; the lab cell's
+is tests/web/test_page_in_browser.py's (WIRED_PAGE_SCREENSHOT=docs/page.png)."""
 
 
 async def search(browser: Browser, words: str) -> None:
@@ -108,8 +107,10 @@ async def test_the_lab_cell_reads_as_the_line_and_a_repair_moves_nothing(
     cell: SimulatedCell, browser: Browser, tmp_path: Path
 ) -> None:
     """On the lab cell every machine is drawn, no wire leaves the drawing or crosses a box,
-    the line reads left to right (input, turntable1, turntable2, output); a wire cleared
-    behind the back and repaired changes colour without laying the cell out again."""
+    the line reads left to right (input, turntable1, turntable2, output) with each
+    turntable's plotters north and south of it; a wire cleared behind the back and repaired
+    changes colour without laying the cell out again; a search moves the view onto a
+    machine."""
     spec = tmp_path / "spec.yaml"
     spec.write_text(spec_text(cell, wires_of(cell)))
     async with running_daemon(spec) as daemon:
@@ -120,6 +121,11 @@ async def test_the_lab_cell_reads_as_the_line_and_a_repair_moves_nothing(
         x = {b["name"]: b["x"] for b in geometry["boxes"]}
         assert sorted(x) == sorted(cell.machines)
         assert x["input1"] < x["turntable1"] < x["turntable2"] < x["output1"]
+        y = {b["name"]: b["y"] for b in geometry["boxes"]}
+        stations = [("plotter1", "turntable1", "plotter2"), ("plotter3", "turntable2", "plotter4")]
+        for north, turntable, south in stations:  # plotters north and south, as in the cell
+            assert y[north] < y[turntable] < y[south]
+            assert x[north] == x[turntable] == x[south]
         before, layouts = await browser.js(POSITIONS), await browser.js(DATA, "drawn")
         cell.set_latency("turntable1", 0.3)  # the repair's calls take long enough to be seen
         await cell.clear_wire("turntable1", "NORTH_CLIENT")
@@ -132,10 +138,6 @@ async def test_the_lab_cell_reads_as_the_line_and_a_repair_moves_nothing(
         await search(browser, "plotter3")
         focused = await browser.until(FOCUSED, "plotter3", within=5, what="the view on plotter3")
         assert focused == {"matched": ["plotter3"], "shown": 8, "onScreen": True}
-        if path := os.environ.get(SCREENSHOTS):  # WIRED_PAGE_SCREENSHOT=docs/page.png
-            await search(browser, "")
-            await browser.click("#fit")
-            await browser.screenshot(Path(path))
 
 
 @pytest.fixture

@@ -12,7 +12,8 @@
 // Hints: a group (the spec's `group`) is laid out as one box; a required capability named
 // after a compass side says where its provider stands (EAST_*: to the right, the line
 // flowing on; WEST_*: to the left; NORTH_*/SOUTH_*: above or below, as the lab cell's
-// turntables name their neighbours).
+// turntables name their neighbours: a station, see stationsOf); a position (the spec's
+// `position`) puts its block on the plan of the line (see pack).
 "use strict";
 (function () {
   const ELK_VERSION = "0.13.0";
@@ -109,29 +110,86 @@
     return pack(laid);
   }
 
+  // A station: a consumer with the providers its NORTH_* and SOUTH_* capabilities name drawn
+  // above and below it (a turntable and its plotters), when such a provider has no other
+  // wire and is in the consumer's group. ELK lays the station out as one box; the station's
+  // own wires are routed here, in lanes beside the consumer (left) and its neighbours (right).
+  const STATION_GAP = 26, STATION_MARGIN = 16;
+  function stationsOf(block) {
+    const degree = new Map();
+    for (const e of block.edges) for (const end of [e.from.unit, e.to.unit]) degree.set(end, (degree.get(end) || 0) + 1);
+    const byId = new Map(block.units.map((u) => [u.id, u]));
+    const stations = new Map(), absorbed = new Map(), inner = new Set();
+    for (const e of block.edges) {
+      if (e.hint !== "NORTH" && e.hint !== "SOUTH") continue;
+      const provider = byId.get(e.from.unit), consumer = byId.get(e.to.unit);
+      if (!provider || !consumer || provider === consumer || degree.get(provider.id) !== 1) continue;
+      if (e.from.y === null || e.to.y === null || provider.group !== consumer.group) continue;
+      if (absorbed.has(consumer.id) || stations.has(provider.id)) continue;
+      if (!stations.has(consumer.id)) stations.set(consumer.id, { consumer, NORTH: null, SOUTH: null });
+      const station = stations.get(consumer.id);
+      if (station[e.hint]) continue;
+      station[e.hint] = { unit: provider, edge: e };
+      absorbed.set(provider.id, consumer.id);
+      inner.add(e);
+    }
+    for (const st of stations.values()) {
+      const above = st.NORTH ? st.NORTH.unit.h + STATION_GAP : 0;
+      const below = st.SOUTH ? STATION_GAP + st.SOUTH.unit.h : 0;
+      const widest = Math.max(st.consumer.w, ...[st.NORTH, st.SOUTH].filter(Boolean).map((x) => x.unit.w));
+      Object.assign(st, { top: above, w: 2 * STATION_MARGIN + widest, h: above + st.consumer.h + below, widest });
+    }
+    return { stations, absorbed, inner };
+  }
+
+  // The boxes of a station laid out at (sx, sy), and its own wires' points.
+  function unfold(st, sx, sy, out) {
+    const x = sx + STATION_MARGIN, c = st.consumer;
+    const cy = sy + st.top;
+    out.units[c.id] = { x, y: cy, w: c.w, h: c.h };
+    const right = x + st.widest + 8;
+    for (const side of ["NORTH", "SOUTH"]) {
+      const part = st[side];
+      if (!part) continue;
+      const p = part.unit, e = part.edge;
+      const py = side === "NORTH" ? sy : cy + c.h + STATION_GAP;
+      out.units[p.id] = { x, y: py, w: p.w, h: p.h };
+      const gap = side === "NORTH" ? sy + p.h + STATION_GAP / 2 : cy + c.h + STATION_GAP / 2;
+      const left = sx + (side === "NORTH" ? 5 : 11);
+      out.edges[e.id] = [[x + p.w, py + e.from.y], [right, py + e.from.y], [right, gap], [left, gap], [left, cy + e.to.y], [x, cy + e.to.y]];
+    }
+  }
+
   // One block: ELK's graph with local names (n0, n1, ... in the block's order), so that
   // blocks of the same shape share a layout.
   async function layBlock(block) {
-    const units = orderUnits(block);
+    const { stations, absorbed, inner } = stationsOf(block);
+    const units = orderUnits(block).filter((u) => !absorbed.has(u.id));
     const local = new Map(units.map((u, i) => [u.id, `n${i}`]));
     const groups = [...new Set(units.map((u) => u.group).filter(Boolean))];
     const groupName = new Map(groups.map((g, i) => [g, `g${i}`]));
-    const nodes = new Map(units.map((u) => [u.id, { id: local.get(u.id), width: u.w, height: u.h, ports: [], layoutOptions: { "elk.portConstraints": "FIXED_POS" } }]));
+    const size = (u) => (stations.has(u.id) ? stations.get(u.id) : u);
+    const nodes = new Map(units.map((u) => [u.id, { id: local.get(u.id), width: size(u).w, height: size(u).h, ports: [], layoutOptions: { "elk.portConstraints": "FIXED_POS" } }]));
     const ports = new Set();
     function port(end, side) {
       const node = nodes.get(end.unit);
       if (end.y === null || end.y === undefined) return node.id;
-      const id = `${node.id}:${side}:${end.y}`;
+      const y = end.y + (stations.has(end.unit) ? stations.get(end.unit).top : 0);
+      const id = `${node.id}:${side}:${y}`;
       if (!ports.has(id)) {
         ports.add(id);
-        node.ports.push({ id, x: side === "E" ? node.width : 0, y: end.y, width: 0, height: 0, layoutOptions: { "elk.port.side": side === "E" ? "EAST" : "WEST" } });
+        node.ports.push({ id, x: side === "E" ? node.width : 0, y, width: 0, height: 0, layoutOptions: { "elk.port.side": side === "E" ? "EAST" : "WEST" } });
       }
       return id;
     }
-    const edges = block.edges.map((e, i) => {
+    const ends = new Map();  // ELK's edge id -> [its left unit, its right unit]
+    const edges = [];
+    block.edges.forEach((e, i) => {
+      if (inner.has(e)) return;
       // ELK's sources go left of its targets: the provider, unless the name says east.
       const [left, right] = e.reverse ? [e.to, e.from] : [e.from, e.to];
-      return { id: `e${i}`, sources: [port(left, "E")], targets: [port(right, "W")] };
+      ends.set(`e${i}`, [left.unit, right.unit]);
+      edges.push({ id: `e${i}`, sources: [port(left, "E")], targets: [port(right, "W")] });
     });
     const children = [];
     const groupNodes = new Map(groups.map((g) => [g, { id: groupName.get(g), children: [], layoutOptions: { "elk.padding": GROUP_PADDING } }]));
@@ -157,13 +215,23 @@
     const out = { width: laid.width, height: laid.height, units: {}, groups: {}, edges: {} };
     const byLocal = new Map(units.map((u) => [local.get(u.id), u.id]));
     const groupOf = new Map(groups.map((g) => [groupName.get(g), g]));
+    const boxes = new Map();
     for (const [id, [x, y, w, h]] of Object.entries(laid.nodes)) {
-      if (byLocal.has(id)) out.units[byLocal.get(id)] = { x, y, w, h };
-      else if (groupOf.has(id)) out.groups[groupOf.get(id)] = { x, y, w, h };
+      if (byLocal.has(id)) {
+        const unit = byLocal.get(id);
+        boxes.set(unit, { x, y, w, h });
+        if (stations.has(unit)) unfold(stations.get(unit), x, y, out);
+        else out.units[unit] = { x, y, w, h };
+      } else if (groupOf.has(id)) out.groups[groupOf.get(id)] = { x, y, w, h };
     }
-    for (const [id, points] of Object.entries(laid.edges)) {
+    for (const [id, elkPoints] of Object.entries(laid.edges)) {
       const original = block.edges[Number(id.slice(1))];
-      out.edges[original.id] = original.reverse ? [...points].reverse() : points;
+      const [left, right] = ends.get(id);
+      const points = [...elkPoints];
+      // A wire of a station's consumer: from its box's side to the station's, at its row.
+      if (stations.has(left) && points.length) points.unshift([out.units[left].x + out.units[left].w, points[0][1]]);
+      if (stations.has(right) && points.length) points.push([out.units[right].x, points[points.length - 1][1]]);
+      out.edges[original.id] = original.reverse ? points.reverse() : points;
     }
     return out;
   }

@@ -188,11 +188,11 @@
     const firstDrawing = drawing === null;
     drawing = { width, height, laid, m, detailed: false };
     const byName = new Map(cell.servers.map((s) => [s.name, s]));
-    const groups = [], machines = [], wires = [];
-    for (const [name, r] of Object.entries(laid.groups)) groups.push(groupBox(name, r, false));
+    const groups = [], machines = [], wires = [], labels = [];
+    for (const [name, r] of Object.entries(laid.groups)) { groups.push(groupBox(name, r, false)); labels.push(groupLabel(name, r)); }
     for (const u of m.units) {
       const r = laid.units[u.id];
-      if (u.id.startsWith("group:")) machines.push(groupBox(u.id.slice(6), r, true));
+      if (u.id.startsWith("group:")) { machines.push(groupBox(u.id.slice(6), r, true)); labels.push(groupLabel(u.id.slice(6), r)); }
       else machines.push(machine(byName.get(u.id), r));
     }
     for (const e of m.edges) {
@@ -212,7 +212,8 @@
     }
     graph.innerHTML = `<rect class="drawing" data-testid="drawing" x="0" y="0" width="${width}" height="${height}"></rect>`
       + `<g id="scene" transform="translate(${PAD},${PAD})"><g class="groups">${groups.join("")}</g>`
-      + `<g class="machines">${machines.join("")}</g><g class="wires">${wires.join("")}</g></g>`;
+      + `<g class="machines">${machines.join("")}</g><g class="wires">${wires.join("")}</g>`
+      + `<g class="labels">${labels.join("")}</g></g>`;
     els = { caps: new Map(), wires: new Map(), machines: new Map(), groups: new Map() };
     for (const g of graph.querySelectorAll("g.machine")) els.machines.set(g.dataset.server, g);
     for (const g of graph.querySelectorAll("g.cap")) els.caps.set(g.dataset.ref, g);
@@ -227,9 +228,6 @@
 
   function groupBox(name, r, collapsed) {
     const members = cell.servers.filter((s) => s.group === name).length;
-    // The group's name written large across its box, shown only when the view is far out
-    // (at 200 machines' fit, 12-pixel words are 2 pixels high): the line then reads by group.
-    const big = Math.max(14, Math.min(r.w / 7, r.h / 3));
     return `<g${attrs({ class: `group${collapsed ? " collapsed" : ""}`, "data-group": name })} transform="translate(${r.x},${r.y})">`
       + `<rect class="gbox" width="${r.w}" height="${r.h}" rx="6"></rect>`
       + `<g${attrs({ class: "ghead", tabindex: "0", role: "button", "aria-label": `${collapsed ? "expand" : "collapse"} group ${name}` })}>`
@@ -237,8 +235,14 @@
       + `<text class="gname" x="10" y="16">${collapsed ? "▸" : "▾"} ${esc(name)}</text>`
       + `<text class="gcount" x="${r.w - 10}" y="16" text-anchor="end">${members} machines</text></g>`
       + (collapsed ? `<text class="gwires" x="10" y="46" data-testid="group-wires"></text>` : "")
-      + `<text class="glabel" x="${r.w / 2}" y="${r.h / 2}" font-size="${big.toFixed(0)}" text-anchor="middle" dominant-baseline="middle">${esc(name)}</text>`
       + "</g>";
+  }
+  // The group's name written large across its box, over its machines, shown only when the
+  // view is far out (at 200 machines' fit, 12-pixel words are 2 pixels high): the line then
+  // reads by group.
+  function groupLabel(name, r) {
+    const big = Math.max(14, Math.min(r.w / 7, r.h / 3));
+    return `<text class="glabel"${attrs({ "data-group": name })} x="${r.x + r.w / 2}" y="${r.y + r.h / 2}" font-size="${big.toFixed(0)}" text-anchor="middle" dominant-baseline="middle">${esc(name)}</text>`;
   }
 
   // A machine's box, head and name. Its rows (actors, capabilities) are written by
