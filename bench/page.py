@@ -12,7 +12,9 @@ copy a ``group`` in the spec) ``wired run`` runs as deployed and, once Ready, th
    are in), and the layout's share (``data-layout-ms``); the median of ``--loads`` loads of
    each kind: *cold*, the browser keeping no layout (its localStorage cleared before each:
    ELK compiles in its worker and lays the cell out), and *warm*, a page opened again (the
-   layouts the browser kept from the previous load, ELK not started).
+   layouts the browser kept from the previous load, ELK not started). Beside each, the CPU
+   time the page's renderer spent to get there (Chrome's ThreadTime and ProcessTime): on a
+   machine shared with other work the wall time is mostly waiting for a CPU.
 3. A one-wire repair: a turntable side cleared behind the daemon's back (asyncua
    ClearWiring); an SSE client on ``/api/stream`` records every event until the side is ok
    again: the largest event's bytes and their sum; the page in Chromium meanwhile reports
@@ -59,10 +61,15 @@ class Result:
     draws: list[float] = field(default_factory=list)
     layouts: list[float] = field(default_factory=list)
     warm: list[float] = field(default_factory=list)
+    cpu_cold: list[tuple[float, float]] = field(default_factory=list)
+    """Per cold load: the CPU seconds of the page's renderer to the drawing, its main thread
+    and the whole process (the layout worker in it)."""
+    cpu_warm: list[tuple[float, float]] = field(default_factory=list)
     event_max: list[int] = field(default_factory=list)
     event_sum: list[int] = field(default_factory=list)
     events: list[int] = field(default_factory=list)
     update_ms: list[float] = field(default_factory=list)
+    update_script_ms: list[float] = field(default_factory=list)
 
 
 def spec_text(endpoints: dict[str, str], wires: list[tuple[str, str]], groups: bool) -> str:
@@ -97,6 +104,15 @@ def poll(driver: Any, script: str, within: float) -> Any:
             return value
         time.sleep(0.02)
     raise TimeoutError(script)
+
+
+def renderer_cpu(driver: Any) -> tuple[float, float]:
+    """CPU seconds of the page's renderer since it started (a navigation to another site
+    starts one): its main thread, and the whole process. Unlike the wall times, these do
+    not grow while the shared machine's other work holds the CPU."""
+    metrics = driver.execute_cdp_cmd("Performance.getMetrics", {})["metrics"]
+    values = {m["name"]: float(m["value"]) for m in metrics}
+    return values["ThreadTime"], values["ProcessTime"]
 
 
 DRAWN = (
@@ -220,17 +236,21 @@ async def page_figures(
     async with session.get(url + "/api/cell") as reply:
         result.cell_bytes = len(await reply.read())
     drawn_script = DRAWN.replace("arguments[0]", str(result.servers))
+    await asyncio.to_thread(driver.execute_cdp_cmd, "Performance.enable", {})
     for kind in ("cold", "warm"):
         for _ in range(loads):
             await asyncio.to_thread(driver.get, "about:blank")
             await asyncio.to_thread(driver.get, url + "/")
             drawn, layout = await asyncio.to_thread(poll, driver, drawn_script, 60)
+            cpu = await asyncio.to_thread(renderer_cpu, driver)
             if kind == "cold":
                 await asyncio.to_thread(driver.execute_script, "localStorage.clear()")
                 result.draws.append(drawn)
                 result.layouts.append(layout)
+                result.cpu_cold.append(cpu)
             else:
                 result.warm.append(drawn)
+                result.cpu_warm.append(cpu)
         if kind == "cold":  # a load that keeps its layouts for the warm ones
             await asyncio.to_thread(driver.get, url + "/")
             await asyncio.to_thread(poll, driver, drawn_script, 60)
@@ -266,10 +286,11 @@ async def page_figures(
         after = await asyncio.to_thread(
             driver.execute_script,
             "const g = document.getElementById('graph').dataset;"
-            " return [Number(g.updates||0), Number(g.updateMs||0)]",
+            " return [Number(g.updates||0), Number(g.updateMs||0), Number(g.updateScriptMs||0)]",
         )
         if after[0] > updates:
             result.update_ms.append(after[1])
+            result.update_script_ms.append(after[2])
 
 
 def _state(event: dict[str, Any], ref: str) -> str | None:
@@ -281,12 +302,19 @@ def _state(event: dict[str, Any], ref: str) -> str | None:
 
 def row(r: Result) -> str:
     median = statistics.median
+
+    def cpu(loads: list[tuple[float, float]]) -> str:
+        main, process = (median(x[i] for x in loads) * 1000 for i in (0, 1))
+        return f"CPU {main:.0f} ms main thread, {process:.0f} ms in all"
+
     return (
         f"| {r.servers} | {r.cell_bytes / 1024:.0f} KiB | {median(r.draws):.0f} ms"
-        f" (layout {median(r.layouts):.0f} ms) | {median(r.warm):.0f} ms"
+        f" (layout {median(r.layouts):.0f} ms; {cpu(r.cpu_cold)})"
+        f" | {median(r.warm):.0f} ms ({cpu(r.cpu_warm)})"
         f" | {max(r.event_max) / 1024:.1f} KiB"
         f" ({median(r.events):.0f} events, {median(r.event_sum) / 1024:.1f} KiB in all) |"
-        f" {max(r.update_ms, default=0):.1f} ms |"
+        f" {median(r.update_ms or [0]):.1f} ms ({median(r.update_script_ms or [0]):.1f} ms of"
+        f" script; largest {max(r.update_ms, default=0):.1f} ms) |"
     )
 
 

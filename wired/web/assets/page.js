@@ -149,7 +149,9 @@
   function shapeOf() {
     return JSON.stringify([
       cell.servers.map((s) => [s.name, s.group, s.position, s.capabilities.map((c) => c.ref), (s.actors || []).map((a) => [a.id, a.parent])]),
-      cell.wires.map(wireKey),
+      // Sorted: a delta that drops a wire and brings it back moves it to the end of the list,
+      // which changes nothing drawn (and must not lay the cell out again).
+      cell.wires.map(wireKey).sort(),
       [...collapsedGroups].sort(), [...collapsedActors].sort(),
     ]);
   }
@@ -180,7 +182,7 @@
   }
 
   // The drawing is written as one piece of SVG markup and parsed once (innerHTML): at 200
-  // machines that is about 8,000 elements, several times faster than one createElementNS
+  // machines that is about 5,300 elements, several times faster than one createElementNS
   // and its setAttribute calls each. Clicks and keys are handled once, on the drawing
   // (see `act`), not by a listener per capability.
   function draw(m, laid) {
@@ -247,7 +249,7 @@
 
   // A machine's box, head and name. Its rows (actors, capabilities) are written by
   // `rowsMarkup` once the view is near enough to read them (see `setView`): far out, 200
-  // machines are about 1,500 elements to draw instead of 8,000.
+  // machines are about 1,800 elements to draw instead of 5,300.
   function machine(server, r) {
     return `<g class="machine"${attrs({ "data-server": server.name })} transform="translate(${r.x},${r.y})">`
       + `<rect class="box" width="${W}" height="${r.h}" rx="4"></rect><rect class="head" width="${W}" height="${HEAD}" rx="4"></rect>`
