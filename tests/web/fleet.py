@@ -147,7 +147,11 @@ class FleetPage:
         self.book.record(report, self.desired, now=time.time())
         self.report = report
         for step in report.applied:
-            self.recent.record("info", "wire.applied", {"required": str(step.action.target)})
+            self.recent.record(
+                "info",
+                "wire.applied",
+                {"required": str(step.action.target), "action": step.action.describe()},
+            )
         return report
 
     async def __aenter__(self) -> FleetPage:
