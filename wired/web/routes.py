@@ -9,7 +9,9 @@ digest it applies to, nothing written), and made by ``wired.web.edit``. The live
 ``wired.web.delta``), checked every ``STREAM_TICK`` seconds, one computation per tick however
 many pages are open; the browser's EventSource reconnects by itself after ``retry``
 milliseconds, naming the last number it got (``Last-Event-ID``): it gets the delta it missed
-if that is the latest, else the whole document. At most
+if that is the latest, else the whole document. A page that read ``/api/cell`` first names
+its version (``?since=EPOCH.SEQ``, the ``X-Wired-Version`` of that answer) the same way.
+Assets carry an ``ETag`` (a browser's revalidation is a 304). At most
 ``MAX_STREAMS`` streams are open at once (each holds a connection and a task): one more is
 429, so that a page opened in a loop cannot exhaust the daemon. Other sites' pages are
 refused before any of these routes run (``wired.observability.guard``).
