@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from urllib.parse import urlsplit
 
 from wired.controller.locator import Asked
@@ -17,11 +18,19 @@ from wired.controller.status import StatusBook
 from wired.model.actual import Remote
 from wired.model.desired import Desired, Ref
 from wired.model.plan import DriftKind, Plan, capacity
-from wired.model.verdict import judge
+from wired.model.verdict import Verdict, judge
 from wired.observability.events import EventLog
 from wired.observability.metrics import Metrics, StateSnapshot
 from wired.spec import LoadedSpec, SpecRejected
 from wired.spec.placement import Placement
+
+
+@dataclass(frozen=True, slots=True)
+class JudgedReport(PassReport):
+    """A view of the cell whose verdict is made already (the status publisher folds it
+    from its components' verdicts): ``pass_done`` takes it instead of judging the cell."""
+
+    verdict: Verdict | None = None
 
 
 class Reporter:
@@ -158,7 +167,11 @@ class Reporter:
         if not failed:
             self.metrics.last_success.set(self.wall())
         self._server_events(report, desired)
-        verdict = judge(desired, report.actual, report.plan)
+        verdict = (
+            report.verdict
+            if isinstance(report, JudgedReport) and report.verdict is not None
+            else judge(desired, report.actual, report.plan)
+        )
         self._unresolved_events(report)
         self.status.record(report, desired, now=self.wall(), verdict=verdict, working=working or 0)
         self.metrics.holds.set(self._queue_depth(report))
