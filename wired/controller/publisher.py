@@ -17,6 +17,7 @@ planned and judged again; the whole cell's plan and verdict are folded from the 
 from __future__ import annotations
 
 import asyncio
+import operator
 import time
 import uuid
 from collections.abc import Callable, Iterable
@@ -27,6 +28,7 @@ from wired.controller.reconciler import Memory
 from wired.controller.report import JudgedReport
 from wired.controller.workers import Controller
 from wired.model.actual import Actual
+from wired.model.cell import Cell, Server
 from wired.model.desired import Desired, Ref
 from wired.model.keys import ComponentIndex
 from wired.model.plan import Plan, plan
@@ -85,6 +87,7 @@ class StatusPublisher:
         self._saved_version = -1
         self._started = clock()
         self.parts = ViewParts()
+        self._last_cell: tuple[Desired, tuple[Server | None, ...], Cell] | None = None
 
     def poke(self) -> None:
         """Something changed: a view is due."""
@@ -137,6 +140,7 @@ class StatusPublisher:
         began = self.clock()
         reconcile_id = uuid.uuid4().hex[:12]
         actual, index = self.cache.actual, self.cache.index
+        since = self.parts.actual
         the_plan, verdict = self.parts.view(
             desired,
             actual,
@@ -153,18 +157,36 @@ class StatusPublisher:
             started=self.wall(),
             duration=self.clock() - began,
             discovery_duration=0.0,
-            cell=self.cache.cell(),
+            cell=self._cell(desired),
             actual=actual,
             plan=the_plan,
             steps=steps,
             after=actual,
             verdict=verdict,
+            changed=self.parts.changed,
+            since=since,
         )
         view = View(report, working)
         self.views += 1
         self.last = view
         self.on_view(view)
         return view
+
+    def _cell(self, desired: Desired) -> Cell:
+        """The servers of the spec as a cell: the last view's when none of them changed
+        (the same objects), so that what is made of the cell need not be made again."""
+        servers = tuple(map(self.cache.servers.get, desired.endpoints))
+        last = self._last_cell
+        if (
+            last is not None
+            and last[0] is desired
+            and len(last[1]) == len(servers)
+            and all(map(operator.is_, servers, last[1]))
+        ):
+            return last[2]
+        cell = self.cache.cell()
+        self._last_cell = (desired, servers, cell)
+        return cell
 
     async def _save(self) -> None:
         """Keep the down servers' part of what was seen (only when it changed)."""
@@ -208,6 +230,14 @@ class ViewParts:
         """Views made, by kind (planned whole, or folded from parts)."""
         self.remade = 0
         """Components planned again by the last view folded from parts."""
+        self.changed: frozenset[Ref] | None = None
+        """The capabilities of the components the last view made again (None: it was
+        made whole)."""
+
+    @property
+    def actual(self) -> Actual | None:
+        """The wiring the kept parts are of (None: none are kept)."""
+        return self._basis.actual if self._basis is not None else None
 
     def view(
         self,
@@ -250,6 +280,7 @@ class ViewParts:
             self._parts = split(the_plan, verdict, index.of) if known else {}
             self._basis = _Basis(desired, actual, index, whole) if known else None
             self.made["whole"] += 1
+            self.changed = None
             return the_plan, verdict
         assert basis is not None
         for ref in dirty:
@@ -264,6 +295,7 @@ class ViewParts:
         self._basis = _Basis(desired, actual, index, whole)
         self.made["parts"] += 1
         self.remade = len(components)
+        self.changed = frozenset().union(*components)
         return fold(
             desired,
             actual,
