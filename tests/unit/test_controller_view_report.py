@@ -154,7 +154,8 @@ def test_views_from_parts_say_what_views_from_scratch_say(
 
     def view() -> None:
         clock[0] += 1.0
-        publisher.publish()
+        made = publisher.publish()
+        assert made.report.cell == cache.cell()
         assert parts.said() == scratch.said()
 
     view()

@@ -28,7 +28,7 @@ from wired.controller.reconciler import Memory
 from wired.controller.report import JudgedReport
 from wired.controller.workers import Controller
 from wired.model.actual import Actual
-from wired.model.cell import Cell, Server
+from wired.model.cell import Cell, Server, Summary
 from wired.model.desired import Desired, Ref
 from wired.model.keys import ComponentIndex
 from wired.model.plan import Plan, plan
@@ -173,18 +173,35 @@ class StatusPublisher:
         return view
 
     def _cell(self, desired: Desired) -> Cell:
-        """The servers of the spec as a cell: the last view's when none of them changed
-        (the same objects), so that what is made of the cell need not be made again."""
+        """The servers of the spec as a cell (``CellCache.cell``), made again only where
+        servers changed: the last view's when none did (the same object, so that what is
+        made of it need not be made again), else with the counts of the changed ones."""
         servers = tuple(map(self.cache.servers.get, desired.endpoints))
         last = self._last_cell
         if (
-            last is not None
-            and last[0] is desired
-            and len(last[1]) == len(servers)
-            and all(map(operator.is_, servers, last[1]))
+            last is None
+            or last[0] is not desired
+            or len(last[1]) != len(servers)
+            or None in servers  # a server not connected yet: the cache says how it is shown
         ):
+            cell = self.cache.cell()
+            self._last_cell = (desired, servers, cell)
+            return cell
+        if all(map(operator.is_, servers, last[1])):
             return last[2]
-        cell = self.cache.cell()
+        now = list(last[2].servers)
+        counts = last[2].summary.model_dump()
+        for i, server in enumerate(servers):
+            if server is last[1][i] or server is None:
+                continue
+            for sign, seen in ((-1, now[i]), (1, server)):
+                if seen.reachable:
+                    actors = list(seen.all_actors())
+                    counts["reachable"] += sign
+                    counts["actors"] += sign * len(actors)
+                    counts["capabilities"] += sign * sum(len(a.capabilities) for a in actors)
+            now[i] = server
+        cell = Cell.model_construct(servers=tuple(now), summary=Summary(**counts))
         self._last_cell = (desired, servers, cell)
         return cell
 
