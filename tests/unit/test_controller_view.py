@@ -161,7 +161,7 @@ def assume(cache: CellCache, name: str, side: str, target: str | None) -> None:
     cache.assume(Action(op, ref, remote, facts.rewire, "~", DriftKind.MISSING_WIRE, "test"))
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=300, deadline=None)
 @given(histories)
 def test_a_view_from_kept_parts_is_the_view_from_scratch(history: list[tuple[object, ...]]) -> None:
     """After any history of scans, servers going down, calls assumed, spec changes and
