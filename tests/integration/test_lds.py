@@ -96,9 +96,9 @@ async def test_export_with_the_lds_writes_machines_by_identity_and_discover_list
         assert spec.discovery is not None
         assert spec.discovery.servers == [lds]
         assert len(spec.servers) == len(cell.machines)
-        for entry in spec.servers.values():
+        for name, entry in spec.servers.items():  # named as each registered itself
             assert entry.endpoint is None
-            assert (entry.application_uri or "").startswith("urn:wired:")
+            assert entry.application_uri == f"urn:wired:{name}"
         assert len(spec.wires) == len(cell.plan())
         listed, errors = io.StringIO(), io.StringIO()
         code = await asyncio.to_thread(
@@ -129,7 +129,7 @@ async def test_a_secured_cell_registers_where_security_none_is_refused(tmp_path:
     topology = load_topology(default_topology_path())
     names = [machine.id for machine in topology.machines]
     pki = create_pki(tmp_path / "pki", names)
-    trust_ca(tmp_path / "lds", pki.ca_certificate, pki.ca_key)
+    trust_ca(tmp_path / "lds", pki)
     with running_lds(
         tmp_path / "lds", unsecured_registration=False, accept_unknown=False
     ) as strict:

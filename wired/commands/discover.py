@@ -65,7 +65,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="URL",
-        help="also every server registered with this OPC UA discovery server (repeatable)",
+        help="also every server registered with this OPC UA discovery server (repeatable;"
+        " default: none)",
     )
     parser.add_argument("--json", action="store_true", help="same as --format json")
     parser.add_argument("--format", choices=FORMATS, default=None, help="output (default: tree)")
@@ -171,7 +172,9 @@ def discover_main(
             if spec_document is not None:
                 base = spec_document(args.spec)
         if args.lds:
-            endpoints += connections.registered_endpoints(args.lds, timeout=args.timeout)
+            endpoints += list(connections.registered_endpoints(args.lds, timeout=args.timeout))
+        if not endpoints and args.lds:
+            raise UsageError(f"no server is registered with {', '.join(args.lds)}")
         if not endpoints:
             raise UsageError("name at least one ENDPOINT (or --spec SPEC, or --lds URL)")
     except UsageError as exc:

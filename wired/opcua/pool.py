@@ -42,6 +42,8 @@ second on a plant of 1,000 machines."""
 NO_PROBE = 24 * 3600.0
 """asyncua's own probe of a quiet session (a Read of ServerState every so many seconds):
 off, for the subscription's keep-alive proves the same (asyncua's default is every 1 s)."""
+STALE_CHECK = 0.5
+"""asyncua's own interval between looks for a stale subscription: the least we use."""
 RECONNECT_BASE = 0.5
 RECONNECT_CAP = 30.0
 RECENT = 120.0
@@ -82,11 +84,12 @@ class SessionPool:
         subscribe: bool = True,
         client_name: str = "wired",
         keepalive: float = KEEPALIVE,
-        on_event: Callable[[str], None] | None = None,
+        on_event: Callable[[str, tuple[str, ...]], None] | None = None,
     ) -> None:
         """``client_name``: the application and session name servers see (``wired box-a``);
         ``keepalive``: seconds between the servers' keep-alives (``KEEPALIVE``);
-        ``on_event``: told of each model-change event (before ``on_change``)."""
+        ``on_event``: told of each model-change event instead of ``on_change``, with the
+        NodeIds its changes name as Affected (empty when it names none)."""
         self.subscribe = subscribe
         self.on_event = on_event
         self.keepalive = keepalive
@@ -178,6 +181,11 @@ class SessionPool:
         probe = NO_PROBE if self.subscribe else self.keepalive
         client = Client(link.endpoint, timeout=self.timeout(name), watchdog_intervall=probe)
         client.session_timeout = SESSION_TIMEOUT_MS
+        # asyncua looks for a stale subscription every 0.5 s and per client (a private
+        # setting, with no public one): 2,000 wake-ups a second at 1,000 servers, 19 % of
+        # the daemon's idle CPU there. A subscription is stale only after 1.5 keep-alives
+        # (15 s), so a look every quarter keep-alive finds it as surely.
+        client._stale_check_interval = max(STALE_CHECK, self.keepalive / 4)
 
         async def connection_lost(exc: Exception) -> None:
             # asyncua's watchdogs saw the link die (the socket closed, or the keep-alives
@@ -215,9 +223,13 @@ class SessionPool:
 
         class Handler:
             def event_notification(self, event: Any) -> None:
-                if pool.on_event is not None:
-                    pool.on_event(name)
-                pool.on_change(name)
+                if pool.on_event is None:
+                    pool.on_change(name)
+                    return
+                changes = getattr(event, "Changes", None) or []
+                named = (getattr(change, "Affected", None) for change in changes)
+                affected = tuple(str(n.to_string()) for n in named if isinstance(n, ua.NodeId))
+                pool.on_event(name, affected)
 
             def status_change_notification(self, status: Any) -> None:
                 pool.lost(name, "the subscription reported a status change")
