@@ -19,13 +19,20 @@ untimed. Two views per change, measured alternately on the same cell:
   whole cell, the cell made afresh, the status, gauges and server events made whole (a
   plain ``PassReport``, which carries no record of what changed).
 
+Then ``--views`` more changes, each followed by a view from parts alone ("in a row"): a view
+from scratch walks the whole heap and leaves the next view to start with cold caches, which
+the daemon, where no such view runs, does not do.
+
 CPU time (``time.process_time``), not wall time: the machine is shared, and other processes
-stretch wall time but not the CPU this process uses. Median and least of ``--views`` views.
+stretch wall time but not the CPU this process uses; garbage is collected (untimed) before
+each timed view, so that neither kind pays for the other's. Median and least of ``--views``
+views.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import statistics
 import time
 import uuid
@@ -156,6 +163,9 @@ class Daemon:
 
 
 def cpu_ms(run: Callable[[], object]) -> float:
+    """CPU ms of ``run``, after a collection (untimed): the garbage of the other kind of
+    view, made just before, is not counted against this one."""
+    gc.collect()
     began = time.process_time()
     run()
     return (time.process_time() - began) * 1000
@@ -182,8 +192,14 @@ def measure(copies: int, views: int) -> dict[str, float]:
         last = daemon.publisher.last
         assert last is not None
         assert last.report.plan == plan(desired, daemon.cache.actual), "parts: another plan"
+    alone: list[float] = []  # no view from scratch between: the heap as the daemon keeps it
+    for i in range(views):
+        daemon.scanned(names[turntable], shapes[i % 2])
+        alone.append(cpu_ms(daemon.publisher.publish))
     made = getattr(daemon.publisher, "parts", None)
     return {
+        "alone": statistics.median(alone),
+        "alone_min": min(alone),
         "servers": len(names),
         "parts": statistics.median(parts),
         "parts_min": min(parts),
@@ -202,15 +218,17 @@ def main() -> None:
     structlog.configure(logger_factory=structlog.ReturnLoggerFactory())
     print(
         "| servers | view from parts, CPU ms (median, least) | view from scratch, CPU ms"
-        " (median, least) | ratio | components planned again | views made whole |"
+        " (median, least) | ratio | from parts, in a row (median, least)"
+        " | components planned again | views made whole |"
     )
-    print("|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     for copies in (int(c) for c in args.copies.split(",")):
         row = measure(copies, args.views)
         print(
             f"| {row['servers']:,.0f} | {row['parts']:.2f} ({row['parts_min']:.2f})"
             f" | {row['scratch']:.1f} ({row['scratch_min']:.1f})"
-            f" | x{row['scratch'] / row['parts']:.1f} | {row['remade']:.0f}"
+            f" | x{row['scratch'] / row['parts']:.1f}"
+            f" | {row['alone']:.2f} ({row['alone_min']:.2f}) | {row['remade']:.0f}"
             f" | {row['whole_views']:.0f} |",
             flush=True,
         )
