@@ -17,6 +17,7 @@ planned and judged again; the whole cell's plan and verdict are folded from the 
 from __future__ import annotations
 
 import asyncio
+import itertools
 import operator
 import time
 import uuid
@@ -182,7 +183,9 @@ class StatusPublisher:
             last is None
             or last[0] is not desired
             or len(last[1]) != len(servers)
-            or None in servers  # a server not connected yet: the cache says how it is shown
+            # a server not connected yet: the cache says how it is shown (``in`` would ask
+            # every server's ``==``)
+            or any(map(operator.is_, servers, itertools.repeat(None)))
         ):
             cell = self.cache.cell()
             self._last_cell = (desired, servers, cell)
