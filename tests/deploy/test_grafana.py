@@ -14,6 +14,7 @@ from ruamel.yaml import YAML
 
 from tests.deploy.artifacts import RULES, rules
 from tests.deploy.live import DEPLOY, Scrape, tool
+from wired.observability.metrics import DISCOVERY_ONLY
 
 GRAFANA = DEPLOY / "grafana"
 DASHBOARD = GRAFANA / "dashboards" / "wired.json"
@@ -150,6 +151,10 @@ def test_every_metric_the_dashboard_and_alerts_name_is_exported(live: Scrape) ->
     # The HA metrics exist only with --ha-etcd (the live daemon here runs without): they
     # must be the ones HaMetrics registers.
     missing -= {m for m in missing if m in ha_exported()}
+    # The discovery servers' families have series only with a spec that uses them (the live
+    # daemon's does not): registered, with no series yet.
+    families = live.families()
+    missing -= {m for m in missing if m in DISCOVERY_ONLY and families.get(m) == "gauge"}
     assert not missing, f"named in {DASHBOARD.name} or {RULES.name}, not exported: {missing}"
 
 

@@ -155,6 +155,11 @@ def _union(known: Iterable[str], seen: Mapping[str, object]) -> list[str]:
     return sorted({*known, *seen})
 
 
+DISCOVERY_ONLY = frozenset({"wired_discovery_server_up", "wired_server_located"})
+"""Families with series only where the spec finds servers through discovery servers
+(``discovery:``): one per discovery server, one per server named by identity."""
+
+
 class Metrics:
     """Every metric the daemon exports, registered on ``registry`` and initialised to 0."""
 
