@@ -14,6 +14,7 @@ import pytest
 from tests.e2e.harness import running_daemon
 from tests.integration.sdk_cell import GRIPPER_URI
 from tests.security.support import listener, make_pki, secured_robot
+from tests.waits import eventually
 from wired.actor import Account, RemoteCapability, UserDirectory, Wire, hash_password
 from wired.actor.pki import create_pki
 from wired.contract import WIRING_ROLE, Dialect
@@ -99,8 +100,17 @@ async def test_user_without_wiring_role_is_a_permanent_access_denied(
             failed = await daemon.wait_for_event("wire.failed", within=30)
             assert failed["reason"] == "AccessDenied", failed
             assert failed["permanent"] is True, failed
+            # Under load the first calls of the other wires come over seconds: wait until
+            # the refusals stop (3 s without one), then no retry may follow.
+            seen: list[int] = []
+
+            async def settled() -> bool:
+                seen.append(refused())
+                return len(seen) >= 4 and len(set(seen[-4:])) == 1
+
+            await eventually(settled, within=60, interval=1.0, what="the refusals stopped")
             first = refused()
-            await asyncio.sleep(5)
+            await asyncio.sleep(5)  # a window in which retries would show; at most a stray one
             assert refused() - first <= 2, (first, refused())
             assert refused() <= 2 * 8
             _, status = await daemon.get("/status")
