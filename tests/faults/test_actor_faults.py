@@ -182,7 +182,15 @@ async def test_server_slower_than_the_call_timeout_is_not_hammered(
             return await daemon.resyncs() >= before + 2
 
         await eventually(two_resyncs, within=30, interval=0.2, what="two resyncs")
-        assert [c for c in calls(daemon, since=began) if c["server"] == "turntable1"] == []
+        # No call for plotter2's wire; turntable1's other capabilities may still be finished
+        # meanwhile (a provider's listing of its consumer comes last).
+        its = {
+            (p.turntable, p.local_capability_id)
+            for p in cell.plan()
+            if p.remote_machine == "plotter2"
+        }
+        late = [c for c in calls(daemon, since=began) if (c["server"], c["capability"]) in its]
+        assert late == []
         assert [e for e in daemon.named("server.up") if e["server"] == "plotter2"] == []
         cell.set_latency("plotter2", 0)
         await settled(cell, daemon, ended=time.monotonic())
