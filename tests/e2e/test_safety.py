@@ -227,6 +227,12 @@ async def test_daemon_keeps_the_wire_a_typo_would_remove(
         assert await cell.wait_until(
             lambda: wired_to(cell, "turntable2", "NORTH") == plotter, within=20
         )
+        # The side's commissioning call is logged after it took effect: count from after it.
+        await daemon.wait_for_event(
+            "wire.applied",
+            within=20,
+            where=lambda e: str(e.get("key")).startswith(f"call:{TYPO_SIDE}:"),
+        )
         before = len(daemon.events)
         spec.write_text(good.replace(f"{TYPO_SIDE},", f"{TYPO_SIDE}T,"))
         event = await daemon.wait_for_event("spec.unresolved", within=20)

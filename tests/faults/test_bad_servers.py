@@ -5,12 +5,21 @@ whose Provided and MaxWirings have the wrong data types, two capabilities with o
 Organizes cycle, a folder of 3000 objects, and a SetWiring that takes no arguments and
 answers text. One of the cell's plotters is malformed in the running cell as well. The
 daemon must report all that, keep the eight correct wires of the cell, and stay small.
+
+The garbage server runs in a process of its own, as it would on a machine of its own: each
+of the daemon's whole scans of its 3,000 objects costs the server a second or more of CPU,
+which in the test's process starved the cell's servers of their answers.
 """
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import multiprocessing
 import time
+from collections.abc import AsyncIterator
 from dataclasses import dataclass
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +29,7 @@ from tests.e2e.harness import running_daemon, wires_of
 from tests.faults.support import calls, converged, rss_kib, spec_for
 from tests.integration.test_discovery_garbage import add_objects, capability
 from tests.waits import eventually
-from wired.actor import ActorHost, endpoint_url, new_server, stop_server
+from wired.actor import ActorHost, endpoint_url, new_server
 from wired.sim.cell import start_cell
 from wired.sim.faults import Malformation
 
@@ -78,6 +87,36 @@ async def garbage_server(tmp_path: Path) -> Server:
     return server
 
 
+def _serve_garbage(state_dir: str, answer: Connection) -> None:
+    """A child process's life: the garbage server, its endpoint sent back, until terminated."""
+
+    async def serve() -> None:
+        server = await garbage_server(Path(state_dir))
+        answer.send(endpoint_url(server))
+        await asyncio.Event().wait()
+
+    asyncio.run(serve())
+
+
+@contextlib.asynccontextmanager
+async def garbage_process(tmp_path: Path) -> AsyncIterator[str]:
+    """The garbage server in a process of its own: its endpoint; stopped however the test ends."""
+    context = multiprocessing.get_context("spawn")
+    ours, theirs = context.Pipe()
+    process = context.Process(target=_serve_garbage, args=(str(tmp_path), theirs), daemon=True)
+    process.start()
+    try:
+        started = await asyncio.to_thread(ours.poll, 60)
+        assert started, "the garbage server did not start within 60 s"
+        url: str = ours.recv()
+        yield url
+    finally:
+        process.terminate()
+        await asyncio.to_thread(process.join, 10)
+        if process.is_alive():
+            process.kill()
+
+
 @dataclass
 class Seen:
     """What a daemon governing the garbage server beside the cell showed."""
@@ -94,50 +133,43 @@ class Seen:
 async def governed_garbage(tmp_path: Path) -> Seen:
     """Run the daemon for ``PASSES`` scans of the garbage server (~12 s) beside the cell (two
     plotters malformed)."""
-    server = await garbage_server(tmp_path)
-    try:
-        async with start_cell() as cell:
-            await cell.malform("plotter4", Malformation.PROVIDED_WRONG_TYPE)
-            await cell.malform("plotter3", Malformation.MISSING_ID)
-            url = endpoint_url(server)
-            spec = tmp_path / "spec.yaml"
-            text = spec_for(cell, wires_of(cell), timeout="5s", resync="2s")
-            text = text.replace(
-                "wires:",
-                f'  garbage: {{endpoint: "{url}"}}\nwires:\n'
-                "  - {required: garbage/Client, provided: garbage/Source}\n"
-                "  - {required: garbage/Twice, provided: garbage/BadlyTyped}",
-                1,
+    async with garbage_process(tmp_path) as url, start_cell() as cell:
+        await cell.malform("plotter4", Malformation.PROVIDED_WRONG_TYPE)
+        await cell.malform("plotter3", Malformation.MISSING_ID)
+        spec = tmp_path / "spec.yaml"
+        text = spec_for(cell, wires_of(cell), timeout="5s", resync="2s")
+        text = text.replace(
+            "wires:",
+            f'  garbage: {{endpoint: "{url}"}}\nwires:\n'
+            "  - {required: garbage/Client, provided: garbage/Source}\n"
+            "  - {required: garbage/Twice, provided: garbage/BadlyTyped}",
+            1,
+        )
+        spec.write_text(text)
+        async with running_daemon(spec) as daemon:
+            assert await cell.wait_until(lambda: converged(cell), within=30)
+            began, scanned = time.time(), (await daemon.scans())["garbage"]
+
+            async def passes_over_the_garbage() -> bool:
+                return (await daemon.scans())["garbage"] >= scanned + PASSES
+
+            await eventually(
+                passes_over_the_garbage,
+                within=PASSES * 2 * 3,
+                interval=0.2,
+                what=f"{PASSES} more scans of the garbage server (resync 2 s)",
             )
-            spec.write_text(text)
-            async with running_daemon(spec) as daemon:
-                assert await cell.wait_until(lambda: converged(cell), within=30)
-                began, scanned = time.time(), (await daemon.scans())["garbage"]
-
-                async def passes_over_the_garbage() -> bool:
-                    return (await daemon.scans())["garbage"] >= scanned + PASSES
-
-                await eventually(
-                    passes_over_the_garbage,
-                    within=PASSES * 2 * 3,
-                    interval=0.2,
-                    what=f"{PASSES} more scans of the garbage server (resync 2 s)",
-                )
-                seen = Seen(
-                    alive=daemon.process.returncode is None,
-                    healthz=(await daemon.get("/healthz"))[0],
-                    converged=converged(cell),
-                    rss_kib=rss_kib(daemon.process.pid),
-                    drift={
-                        f"{e['capability']}:{e['kind']}" for e in daemon.named("drift.detected")
-                    },
-                    garbage_calls=len(
-                        [c for c in calls(daemon, since=began) if c["server"] == "garbage"]
-                    ),
-                    failed_passes=len(daemon.named("reconcile.failed")),
-                )
-    finally:
-        await stop_server(server)
+            seen = Seen(
+                alive=daemon.process.returncode is None,
+                healthz=(await daemon.get("/healthz"))[0],
+                converged=converged(cell),
+                rss_kib=rss_kib(daemon.process.pid),
+                drift={f"{e['capability']}:{e['kind']}" for e in daemon.named("drift.detected")},
+                garbage_calls=len(
+                    [c for c in calls(daemon, since=began) if c["server"] == "garbage"]
+                ),
+                failed_passes=len(daemon.named("reconcile.failed")),
+            )
     return seen
 
 

@@ -53,7 +53,8 @@ async def test_sigkill_in_the_middle_of_a_plan_leaves_no_duplicate_or_half_made_
             await first.process.wait()
         # Calls sent before the kill may still take effect (several keys were at work):
         # count what is in place once the cell has stopped changing.
-        in_place = len(await _settled_listing(cell, quiet=1.0, within=10))
+        settled = await _settled_listing(cell, quiet=2.0, within=20)
+        in_place = len(settled)
         logged = len(first.named("wire.applied"))
         assert 1 <= in_place < 10, f"the kill did not land mid-plan ({in_place} wires made)"
         assert logged <= in_place  # a call is logged only once it took effect
@@ -65,7 +66,12 @@ async def test_sigkill_in_the_middle_of_a_plan_leaves_no_duplicate_or_half_made_
             want = wired_part(expected_listing(cell))
             assert await _listing_becomes(cell, want, within=15)
             assert len(want) == 10
-            assert len(second.named("wire.applied")) == 10 - in_place
+            made = [(e["server"], e["capability"]) for e in second.named("wire.applied")]
+            # A call the first daemon sent may still land after the cell was still for a
+            # while (a loaded machine): such a wire is in place, and is not made again.
+            assert len(made) == len(set(made)), made  # none made twice
+            assert not set(made) & set(settled), made  # nothing in place made again
+            assert set(made) | set(settled) <= set(want)
     assert watch.violations == []
     assert exclusive_violations(cell) == []
     assert cell.conflicts == 0
