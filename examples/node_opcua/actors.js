@@ -228,24 +228,80 @@ async function resolveMembers(context, session, nodeId, kids, dialect, type) {
                 session.read({ nodeId: target, attributeId: AttributeIds.BrowseName }),
                 session.read({ nodeId: target, attributeId: AttributeIds.NodeClass }),
             ]);
-            if (bn.value.value && !candidates.has(bn.value.value.name)) candidates.set(bn.value.value.name, nc.value.value);
+            if (bn.value.value && !candidates.has(bn.value.value.name)) candidates.set(bn.value.value.name, { nodeClass: nc.value.value, nodeId: target });
         }
     } else {
-        for (const [n, ref] of kids) candidates.set(n, ref.nodeClass);
+        for (const [n, ref] of kids) candidates.set(n, ref);
         const [folder] = (await children(session, nodeId, BrowseDirection.Inverse)).values();
         if (folder) {
             const [actor] = (await children(session, folder.nodeId, BrowseDirection.Inverse)).values();
             if (actor) {
-                for (const [n, ref] of await children(session, actor.nodeId)) if (!candidates.has(n)) candidates.set(n, ref.nodeClass);
+                for (const [n, ref] of await children(session, actor.nodeId)) if (!candidates.has(n)) candidates.set(n, ref);
             }
         }
     }
     for (const member of wanted) {
-        const nodeClass = candidates.get(member.browseName);
-        if (nodeClass === undefined || NodeClass[nodeClass] !== member.nodeClass) {
+        const found = candidates.get(member.browseName);
+        if (found === undefined || NodeClass[found.nodeClass] !== member.nodeClass) {
             throw new Refusal(StatusCodes.BadTypeMismatch, 3, `lacks the ${member.nodeClass} ${member.browseName}`); // IM-23
         }
     }
+    for (const member of wanted) {
+        const why = await signatureMismatch(session, member, candidates.get(member.browseName).nodeId);
+        if (why) throw new Refusal(StatusCodes.BadTypeMismatch, 3, why); // IM-50
+    }
+}
+
+// IM-50: the built-in types by their NodeId in namespace 0 (i=1 to i=21).
+const BUILT_IN = ["Boolean", "SByte", "Byte", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64", "Float", "Double", "String", "DateTime", "Guid", "ByteString", "XmlElement", "NodeId", "ExpandedNodeId", "StatusCode", "QualifiedName", "LocalizedText"];
+
+// A data type by the built-in type it is or derives from (HasSubtype upwards, on the remote).
+async function builtInName(session, dataType) {
+    let current = dataType;
+    for (let depth = 0; depth < 16; depth++) {
+        if (current.namespace === 0 && typeof current.value === "number" && current.value >= 1 && current.value <= BUILT_IN.length) {
+            return BUILT_IN[current.value - 1];
+        }
+        const result = await session.browse({
+            nodeId: current,
+            browseDirection: BrowseDirection.Inverse,
+            referenceTypeId: "HasSubtype",
+            includeSubtypes: false,
+            nodeClassMask: 0,
+            resultMask: 63,
+        });
+        const parent = (result.references || [])[0];
+        if (!parent) break;
+        current = parent.nodeId;
+    }
+    return dataType.toString(); // a structure, an enumeration, an abstract type: no built-in
+}
+
+// Why the remote member's signature is not the definition's, or null when it is (IM-50).
+async function signatureMismatch(session, member, nodeId) {
+    if (member.nodeClass === "Variable") {
+        if (!member.dataType) return null;
+        const read = await session.read({ nodeId, attributeId: AttributeIds.DataType });
+        const name = await builtInName(session, read.value.value);
+        return name === member.dataType ? null : `variable ${member.browseName} is of data type ${name}, not ${member.dataType}`;
+    }
+    if (member.nodeClass !== "Method") return null;
+    const properties = await children(session, nodeId);
+    for (const [property, wanted] of [["InputArguments", member.inputArguments || []], ["OutputArguments", member.outputArguments || []]]) {
+        const found = [];
+        if (properties.has(property)) {
+            const value = (await readValue(session, properties.get(property).nodeId)).value;
+            for (const argument of Array.isArray(value) ? value : value ? [value] : []) {
+                found.push({ name: argument.name || "", dataType: await builtInName(session, argument.dataType) });
+            }
+        }
+        const same = found.length === wanted.length && wanted.every((w, i) => w.name === found[i].name && w.dataType === found[i].dataType);
+        if (!same) {
+            const listed = (args) => `(${args.map((a) => `${a.name}: ${a.dataType}`).join(", ")})`;
+            return `method ${member.browseName}: ${property} are ${listed(found)}, not ${listed(wanted)}`;
+        }
+    }
+    return null;
 }
 
 // ------------------------------------------------------------- an actor's address space

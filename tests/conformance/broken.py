@@ -38,6 +38,8 @@ LACKS_MEMBER = "lacks the"
 """Its reason for a remote without a member of the type (step 12)."""
 NOT_A_CAPABILITY = "is not a capability"
 """Its reason for a remote node that is no capability (step 8)."""
+WRONG_SIGNATURE = "as its type states"
+"""Its reason for a member of another signature than the definition's (step 12, IM-50)."""
 
 
 def _accepted(local: LocalCapability, wire: Wire) -> RemoteCapability:
@@ -88,11 +90,14 @@ class AnyTypeHost(_CheckerHost):
 
 
 class RemoteUncheckedHost(_CheckerHost):
-    """Lists a wire whatever its remote end is (IM-22), yet refuses one that lacks a member."""
+    """Lists a wire whatever its remote end is (IM-22), yet refuses one that lacks a member
+    or has one of another signature."""
 
     @staticmethod
     def wrap(check: Check) -> Check:
-        return _letting_through(check, unless=lambda r: LACKS_MEMBER in r.message)
+        return _letting_through(
+            check, unless=lambda r: LACKS_MEMBER in r.message or WRONG_SIGNATURE in r.message
+        )
 
 
 class MemberBlindHost(_CheckerHost):
@@ -101,6 +106,15 @@ class MemberBlindHost(_CheckerHost):
     @staticmethod
     def wrap(check: Check) -> Check:
         return _letting_through(check, unless=lambda r: LACKS_MEMBER not in r.message)
+
+
+class SignatureBlindHost(_CheckerHost):
+    """Resolves members by name and node class but never looks at their signatures (IM-50):
+    a method of other arguments, a variable of another data type, is accepted."""
+
+    @staticmethod
+    def wrap(check: Check) -> Check:
+        return _letting_through(check, unless=lambda r: WRONG_SIGNATURE not in r.message)
 
 
 class AnyNodeHost(_CheckerHost):

@@ -17,7 +17,7 @@ from typing import Any
 
 from asyncua import Node, Server, ua
 
-from tests.integration.sdk_cell import GRIPPER, GRIPPER_URI, PICK_URI
+from tests.integration.sdk_cell import GRIPPER_URI, PICK_URI, PUBLISHED_GRIPPER
 from wired.actor import (
     ActiveWire,
     ActorHost,
@@ -187,7 +187,9 @@ class Station:
 
     async def start(self, port: int = 0) -> None:
         server = await new_server(name="station", port=port)
-        host = await self.host_class.attach(server, state_dir=self.state_dir, definitions=[GRIPPER])
+        host = await self.host_class.attach(
+            server, state_dir=self.state_dir, definitions=[PUBLISHED_GRIPPER]
+        )
         idx = await server.register_namespace("urn:example:station")
         station = await server.nodes.objects.add_object(ua.NodeId("Station", idx), "Station")
         tools = await station.add_object(ua.NodeId("Station/Tools", idx), "Tools")
@@ -248,7 +250,7 @@ PrototypePatch = Callable[[ActorHost, dict[str, Node]], Awaitable[None]]
 async def prototype_station(*, patch: PrototypePatch | None = None) -> AsyncIterator[str]:
     """A server with two prototype units: Loader requires a gripper, Offer provides one."""
     server = await new_server(name="prototype")
-    host = await ActorHost.attach(server, definitions=[GRIPPER])
+    host = await ActorHost.attach(server, definitions=[PUBLISHED_GRIPPER])
     idx = await server.register_namespace("urn:example:prototype")
     loader = await server.nodes.objects.add_object(idx, "Loader")
     await host.prototype_unit(

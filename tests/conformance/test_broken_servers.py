@@ -88,7 +88,7 @@ BROKEN = [
     Broken("unknown-local-node-id-unknown", ("IM-19",), broken.UnknownLocalHost),
     Broken("connects-before-parsing", ("IM-21",), patch=broken.connects_first),
     Broken("remote-unchecked", ("IM-22",), broken.RemoteUncheckedHost),
-    Broken("lists-without-checking-the-remote", ("IM-22", "IM-23"), UncheckedHost),
+    Broken("lists-without-checking-the-remote", ("IM-22", "IM-23", "IM-50"), UncheckedHost),
     Broken("members-not-resolved", ("IM-23", "IM-45"), broken.MemberBlindHost),
     Broken("refused-wire-listed", ("IM-24",), patch=broken.lists_refused),
     Broken("adds-instead-of-replacing", ("IM-25",), AddingHost),
@@ -117,6 +117,7 @@ BROKEN = [
     Broken("prototype-malformed", ("IM-47",), prototype=broken.prototype_malformed),
     Broken("prototype-says-replaced", ("IM-48",), prototype=broken.prototype_says_replaced),
     Broken("takes-a-non-capability", ("IM-49",), broken.AnyNodeHost),
+    Broken("signatures-not-checked", ("IM-50",), broken.SignatureBlindHost),
 ]
 
 

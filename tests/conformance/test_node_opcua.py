@@ -53,6 +53,7 @@ async def test_node_opcua_robot_passes_every_case_that_applies(tmp_path: Path) -
     assert {
         Cases.REQUIRED_REPLACES.id,
         Cases.REFUSE_MISSING_MEMBER.id,
+        Cases.REFUSE_WRONG_SIGNATURE.id,
         Cases.REFUSE_OTHER_ACTOR.id,
         Cases.ARGUMENT_RESULTS.id,
         Cases.MODEL_CHANGE_EVENT.id,

@@ -17,6 +17,7 @@ from wired.actor.definitions import (
     published_definitions,
 )
 from wired.conformance.runner import published_members
+from wired.sim.handover import INITIATE_INPUTS, RESULT_OUTPUTS, START_INPUTS
 from wired.sim.protocol import SYNC, SYNC_V2
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -39,17 +40,27 @@ def test_every_shipped_document_is_valid_against_the_schema() -> None:
         jsonschema.validate(json.loads(path.read_text(encoding="utf-8")), schema)
 
 
-def test_the_lab_cells_types_are_published_as_the_simulator_defines_them() -> None:
-    """pallet-sync:1 and :2 are published with the sim's members and compatibility."""
-    published = {d.type_uri: d for d in published_definitions()}
-    for expected in (SYNC, SYNC_V2):
-        found = published[expected.type_uri]
-        assert [(m.browse_name, m.kind) for m in found.members] == [
-            (m.browse_name, m.kind) for m in expected.members
-        ]
-        assert found.compatible_with == expected.compatible_with
-    state = published[SYNC.type_uri].members[0]
-    assert (state.kind, state.data_type) == (MemberKind.VARIABLE, "String")
+def test_the_lab_cells_types_are_published_as_the_simulator_exposes_them() -> None:
+    """pallet-sync:1 and :2, which the simulator's actors know, state the signatures its
+    handover exposes: State a String, Initiate and Start of String arguments, one Result."""
+    for definition in (SYNC, SYNC_V2):
+        members = {m.browse_name: m for m in definition.members}
+        assert list(members) == ["State", "Initiate", "Start"]
+        assert (members["State"].kind, members["State"].data_type) == (
+            MemberKind.VARIABLE,
+            "String",
+        )
+        for name, inputs in (("Initiate", INITIATE_INPUTS), ("Start", START_INPUTS)):
+            method = members[name]
+            assert method.kind is MemberKind.METHOD
+            assert method.signature
+            assert [(a.name, a.data_type) for a in method.inputs] == [
+                (argument, "String") for argument, _ in inputs
+            ]
+            assert [(a.name, a.data_type) for a in method.outputs] == [
+                (argument, "String") for argument, _ in RESULT_OUTPUTS
+            ]
+    assert SYNC_V2.compatible_with == frozenset({SYNC.type_uri})
 
 
 def test_compatibility_comes_from_the_published_documents() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from tests.conformance.servers import prototype_station, station
-from tests.integration.sdk_cell import Gripper, robot_server
+from tests.integration.sdk_cell import PUBLISHED_GRIPPER, Gripper, robot_server
 from wired.actor import Wire
 from wired.conformance import Cases, Report, RunOptions, Side, Verdict, run_conformance
 
@@ -32,13 +32,15 @@ async def test_sdk_station_passes_every_case(tmp_path: Path, gripper: Gripper) -
 
 
 async def test_sdk_robot_passes_every_case_that_applies(gripper: Gripper) -> None:
-    """The integration tests' robot fails nothing; MaxWirings and restart do not apply to it."""
-    async with robot_server() as robot:
+    """The integration tests' robot, knowing the published gripper type, fails nothing;
+    MaxWirings and restart do not apply to it."""
+    async with robot_server(definitions=[PUBLISHED_GRIPPER]) as robot:
         report = await run_conformance(robot.url, RunOptions(write=True, remotes=[gripper.url]))
     assert report.failures == ()
     assert report.verdict_of(Cases.MAX_WIRINGS_ENFORCED.id) is Verdict.NOT_APPLICABLE
     assert report.verdict_of(Cases.RESTART.id) is Verdict.SKIPPED
     assert report.verdict_of(Cases.REQUIRED_REPLACES.id) is Verdict.PASS
+    assert report.verdict_of(Cases.REFUSE_WRONG_SIGNATURE.id) is Verdict.PASS
     assert report.restored is True
 
 

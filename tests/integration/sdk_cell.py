@@ -26,6 +26,7 @@ from wired.actor import (
     new_server,
     stop_server,
 )
+from wired.actor.definitions import published_definition
 from wired.actor.remote import ClientSetup
 from wired.contract import Native
 
@@ -35,6 +36,19 @@ GRIPPER = CapabilityDefinition(
     GRIPPER_URI,
     members=(Member("Grip", MemberKind.METHOD), Member("Opened", MemberKind.VARIABLE)),
 )
+"""The gripper type as a vendor's own code may give it: members by name and node class."""
+PUBLISHED_GRIPPER: CapabilityDefinition = published_definition(GRIPPER_URI)
+"""The gripper type as wired publishes it: ``Grip(Close: Boolean)``, ``Opened: Boolean``,
+whose signatures a robot knowing it checks (IM-50)."""
+
+
+def argument(name: str, data_type: int) -> ua.Argument:
+    """An OPC UA Argument description: ``name`` of the DataType ``ns=0;i=<data_type>``."""
+    described = ua.Argument()
+    described.Name = name
+    described.DataType = ua.NodeId(data_type)
+    described.ValueRank = -1
+    return described
 
 
 @dataclass
@@ -73,7 +87,8 @@ async def gripper_server(
     idx = await server.register_namespace("urn:example:gripper")
     device = await server.nodes.objects.add_object(idx, "Gripper")
     mechanics = await device.add_object(idx, "Mechanics")
-    grip = await mechanics.add_method(idx, "Grip", _noop, [], [])
+    close = [argument("Close", ua.ObjectIds.Boolean)]  # the published signature
+    grip = await mechanics.add_method(idx, "Grip", _noop, close, [])
     opened = await mechanics.add_variable(idx, "Opened", True)
     actor = await host.actor(device)
     capability = await actor.provide(
@@ -101,16 +116,19 @@ async def robot_server(
     port: int = 0,
     client_setup: ClientSetup | None = None,
     server: Server | None = None,
+    definitions: Sequence[CapabilityDefinition] = (GRIPPER,),
 ) -> AsyncIterator[Robot]:
     """A started robot server: requires a gripper, provides picking, can be rewired.
 
-    ``server``: a new, not yet started server to build on (e.g. a secured one).
+    ``server``: a new, not yet started server to build on (e.g. a secured one);
+    ``definitions``: the types its internal wiring client knows (``PUBLISHED_GRIPPER`` to
+    check the gripper's signatures).
     """
     server = server or await new_server(name="robot", port=port)
     host = await ActorHost.attach(
         server,
         state_dir=state_dir,
-        definitions=[GRIPPER],
+        definitions=definitions,
         users=users,
         allowed_endpoints=allowed_endpoints,
         check_timeout=check_timeout,
@@ -138,7 +156,7 @@ async def robot_server(
         await stop_server(server)
 
 
-async def _noop(parent: ua.NodeId) -> list[Any]:
+async def _noop(parent: ua.NodeId, *args: Any) -> list[Any]:
     return []
 
 

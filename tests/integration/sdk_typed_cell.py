@@ -16,7 +16,13 @@ from typing import Any
 
 from asyncua import Client, Server, ua
 
-from tests.integration.sdk_cell import call, listed_wires
+from tests.integration.sdk_cell import (
+    GRIPPER_URI,
+    PUBLISHED_GRIPPER,
+    argument,
+    call,
+    listed_wires,
+)
 from wired.actor import (
     ActorHost,
     Capability,
@@ -26,21 +32,6 @@ from wired.actor import (
     new_server,
     stop_server,
 )
-from wired.actor.definitions import published_definitions
-
-GRIPPER_URI = "urn:example:capability:gripper:1"
-PUBLISHED_GRIPPER: CapabilityDefinition = next(
-    d for d in published_definitions() if d.type_uri == GRIPPER_URI
-)
-
-
-def argument(name: str, data_type: int) -> ua.Argument:
-    """An OPC UA Argument description: ``name`` of the DataType ``ns=0;i=<data_type>``."""
-    described = ua.Argument()
-    described.Name = name
-    described.DataType = ua.NodeId(data_type)
-    described.ValueRank = -1
-    return described
 
 
 @dataclass(frozen=True)

@@ -262,3 +262,11 @@ def published_definitions() -> tuple[CapabilityDefinition, ...]:
             data = json.loads(entry.read_text(encoding="utf-8"))
             found.append(parse_definition(data, where=f"{TYPES_FOLDER}/{entry.name}"))
     return tuple(found)
+
+
+def published_definition(type_uri: str) -> CapabilityDefinition:
+    """The published definition of ``type_uri``; DefinitionError when wired publishes none."""
+    for definition in published_definitions():
+        if definition.type_uri == type_uri:
+            return definition
+    raise DefinitionError(f"wired publishes no capability type {type_uri} ({TYPES_FOLDER}/)")

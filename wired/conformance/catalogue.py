@@ -190,6 +190,13 @@ class Cases:
         "IM-43",
         "IM-24",
     )
+    REFUSE_WRONG_SIGNATURE = _write(
+        "write.refuse-wrong-signature",
+        "a remote whose member has another signature than its type's published definition"
+        " is refused (BadTypeMismatch)",
+        "IM-50",
+        "IM-24",
+    )
     REFUSE_MALFORMED = _write(
         "write.refuse-malformed",
         "an endpoint that is not opc.tcp:// and a NodeId that is not one are refused"

@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 from wired.actor.definitions import CapabilityDefinition, published_definitions
+from wired.actor.signatures import checks_signature
 from wired.conformance.answers import WireValues, show, values_of
 from wired.conformance.catalogue import Cases, Report, Result, Side, ordered, skipped
 from wired.conformance.read_side import implemented_targets, judge_read_side
@@ -184,6 +185,7 @@ def published_members(definition: CapabilityDefinition) -> tuple[Member, ...]:
             m.data_type,
             tuple((a.name, a.data_type) for a in m.inputs),
             tuple((a.name, a.data_type) for a in m.outputs),
+            checks_signature(m),
         )
         for m in definition.members
     )

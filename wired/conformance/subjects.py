@@ -5,8 +5,8 @@ one: the refusal cases use it), a provided one that can take two consumers, one 
 declares MaxWirings, each on an actor that can be rewired, unwired ones first (fewer wires
 to restore), native before prototype. For their types it plans the reference capabilities
 its own server (``wired.conformance.reference``) exposes: two good counterparts with the
-members the type is known to have, one without them, one of another type, one of the same
-direction. Pure.
+members the type is known to have, one without them, one whose member has another signature
+than the type's published one, one of another type, one of the same direction. Pure.
 """
 
 from __future__ import annotations
@@ -35,6 +35,34 @@ class Member:
     inputs: tuple[tuple[str, str], ...] = ()
     """A method's input arguments as (name, built-in data type)."""
     outputs: tuple[tuple[str, str], ...] = ()
+    signed: bool = False
+    """Whether a published definition states this signature (IM-50): a member the kit
+    learnt from a provider's ImplementedBy has none to compare."""
+
+
+def mis_signed(members: Sequence[Member]) -> tuple[Member, ...] | None:
+    """``members`` with the first stated signature made another (IM-50), or None when none
+    states one: a variable of another data type, or a method whose first input argument
+    (or, without inputs, one it does not have) is of another data type."""
+    for index, member in enumerate(members):
+        if not member.signed:
+            continue
+        if member.node_class == "Variable":
+            other = Member(member.browse_name, member.node_class, _other(member.data_type))
+        elif member.node_class == "Method":
+            inputs = member.inputs or (("Unexpected", "Boolean"),)
+            name, data_type = inputs[0]
+            wrong = ((name, _other(data_type)), *inputs[1:]) if member.inputs else inputs
+            other = Member(member.browse_name, member.node_class, "", wrong, member.outputs)
+        else:
+            continue
+        return (*members[:index], other, *members[index + 1 :])
+    return None
+
+
+def _other(data_type: str) -> str:
+    """A built-in data type that is not ``data_type`` (nor one it derives from)."""
+    return "Int32" if data_type in {"Boolean", ""} else "Boolean"
 
 
 @dataclass(frozen=True, slots=True)
@@ -196,6 +224,9 @@ class Counterparts:
     """Ids of counterparts the target should accept, best first (at least two)."""
     bare: str | None
     """Same type and direction as ``good`` but none of the members (None: none known)."""
+    mis_signed: str | None
+    """Same type, direction and members as ``good``, one member of another signature (None:
+    no member's signature is known)."""
     other_type: str
     same_direction: str
 
@@ -234,11 +265,16 @@ def plan_reference(
             add(ReferenceCapability(f"Conf{number}{side}{i}", kind, provided, known))
             for i in range(1, count + 1)
         )
-        bare = None
+        bare = wrong = None
         if known and provided:  # members are resolved by the required end only
             bare = add(ReferenceCapability(f"Conf{number}{side}Bare", kind, provided))
+            altered = mis_signed(known)
+            if altered is not None:
+                wrong = add(
+                    ReferenceCapability(f"Conf{number}{side}MisSigned", kind, provided, altered)
+                )
         other_side = "Provider" if not provided else "Consumer"
         other = add(ReferenceCapability(f"ConfOther{side}", OTHER_TYPE, provided))
         same = add(ReferenceCapability(f"Conf{number}{other_side}1", kind, not provided, known))
-        counterparts[target.capability.node_id] = Counterparts(good, bare, other, same)
+        counterparts[target.capability.node_id] = Counterparts(good, bare, wrong, other, same)
     return ReferencePlan(tuple(made.values()), counterparts)

@@ -136,6 +136,7 @@ async def run_write_side(run: WriteRun) -> list[Result]:
         (Cases.REFUSE_MISSING_NODE, refuse_missing_node),
         (Cases.REFUSE_UNREACHABLE, refuse_unreachable),
         (Cases.REFUSE_MISSING_MEMBER, refuse_missing_member),
+        (Cases.REFUSE_WRONG_SIGNATURE, refuse_wrong_signature),
         (Cases.REFUSE_MALFORMED, refuse_malformed),
         (Cases.REFUSE_UNKNOWN_LOCAL, refuse_unknown_local),
         (Cases.REFUSE_OTHER_ACTOR, refuse_other_actor),
@@ -390,6 +391,30 @@ async def refuse_missing_member(case: Case, run: WriteRun) -> Result:
     before = await run.rig.reset(target)
     run.rig.at_fault = 3
     answer, listed = await run.rig.set(target, run.reference.remote(bare))
+    await run.rig.reset(target)
+    return _judge_refusal(case, target, "BadTypeMismatch", answer, before, listed)
+
+
+async def refuse_wrong_signature(case: Case, run: WriteRun) -> Result:
+    """A counterpart whose member has another signature than the type's published one (a
+    variable of another data type, a method of other arguments) is refused with
+    BadTypeMismatch (IM-50)."""
+    target = run.targets.required
+    if target is None:
+        return _no(case, "required capability (members are checked by the required end)")
+    wrong = run.counterparts[target.capability.node_id].mis_signed
+    if wrong is None:
+        return not_applicable(
+            case,
+            f"wired publishes no definition of {target.capability.type}, so no member's"
+            " signature is known (members learnt from a provider's ImplementedBy carry none)",
+        )
+    why = await run.usable(target)
+    if why:
+        return not_applicable(case, why)
+    before = await run.rig.reset(target)
+    run.rig.at_fault = 3
+    answer, listed = await run.rig.set(target, run.reference.remote(wrong))
     await run.rig.reset(target)
     return _judge_refusal(case, target, "BadTypeMismatch", answer, before, listed)
 

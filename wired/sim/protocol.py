@@ -21,28 +21,18 @@ import json
 from dataclasses import dataclass, replace
 from typing import Any, Final
 
-from wired.actor import CapabilityDefinition, Member, MemberKind
+from wired.actor import CapabilityDefinition
+from wired.actor.definitions import published_definition
 
 SYNC_TYPE_PREFIX: Final = "urn:factory-in-a-box:capability:"
 SYNC_TYPE_URI: Final = SYNC_TYPE_PREFIX + "pallet-sync:1"
-_MEMBERS: Final = (
-    Member("State", MemberKind.VARIABLE),
-    Member("Initiate", MemberKind.METHOD),
-    Member("Start", MemberKind.METHOD),
-)
-SYNC: Final = CapabilityDefinition(
-    SYNC_TYPE_URI,
-    members=_MEMBERS,
-    description="Synchronises the handover of one pallet between two neighbouring machines.",
-)
+SYNC: Final[CapabilityDefinition] = published_definition(SYNC_TYPE_URI)
+"""The type as wired publishes it (``wired/actor/types/pallet-sync-1.capability.json``): its
+members with their signatures, which a turntable's side checks at every wire (IM-50)."""
 SYNC_V2_TYPE_URI: Final = SYNC_TYPE_PREFIX + "pallet-sync:2"
-SYNC_V2: Final = CapabilityDefinition(
-    SYNC_V2_TYPE_URI,
-    members=_MEMBERS,
-    compatible_with=frozenset({SYNC_TYPE_URI}),
-    description="pallet-sync:1's handover, same members; its vendor declares it compatible.",
-)
-"""A newer variant (a new plotter head's controller): the turntables accept it by declaration."""
+SYNC_V2: Final[CapabilityDefinition] = published_definition(SYNC_V2_TYPE_URI)
+"""A newer variant (a new plotter head's controller), the same members; its published
+document declares pallet-sync:1 compatible, so the turntables accept it."""
 
 
 def sync_type_uri(variant: str) -> str:
