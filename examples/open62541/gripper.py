@@ -47,7 +47,7 @@ SET_WIRING_ARGS = (
 CLEAR_WIRING_ARGS = ("LocalCapabilityId", "RemoteEndpoint", "RemoteNodeId")
 S = o6.StatusCode
 
-# ------------------------------------------------------------- published types (IM-43, IM-44
+# ------------------------------------------------------------- published types (IM-43, IM-44)
 
 
 def load_types(folder: Path) -> dict[str, list[str]]:
@@ -111,14 +111,14 @@ class Refusal(Exception):
 class Wire:
     """One wire as sent (IM-13), with its endpoint's normal form for comparing (IM-16)."""
 
-    capabilityId: str
+    capability_id: str
     endpoint: str
-    nodeId: str
+    node_id: str
     role: str
 
     @property
     def key(self) -> tuple[str, str]:
-        return normal_endpoint(self.endpoint) or self.endpoint, self.nodeId
+        return normal_endpoint(self.endpoint) or self.endpoint, self.node_id
 
 
 checks = 0
@@ -144,7 +144,9 @@ async def check_remote(types: dict[str, list[str]], local: Capability, wire: Wir
             async with asyncio.timeout(INSPECT_BUDGET):
                 await inspect(client, name, types, local, wire)
         except (TimeoutError, o6.StatusCodeError, RuntimeError) as error:
-            raise Refusal(S.BAD_COMMUNICATION_ERROR, 2, f"failed during the check: {error}") from None
+            raise Refusal(
+                S.BAD_COMMUNICATION_ERROR, 2, f"failed during the check: {error}"
+            ) from None
     finally:
         with contextlib.suppress(Exception):
             async with asyncio.timeout(1.0):
@@ -170,7 +172,7 @@ async def inspect(
     client: o6.Client, name: str, types: dict[str, list[str]], local: Capability, wire: Wire
 ) -> None:
     """Steps 7 to 11 of IM-21 on a connected client."""
-    parsed = parse_node_id(wire.nodeId)
+    parsed = parse_node_id(wire.node_id)
     assert parsed is not None  # step 2 checked it
     index, uri, rest = parsed
     # o6 numbers namespaces process-wide, not as the remote does: find the node's namespace
@@ -188,7 +190,7 @@ async def inspect(
         browse_name = await client.read(node, attr=o6.AttributeId.BROWSE_NAME)
     except o6.StatusCodeError as error:
         if error.code == S.BAD_NODE_ID_UNKNOWN:
-            raise Refusal(S.BAD_NODE_ID_UNKNOWN, 3, f"{wire.nodeId} does not exist") from None
+            raise Refusal(S.BAD_NODE_ID_UNKNOWN, 3, f"{wire.node_id} does not exist") from None
         raise
     children: dict[str, Any] = {}
     for reference in await client.browse(node, resultMask=63):
@@ -198,7 +200,7 @@ async def inspect(
     elif browse_name.name == "CAPABILITY" and {"ID", "TYPE", "ROLE"} <= children.keys():
         names = ("ID", "TYPE", "ROLE")  # the prototype dialect (IM-47)
     else:
-        raise Refusal(S.BAD_TYPE_MISMATCH, 3, f"{wire.nodeId} is not a capability")
+        raise Refusal(S.BAD_TYPE_MISMATCH, 3, f"{wire.node_id} is not a capability")
     capability_id, capability_type, direction = await client.read([children[n] for n in names])
     if not isinstance(capability_id, str) or not isinstance(capability_type, str):
         raise Refusal(S.BAD_TYPE_MISMATCH, 3, "its Id or Type is not a String")
@@ -210,7 +212,7 @@ async def inspect(
         provided = direction == "Provided"
     else:
         raise Refusal(S.BAD_TYPE_MISMATCH, 3, f"its ROLE {direction!r} is not a direction")
-    if capability_id != wire.capabilityId:
+    if capability_id != wire.capability_id:
         raise Refusal(S.BAD_TYPE_MISMATCH, 1, f"it is {capability_id}")  # step 9
     if provided == local.provided:
         raise Refusal(S.BAD_TYPE_MISMATCH, 3, "it has the same direction")  # step 10
@@ -330,7 +332,9 @@ class Gripper:
         await self.property(node, "MaxWirings", o6.UInt32(2), ns0.datatypes.UInt32)  # IM-9
         members = [o6.NodeId(grip), o6.NodeId(self.opened_node)]
         await self.property(node, "ImplementedBy", members, ns0.datatypes.NodeId)  # IM-8
-        served = Capability("GripperServer", GRIPPER_TYPE, True, o6.NodeId(node), wirings, 2)
+        served = Capability(
+            "GripperServer", GRIPPER_TYPE, True, o6.NodeId(node), o6.NodeId(wirings), 2
+        )
         self.capabilities[served.id] = served
         # IM-17, IM-18: one Wiring capability, Provided = true, an empty Wirings folder and
         # the two methods as HasComponent children (addMethod's reference).
@@ -382,9 +386,12 @@ class Gripper:
     async def answer(self, arguments: tuple[Any, ...], count: int, operation: Any) -> tuple[Any]:
         """IM-28: Good without outputs, or the Bad status code.
 
-        The stack itself refuses a call of another number of arguments or with one that is not
-        a String (IM-21 step 1); o6 gives a callback no way to return InputArgumentResults, so
-        refusals carry none (IM-29 allows that).
+        open62541 itself refuses a call of another number of arguments
+        (BadArgumentsMissing, BadTooManyArguments) or with one that is not a String, a Null
+        included (BadInvalidArgument, its InputArgumentResults BadTypeMismatch there): IM-21
+        step 1, except that a Null does not count as empty here. o6 gives a callback no way
+        to return InputArgumentResults, so this actor's own refusals carry none (IM-29 allows
+        that; it SHOULD give them).
         """
         values = ["" if a is None else a for a in arguments]
         if len(values) != count or not all(isinstance(v, str) for v in values):
@@ -418,7 +425,9 @@ class Gripper:
             raise Refusal(S.BAD_INVALID_ARGUMENT, 3, f"{node_id!r} is not a NodeId")
         capability = self.local(local_id)
         wire = Wire(capability_id, endpoint, node_id, role)
-        full = capability.max_wirings is not None and len(capability.wires) >= capability.max_wirings
+        full = (
+            capability.max_wirings is not None and len(capability.wires) >= capability.max_wirings
+        )
         if capability.provided and wire.key not in capability.wires and full:
             raise Refusal(S.BAD_TOO_MANY_OPERATIONS, 0, "MaxWirings reached")  # IM-35
         await check_remote(self.types, capability, wire)
@@ -455,9 +464,7 @@ class Gripper:
         await self.announce(capability)
 
     def saved_now(self) -> dict[str, list[dict[str, str]]]:
-        return {
-            c.id: [asdict(w) for w in c.wires.values()] for c in self.capabilities.values()
-        }
+        return {c.id: [asdict(w) for w in c.wires.values()] for c in self.capabilities.values()}
 
     def save(self, content: dict[str, list[dict[str, str]]]) -> None:
         """One atomic, durable write of the whole file."""
@@ -485,9 +492,9 @@ class Gripper:
                 parentReference=ns0.reftypes.HasComponent,
             )
             for name, value in (
-                ("RemoteCapabilityId", wire.capabilityId),
+                ("RemoteCapabilityId", wire.capability_id),
                 ("RemoteEndpoint", wire.endpoint),
-                ("RemoteNodeId", wire.nodeId),
+                ("RemoteNodeId", wire.node_id),
                 ("RemoteRole", wire.role),
             ):
                 await self.property(node, name, value, ns0.datatypes.String)
