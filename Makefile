@@ -3,8 +3,12 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+# open62541's binding o6 has a venv of its own (examples/open62541/README.md): importing it
+# ends the importing process after ten minutes, so it stays out of .venv.
+O6_VENV  := .venv-o6
+O6_STAMP := $(O6_VENV)/.installed
 
-.PHONY: install demo test lint typecheck layers unit clean bench-sdk bench-discovery bench-daemon bench-fleet bench-planner bench-neighbours
+.PHONY: install o6 demo test lint typecheck layers unit clean bench-sdk bench-discovery bench-daemon bench-fleet bench-planner bench-neighbours
 
 install: $(STAMP)
 
@@ -13,6 +17,13 @@ $(STAMP): pyproject.toml constraints.txt
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
+
+o6: $(O6_STAMP)
+
+$(O6_STAMP): examples/open62541/requirements.txt
+	$(PYTHON) -m venv $(O6_VENV)
+	$(O6_VENV)/bin/pip install --quiet -r examples/open62541/requirements.txt
+	touch $(O6_STAMP)
 
 demo: install
 	$(BIN)/wired demo
@@ -30,7 +41,7 @@ layers: install
 unit: install
 	$(BIN)/pytest tests/unit -q
 
-test: lint typecheck layers
+test: lint typecheck layers o6
 	$(BIN)/pytest -q
 
 bench-sdk: install
@@ -52,4 +63,4 @@ bench-neighbours: install
 	PYTHONPATH=. $(BIN)/python bench/neighbours.py
 
 clean:
-	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache
+	rm -rf $(VENV) $(O6_VENV) .mypy_cache .ruff_cache .pytest_cache
