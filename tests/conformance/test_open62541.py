@@ -2,151 +2,146 @@
 binding o6, written from docs/information-model.md and the published types alone
 (examples/open62541).
 
-o6 comes with the dev extras (pyproject.toml); without it the test skips, saying so.
-``WIRED_O6_PYTHON`` names another interpreter to run the gripper with (one that has o6).
-This process never imports o6: importing it starts o6's ten-minute Script Mode timer (no
-o6 Credential here), at the end of which it ends the process that imported it.
+o6 2.2.0's server listens on every interface and cannot report a port bound to 0, so the
+gripper and the kit run in a network namespace of their own that has only loopback
+(``unshare --net``; in a user namespace of its own too where that is the only way
+permitted), on a fixed port: tests/conformance/o6_netns.py, run in a child process with this
+interpreter. o6 has its own interpreter, never this one: importing o6 starts its ten-minute
+Script Mode timer (no o6 Credential here), at the end of which it ends the process that
+imported it. ``WIRED_O6_PYTHON`` names it, else ``.venv-o6`` (``make o6`` builds it, ``make
+test`` too). Without it, or where no such namespace is permitted, the test skips, saying why.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import io
 import json
 import os
-import random
-import socket
+import signal
 import subprocess
 import sys
-from collections.abc import AsyncIterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
-from wired.commands.conformance import conformance_main
 from wired.conformance import Cases
 
 ROOT = Path(__file__).resolve().parents[2]
-GRIPPER = ROOT / "examples/open62541/gripper.py"
-TYPES = ROOT / "wired/actor/types"
-PYTHON = os.environ.get("WIRED_O6_PYTHON", sys.executable)
-START_WAIT = 30.0
-"""Seconds the gripper may take to import o6 and start its server."""
+RUN_WAIT = 110.0
+"""Seconds the driver may take in all (its own bounds: 30 s to start the gripper, 60 s for
+the kit, 5 s and 5 more to stop it)."""
+UNSHARES = (["unshare", "--net"], ["unshare", "--user", "--map-root-user", "--net"])
+"""A network namespace of its own: as root; else in a user namespace of its own too (where
+unprivileged user namespaces are allowed)."""
 
 
-def _has_o6() -> bool:
-    """Whether ``PYTHON`` can import o6 (looked up without importing it)."""
+def _o6_python() -> str | None:
+    """``WIRED_O6_PYTHON``, else the repository's .venv-o6: the interpreter that has o6."""
+    named = os.environ.get("WIRED_O6_PYTHON")
+    if named:
+        return named
+    venv = ROOT / ".venv-o6/bin/python"
+    return str(venv) if venv.exists() else None
+
+
+def _why_no_o6(python: str | None) -> str | None:
+    """Why ``python`` cannot run the gripper, or None when it can."""
+    if python is None:
+        return "no o6 interpreter: set WIRED_O6_PYTHON or build .venv-o6 (make o6)"
+    # Looked up without importing it (an import would start its timer in the probe too).
     probe = "import importlib.util, sys; sys.exit(importlib.util.find_spec('o6') is None)"
-    return subprocess.run([PYTHON, "-c", probe], timeout=30, check=False).returncode == 0
+    try:
+        found = subprocess.run([python, "-c", probe], timeout=30, check=False).returncode == 0
+    except OSError as error:
+        return f"the o6 interpreter {python} cannot run: {error}"
+    return None if found else f"o6 is not installed for {python}"
 
 
+def _unshare() -> tuple[list[str], str | None]:
+    """The first of ``UNSHARES`` permitted here, or why none is."""
+    refusals = []
+    for unshare in UNSHARES:
+        try:
+            probe = subprocess.run(
+                [*unshare, "--", "ip", "link", "set", "lo", "up"],
+                capture_output=True,
+                text=True,
+                timeout=30,
+                check=False,
+            )
+        except OSError as error:
+            return [], f"unshare or ip is missing ({error}): o6 cannot be confined to loopback"
+        if probe.returncode == 0:
+            return unshare, None
+        refusals.append(f"{' '.join(unshare)}: {probe.stderr.strip()}")
+    why = "; ".join(refusals)
+    return [], f"no network namespace is permitted here, and o6 listens on every interface: {why}"
+
+
+O6_PYTHON = _o6_python()
+UNSHARE: list[str] = []
+WHY_NOT = _why_no_o6(O6_PYTHON)
+if WHY_NOT is None:
+    UNSHARE, WHY_NOT = _unshare()
 pytestmark = [
-    pytest.mark.skipif(
-        not _has_o6(),
-        reason=f"o6 is not installed for {PYTHON}: the open62541 gripper cannot run"
-        " (pip install -e '.[dev]' brings it)",
-    ),
-    pytest.mark.timeout(120),
+    pytest.mark.skipif(WHY_NOT is not None, reason=str(WHY_NOT)),
+    pytest.mark.timeout(RUN_WAIT + 20),
 ]
 
 
-def _free_port() -> int:
-    """A port below 32768 (Linux's ephemeral range) nobody listens on, on any interface:
-    o6 cannot tell back the port it bound for 0, and it listens on every interface."""
-    for _ in range(100):
-        port = random.randrange(20000, 32768)
-        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-            try:
-                probe.bind(("", port))
-            except OSError:
-                continue
-            return port
-    raise RuntimeError("no free port below 32768")
-
-
-@dataclass
-class O6Gripper:
-    """The running gripper: its endpoint, its process id and what it printed."""
-
-    endpoint: str
-    pid: int
-    lines: asyncio.Queue[dict[str, object]]
-    log: Path
-
-
-async def _read(
-    process: asyncio.subprocess.Process, lines: asyncio.Queue[dict[str, object]]
-) -> None:
-    """Drain the gripper's stdout (o6 prints a banner there), keeping the JSON lines."""
-    assert process.stdout is not None
-    async for raw in process.stdout:
-        text = raw.decode(errors="replace").strip()
-        if text.startswith("{"):
-            await lines.put(json.loads(text))
-    await lines.put({"exited": await process.wait()})
-
-
-@contextlib.asynccontextmanager
-async def o6_gripper(state: Path, log: Path) -> AsyncIterator[O6Gripper]:
-    """The gripper on a free port; another port if that one was taken meanwhile."""
-    for _attempt in range(3):
-        port = _free_port()
-        with open(log, "ab") as stderr:
-            process = await asyncio.create_subprocess_exec(
-                PYTHON,
-                str(GRIPPER),
-                "--port",
-                str(port),
-                "--state",
-                str(state),
-                "--types",
-                str(TYPES),
-                stdout=asyncio.subprocess.PIPE,
-                stderr=stderr,
-            )
-        lines: asyncio.Queue[dict[str, object]] = asyncio.Queue()
-        reader = asyncio.create_task(_read(process, lines))
-        try:
-            async with asyncio.timeout(START_WAIT):
-                first = await lines.get()
-            if "gripper" in first:
-                yield O6Gripper(str(first["gripper"]), int(str(first["pid"])), lines, log)
-                return
-        finally:
-            if process.returncode is None:
-                process.terminate()
-                try:
-                    async with asyncio.timeout(10):
-                        await process.wait()
-                except TimeoutError:
-                    process.kill()
-                    await process.wait()
-            reader.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await reader
-    pytest.fail(f"the o6 gripper did not start: {log.read_text(errors='replace')[-2000:]}")
+async def run_in_netns(report: Path, log: Path) -> tuple[int, str]:
+    """``python -m tests.conformance.o6_netns`` in a network namespace of its own: its exit
+    code and stderr. On overrun its whole process group (the gripper in it) is killed."""
+    process = await asyncio.create_subprocess_exec(
+        *UNSHARE,
+        "--",
+        sys.executable,
+        "-m",
+        "tests.conformance.o6_netns",
+        "--python",
+        str(O6_PYTHON),
+        "--report",
+        str(report),
+        "--log",
+        str(log),
+        cwd=ROOT,
+        stdin=asyncio.subprocess.DEVNULL,
+        stdout=asyncio.subprocess.DEVNULL,
+        stderr=asyncio.subprocess.PIPE,
+        start_new_session=True,
+    )
+    try:
+        async with asyncio.timeout(RUN_WAIT):
+            _, stderr = await process.communicate()
+    except TimeoutError:
+        pytest.fail(f"the o6 driver did not end within {RUN_WAIT:g} s")
+    finally:
+        # Whatever is left of its group (unshare execs the driver, so its pid is the group's).
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+        if process.returncode is None:
+            await process.wait()
+    return process.returncode, stderr.decode(errors="replace")
 
 
 async def test_command_on_o6_gripper_passes_every_case_that_applies(tmp_path: Path) -> None:
-    """``wired conformance GRIPPER --write --restart-cmd 'kill -USR2 PID'`` on the o6 gripper
-    exits 0: every case passes (the provider's, MaxWirings, ImplementedBy, model-change
-    events and the restart among them) or is not applicable with its reason; wires restored."""
-    async with o6_gripper(tmp_path / "wires.json", tmp_path / "gripper.log") as gripper:
-        out = io.StringIO()
-        restart = f"kill -USR2 {gripper.pid}"
-        argv = [gripper.endpoint, "--write", "--restart-cmd", restart, "--json"]
-        code = await asyncio.to_thread(conformance_main, argv, stdout=out)
-    [server] = json.loads(out.getvalue())["servers"]
+    """``wired conformance GRIPPER --write --restart-cmd 'kill -USR2 PID'`` on the o6 gripper,
+    both in a namespace of loopback only, exits 0: every case passes (the provider's,
+    MaxWirings, ImplementedBy, model-change events and the restart among them) or is not
+    applicable with its reason; wires restored."""
+    report, log_file = tmp_path / "report.json", tmp_path / "gripper.log"
+    code, stderr = await run_in_netns(report, log_file)
+    log = (log_file.read_text(errors="replace") if log_file.exists() else "")[-2000:]
+    assert report.exists(), (code, stderr[-3000:], log)
+    [server] = json.loads(report.read_text(encoding="utf-8"))["servers"]
     results = server["results"]
-    log = gripper.log.read_text(errors="replace")[-2000:]
     failures = [
         (r["id"], r["expected"], r["got"])
         for r in results
         if r["verdict"] != "pass" and r["verdict"] != "not applicable"
     ]
-    assert code == 0, (failures, log)
+    assert code == 0, (failures, stderr[-3000:], log)
     verdicts = {r["id"]: r["verdict"] for r in results}
     assert set(verdicts.values()) == {"pass", "not applicable"}, failures
     assert all(r["note"] for r in results if r["verdict"] == "not applicable")
