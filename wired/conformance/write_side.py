@@ -282,12 +282,14 @@ async def _refused(
     raw: Sequence[str] | None = None,
     local: str | None = None,
     at_fault: int,
+    target: Target | None = None,
 ) -> Result:
-    """Set ``remote`` (or the ``raw`` arguments) on the primary target: refused, nothing listed.
+    """Set ``remote`` (or the ``raw`` arguments) on ``target`` (the primary target by
+    default): refused, nothing listed.
 
     ``at_fault`` is the SetWiring argument IM-21 names for this refusal (IM-29).
     """
-    target = run.targets.primary
+    target = target or run.targets.primary
     if target is None:
         return _no(case, "capability")
     before = await run.rig.reset(target)
@@ -388,11 +390,8 @@ async def refuse_missing_member(case: Case, run: WriteRun) -> Result:
             f"the kit knows no members of {target.capability.type}: pass --remote ENDPOINT of"
             " a server providing it with ImplementedBy",
         )
-    before = await run.rig.reset(target)
-    run.rig.at_fault = 3
-    answer, listed = await run.rig.set(target, run.reference.remote(bare))
-    await run.rig.reset(target)
-    return _judge_refusal(case, target, "BadTypeMismatch", answer, before, listed)
+    remote = run.reference.remote(bare)
+    return await _refused(case, run, "BadTypeMismatch", remote, at_fault=3, target=target)
 
 
 async def refuse_wrong_signature(case: Case, run: WriteRun) -> Result:
@@ -412,11 +411,8 @@ async def refuse_wrong_signature(case: Case, run: WriteRun) -> Result:
     why = await run.usable(target)
     if why:
         return not_applicable(case, why)
-    before = await run.rig.reset(target)
-    run.rig.at_fault = 3
-    answer, listed = await run.rig.set(target, run.reference.remote(wrong))
-    await run.rig.reset(target)
-    return _judge_refusal(case, target, "BadTypeMismatch", answer, before, listed)
+    remote = run.reference.remote(wrong)
+    return await _refused(case, run, "BadTypeMismatch", remote, at_fault=3, target=target)
 
 
 async def refuse_malformed(case: Case, run: WriteRun) -> Result:
