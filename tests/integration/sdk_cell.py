@@ -10,7 +10,7 @@ from collections.abc import AsyncIterator, Sequence
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from asyncua import Client, Node, Server, ua
 
@@ -170,8 +170,22 @@ async def call(client: Client, wiring: Capability, method: str, *args: str) -> u
     return result
 
 
+class Rewirable(Protocol):
+    """A started robot of these tests: its Wiring capability (``Robot``, ``TypedRobot``)."""
+
+    wiring: Capability
+
+
+class Providing(Protocol):
+    """A started gripper of these tests: its endpoint and GripServer (``Gripper``,
+    ``TypedGripper``)."""
+
+    url: str
+    capability: Capability
+
+
 async def wire_gripper(
-    client: Client, robot: Robot, gripper: Gripper, *, role: str = ""
+    client: Client, robot: Rewirable, gripper: Providing, *, role: str = ""
 ) -> ua.CallMethodResult:
     """SetWiring of the robot's GripperClient to the gripper's GripServer, as a client would."""
     return await call(

@@ -132,20 +132,6 @@ async def typed_robot(
         await stop_server(server)
 
 
-async def wire(client: Client, robot: TypedRobot, gripper: TypedGripper) -> ua.CallMethodResult:
-    """SetWiring of the robot's GripperClient to ``gripper``'s GripServer, through ``client``."""
-    return await call(
-        client,
-        robot.wiring,
-        "SetWiring",
-        "GripperClient",
-        "GripServer",
-        gripper.url,
-        gripper.capability.node_id,
-        "",
-    )
-
-
 async def clear(client: Client, robot: TypedRobot) -> ua.CallMethodResult:
     """ClearWiring of every wire of the robot's GripperClient, through ``client``."""
     return await call(client, robot.wiring, "ClearWiring", "GripperClient", "", "")

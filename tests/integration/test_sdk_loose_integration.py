@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from asyncua import Client, ua
 
-from tests.integration.sdk_cell import status_name
+from tests.integration.sdk_cell import status_name, wire_gripper
 from tests.integration.sdk_typed_cell import (
     GRIPPER_URI,
     PUBLISHED_GRIPPER,
@@ -21,7 +21,6 @@ from tests.integration.sdk_typed_cell import (
     clear,
     typed_gripper,
     typed_robot,
-    wire,
     wires_of,
 )
 from tests.waits import eventually
@@ -56,13 +55,13 @@ async def test_resolved_variables_follow_set_replace_and_clear() -> None:
         Client(robot.url) as client,
     ):
         assert await resolved(client, robot) == UNWIRED
-        assert status_name(await wire(client, robot, first)) == "Good"
+        assert status_name(await wire_gripper(client, robot, first)) == "Good"
         assert await resolved(client, robot) == {
             "RemoteEndpoint": first.url,
             "Grip": first.grip,
             "Opened": first.opened,
         }
-        assert status_name(await wire(client, robot, second)) == "Good"
+        assert status_name(await wire_gripper(client, robot, second)) == "Good"
         assert await resolved(client, robot) == {
             "RemoteEndpoint": second.url,
             "Grip": second.grip,
@@ -80,7 +79,7 @@ async def test_the_endpoint_is_emptied_first_and_written_last() -> None:
         typed_robot(publish_resolved=True) as robot,
         Client(robot.url) as client,
     ):
-        assert status_name(await wire(client, robot, first)) == "Good"
+        assert status_name(await wire_gripper(client, robot, first)) == "Good"
         nodes = robot.gripper_client.resolved
         assert nodes is not None
         written: list[tuple[str, object]] = []
@@ -94,7 +93,7 @@ async def test_the_endpoint_is_emptied_first_and_written_last() -> None:
         space = robot.server.iserver.aspace
         for name, node in (("RemoteEndpoint", nodes.endpoint), *nodes.members.items()):
             space.add_datachange_callback(node.nodeid, ua.AttributeIds.Value, recorder(name))
-        assert status_name(await wire(client, robot, second)) == "Good"
+        assert status_name(await wire_gripper(client, robot, second)) == "Good"
         changed = {
             name: new
             for name, old, new in (
@@ -119,9 +118,9 @@ async def test_a_refused_wire_leaves_the_resolved_variables_as_they_were() -> No
         typed_robot(publish_resolved=True) as robot,
         Client(robot.url) as client,
     ):
-        assert status_name(await wire(client, robot, good)) == "Good"
+        assert status_name(await wire_gripper(client, robot, good)) == "Good"
         before = await resolved(client, robot)
-        assert status_name(await wire(client, robot, bad)) == "BadTypeMismatch"
+        assert status_name(await wire_gripper(client, robot, bad)) == "BadTypeMismatch"
         assert await resolved(client, robot) == before
         assert before["RemoteEndpoint"] == good.url
 
@@ -133,7 +132,7 @@ async def test_resolved_variables_are_restored_from_the_stored_wire(tmp_path: Pa
             typed_robot(publish_resolved=True, state_dir=tmp_path) as robot,
             Client(robot.url) as client,
         ):
-            assert status_name(await wire(client, robot, gripper)) == "Good"
+            assert status_name(await wire_gripper(client, robot, gripper)) == "Good"
         async with (
             typed_robot(publish_resolved=True, state_dir=tmp_path) as again,
             Client(again.url) as client,
@@ -155,7 +154,7 @@ async def test_an_unreachable_remote_at_restart_fills_them_once_it_resolves(
             typed_robot(publish_resolved=True, state_dir=tmp_path) as robot,
             Client(robot.url) as client,
         ):
-            assert status_name(await wire(client, robot, gripper)) == "Good"
+            assert status_name(await wire_gripper(client, robot, gripper)) == "Good"
     async with (
         typed_robot(publish_resolved=True, state_dir=tmp_path) as again,
         Client(again.url) as client,

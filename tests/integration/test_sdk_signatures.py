@@ -12,14 +12,13 @@ from pathlib import Path
 import pytest
 from asyncua import Client, ua
 
-from tests.integration.sdk_cell import status_name
+from tests.integration.sdk_cell import status_name, wire_gripper
 from tests.integration.sdk_typed_cell import (
     GRIPPER_URI,
     Members,
     argument,
     typed_gripper,
     typed_robot,
-    wire,
     wires_of,
 )
 from wired.actor import CapabilityDefinition, Member, MemberKind
@@ -31,7 +30,7 @@ BOOLEAN, INT32, DOUBLE = ua.ObjectIds.Boolean, ua.ObjectIds.Int32, ua.ObjectIds.
 async def test_a_remote_with_the_published_signatures_is_accepted() -> None:
     """A gripper whose Grip and Opened are as published is wired, with both members resolved."""
     async with typed_gripper() as gripper, typed_robot() as robot, Client(robot.url) as client:
-        result = await wire(client, robot, gripper)
+        result = await wire_gripper(client, robot, gripper)
         assert status_name(result) == "Good"
         assert [w["RemoteEndpoint"] for w in await wires_of(client, robot)] == [gripper.url]
         assert dict(robot.changes[-1].wires[0].members) == {
@@ -92,11 +91,11 @@ async def test_a_wrong_signature_is_refused_and_changes_nothing(
         typed_robot() as robot,
         Client(robot.url) as client,
     ):
-        assert status_name(await wire(client, robot, good)) == "Good"
+        assert status_name(await wire_gripper(client, robot, good)) == "Good"
         before = await wires_of(client, robot)
         told = len(robot.changes)
         with caplog.at_level(logging.WARNING, logger="wired.actor.methods"):
-            result = await wire(client, robot, bad)
+            result = await wire_gripper(client, robot, bad)
         assert status_name(result) == "BadTypeMismatch"
         marked = [i for i, code in enumerate(result.InputArgumentResults) if not code.is_good()]
         assert marked == [3]
@@ -114,7 +113,7 @@ async def test_members_found_beside_the_capability_are_checked_too() -> None:
         typed_robot() as robot,
         Client(robot.url) as client,
     ):
-        assert status_name(await wire(client, robot, gripper)) == "BadTypeMismatch"
+        assert status_name(await wire_gripper(client, robot, gripper)) == "BadTypeMismatch"
         assert await wires_of(client, robot) == []
         assert robot.changes == []
 
@@ -140,8 +139,8 @@ async def test_a_subtype_counts_as_its_built_in_type() -> None:
         typed_robot(definitions=[definition]) as robot,
         Client(robot.url) as client,
     ):
-        assert status_name(await wire(client, robot, other)) == "BadTypeMismatch"
-        assert status_name(await wire(client, robot, subtype)) == "Good"
+        assert status_name(await wire_gripper(client, robot, other)) == "BadTypeMismatch"
+        assert status_name(await wire_gripper(client, robot, subtype)) == "Good"
         assert [w["RemoteEndpoint"] for w in await wires_of(client, robot)] == [subtype.url]
 
 
@@ -159,7 +158,7 @@ async def test_a_definition_stating_no_signature_checks_none() -> None:
         typed_robot(definitions=[loose]) as robot,
         Client(robot.url) as client,
     ):
-        assert status_name(await wire(client, robot, gripper)) == "Good"
+        assert status_name(await wire_gripper(client, robot, gripper)) == "Good"
 
 
 async def test_a_method_of_no_arguments_is_checked_when_the_definition_says_so() -> None:
@@ -173,7 +172,7 @@ async def test_a_method_of_no_arguments_is_checked_when_the_definition_says_so()
         typed_robot(definitions=[strict]) as robot,
         Client(robot.url) as client,
     ):
-        assert status_name(await wire(client, robot, gripper)) == "BadTypeMismatch"
+        assert status_name(await wire_gripper(client, robot, gripper)) == "BadTypeMismatch"
 
 
 async def test_a_stored_wire_whose_remote_changed_its_signature_is_dropped_at_restart(
@@ -183,7 +182,7 @@ async def test_a_stored_wire_whose_remote_changed_its_signature_is_dropped_at_re
     async with typed_gripper() as gripper:
         port = int(gripper.url.rsplit(":", 1)[1])
         async with typed_robot(state_dir=tmp_path) as robot, Client(robot.url) as client:
-            assert status_name(await wire(client, robot, gripper)) == "Good"
+            assert status_name(await wire_gripper(client, robot, gripper)) == "Good"
     changed = Members(grip_inputs=(argument("Close", INT32),))
     async with (
         typed_gripper(changed, port=port),
