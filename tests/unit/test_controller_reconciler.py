@@ -18,7 +18,7 @@ from wired.controller.retries import RetryBook
 from wired.controller.status import StatusBook
 from wired.model.desired import Ref
 from wired.model.plan import Action, DriftKind
-from wired.opcua.actuator import CallOutcome
+from wired.opcua.actuator import NOT_LEADER, CallOutcome
 
 
 class Clock:
@@ -98,6 +98,22 @@ async def test_temporary_failure_backs_off_then_retries() -> None:
     clock.now += 1.0  # the first delay is 0.25 to 0.5 s (base 0.5 s, equal jitter)
     report = await r.reconcile(d)
     assert len(report.applied) == 1
+
+
+async def test_a_call_fenced_before_the_send_is_held_not_failed() -> None:
+    """A call the HA fence stopped right before it left (NotLeader) is a hold: no backoff,
+    so the next pass that may call, calls at once."""
+    world, clock = lab(), Clock()
+    d = desired_of(world, ("t1/NORTH_CLIENT", "p1/SyncServer"))
+    world.fail["t1/NORTH_CLIENT"] = NOT_LEADER
+    r = reconciler(world, clock)
+    fenced = await r.reconcile(d)
+    assert [s.hold.reason for s in fenced.steps if s.hold] == ["NotLeader"]
+    assert fenced.applied == ()
+    del world.fail["t1/NORTH_CLIENT"]
+    report = await r.reconcile(d)  # the same instant: nothing to wait for
+    assert [s.action.symbol for s in report.applied] == ["+"]
+    assert world.wired_to("t1/NORTH_CLIENT") == ["p1/SyncServer"]
 
 
 async def test_backoff_grows_and_is_capped() -> None:
@@ -208,8 +224,6 @@ async def test_a_call_that_answers_good_but_changes_nothing_backs_off() -> None:
 
     async def liar(action):  # type: ignore[no-untyped-def]
         world.calls.append(action)
-        from wired.opcua.actuator import CallOutcome
-
         return CallOutcome(True, str(action.op), "Good")
 
     world.execute = liar  # type: ignore[method-assign]

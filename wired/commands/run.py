@@ -56,6 +56,7 @@ from wired.observability.http import CannotListen, ControlServer
 from wired.observability.logging import configure_logging, get_logger
 from wired.observability.metrics import Metrics
 from wired.observability.sdnotify import Notifier
+from wired.opcua.actuator import Actuator
 from wired.opcua.informer import Informer
 from wired.opcua.lds import ask_all as ask_discovery_servers
 from wired.spec import SpecRejected, load_spec, parse_duration
@@ -276,7 +277,6 @@ async def run_daemon(options: RunOptions) -> int:
     in_force = SpecInForce(initial, fallback=status.name)
     # Servers see who is connected: "wired box-a" when one of several, else "wired <host>".
     member = options.ha.member if options.ha is not None else socket.gethostname()
-    informer = Informer(subscribe=options.subscribe, client_name=f"wired {member}")
     memory: Memory | None = None
     if options.state_dir is not None:
         memory = MemoryStore(options.state_dir, spec=in_force.name, log=log)
@@ -292,6 +292,11 @@ async def run_daemon(options: RunOptions) -> int:
         memory = EtcdMemory(elector=coordinator.elector, spec=in_force.name, log=log, queue=shared)
         share = SharedSpec(elector=coordinator.elector, spec=in_force.name, log=log, events=events)
         coordinator.share(share)
+    # With others, the leader looks at its lease once more right before each call leaves.
+    actuator = Actuator(fence=coordinator.fence if coordinator is not None else None)
+    informer = Informer(
+        subscribe=options.subscribe, client_name=f"wired {member}", actuator=actuator
+    )
     cache = CellCache()
     controller = Controller(
         cache=cache,

@@ -27,7 +27,7 @@ from wired.model.batches import batches
 from wired.model.cell import Cell
 from wired.model.desired import Desired, Ref
 from wired.model.plan import Action, Op, Plan, apply, plan
-from wired.opcua.actuator import CallOutcome
+from wired.opcua.actuator import NOT_LEADER, CallOutcome
 
 
 class Observer(Protocol):
@@ -310,6 +310,8 @@ async def take_step(
     began = clock()
     outcome = await effector.execute(action)
     took = clock() - began
+    if outcome.status == NOT_LEADER:  # fenced right before the send: nothing went out
+        return Step(action, hold=Hold("NotLeader", outcome.message))
     if outcome.ok:
         retries.succeeded(action.target)
     else:

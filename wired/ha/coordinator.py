@@ -119,6 +119,15 @@ class Coordinator:
             )
         self.on_change(leadership)
 
+    def fence(self) -> str | None:
+        """The last look before a call's bytes leave (``Actuator.fence``): None while this
+        member leads and its lease is surely alive by its own clock, else why not. Local,
+        no I/O: ``gate`` asked etcd just before."""
+        if self.elector.leads():
+            return None
+        self.metrics.fenced.labels(reason="LeaseRunningOut").inc()
+        return "this member's lease may have run out since the gate (LeaseRunningOut)"
+
     async def gate(self) -> Hold | None:
         """Why this member may not call now (a ``Hold``), or None: it leads, etcd says so."""
         if self.shared is not None and not self.shared.ready():

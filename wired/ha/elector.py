@@ -17,11 +17,12 @@ Fencing, in three layers, so that two daemons never call at once:
 * **Checked before every call.** ``confirm`` runs a transaction comparing the key's create
   revision with the one this leader created: a key that expired and was created again by
   someone else, even during a pause this process did not notice, fails the comparison.
-  The local time is checked again after the answer.
+  The local time is checked again after the answer, and once more (``leads``, through the
+  coordinator's ``fence``) right before the call's bytes leave, on every attempt.
 * **Writes fenced the same way.** What the leader keeps in etcd (``wired.ha.memory``) is
   written in a transaction with the same comparison: a deposed leader cannot overwrite it.
 
-What is left: a process paused *between* a passed check and the call leaves the call in
+What is left: a process paused *between* the last check and the send leaves the call in
 flight when it resumes (a few microseconds of pure Python between the two; the OPC UA
 servers know nothing of etcd, so there is no server-side token to refuse it). The half
 lease of margin covers pauses up to that length within the check itself.

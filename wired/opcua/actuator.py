@@ -11,6 +11,7 @@ again cannot help until something changes).
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -77,12 +78,30 @@ class _Transport(Exception):
     """A failure of the channel, not an answer of the actor: worth one more try."""
 
 
-class Actuator:
-    """Executes actions on connected clients; remembers method nodes per client."""
+NOT_LEADER = "NotLeader"
+"""The status of a call the fence stopped before it was sent: nothing went out."""
 
-    def __init__(self, *, timeout: float = 5.0, attempts: int = 3) -> None:
+
+class Actuator:
+    """Executes actions on connected clients; remembers method nodes per client.
+
+    ``fence``: asked right before each request is sent, every attempt included (None: it
+    may go; else why not). With others of an active/standby pair it is the leader's own
+    look at its lease, so that what came between the HA gate and the send (finding the
+    method on a new session, the wait before another attempt, a pause of the process)
+    never lets a deposed leader's call out.
+    """
+
+    def __init__(
+        self,
+        *,
+        timeout: float = 5.0,
+        attempts: int = 3,
+        fence: Callable[[], str | None] | None = None,
+    ) -> None:
         self.timeout = timeout
         self.attempts = attempts
+        self.fence = fence
         self._methods: dict[tuple[int, str, str], ua.NodeId] = {}
 
     def method_name(self, action: Action) -> str:
@@ -124,6 +143,12 @@ class Actuator:
                 request.InputArguments = [
                     ua.Variant(a, ua.VariantType.String) for a in arguments(action)
                 ]
+                # Between this look and the request's bytes leaving, nothing but asyncua's
+                # look at its session (which waits only while asyncua itself reconnects a
+                # session, which wired's pool never has it do).
+                fenced = self.fence() if self.fence is not None else None
+                if fenced is not None:
+                    return CallOutcome(False, method, NOT_LEADER, fenced)
                 [result] = await client.uaclient.call([request])
         except TimeoutError:
             raise _Transport("Timeout", f"no answer within {self.timeout:g} s") from None
