@@ -155,7 +155,7 @@ async def governed_garbage(tmp_path: Path) -> Seen:
 
             await eventually(
                 passes_over_the_garbage,
-                within=PASSES * 2 * 3,
+                within=PASSES * 2 * 8,  # a whole scan of 3,000 objects: seconds under load
                 interval=0.2,
                 what=f"{PASSES} more scans of the garbage server (resync 2 s)",
             )

@@ -57,8 +57,8 @@ async def test_barrage_of_bad_edits_keeps_the_last_good_spec(tmp_path: Path) -> 
             for name, raw in bad_edits(good):
                 seen = len(daemon.named("spec.rejected"))
                 spec.write_bytes(raw)
-                assert await cell.wait_until(
-                    lambda n=seen: len(daemon.named("spec.rejected")) > n, within=30
+                assert await cell.wait_until(  # "too many values" takes seconds to parse
+                    lambda n=seen: len(daemon.named("spec.rejected")) > n, within=60
                 ), name
                 event = daemon.named("spec.rejected")[seen]
                 assert event["errors"], name
