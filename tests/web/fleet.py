@@ -22,7 +22,7 @@ from wired.controller.status import StatusBook
 from wired.observability.http import ControlServer
 from wired.spec import load_spec
 from wired.spec.desired import desired_from_loaded
-from wired.web import CellSource, EditPolicy, RecentEvents, page_routes
+from wired.web import CellSource, EditPolicy, LayoutStore, RecentEvents, page_routes
 
 SIDES = ("NORTH", "SOUTH", "EAST", "WEST")
 
@@ -106,6 +106,8 @@ class FleetPage:
         self.book = StatusBook(name="line")
         self.report: PassReport | None = None
         self.recent = RecentEvents()
+        self.layouts = LayoutStore()
+        """The layouts the daemon keeps for its pages (cleared: a daemon that kept none)."""
         source = CellSource(
             status=self.status,
             report=lambda: self.report,
@@ -125,6 +127,7 @@ class FleetPage:
                 policy=EditPolicy(allowed=False),
                 spec_path=self.spec,
                 emit=lambda *_, **__: None,
+                layouts=self.layouts,
             ),
         )
 

@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 from aiohttp.test_utils import TestClient, TestServer
 
-from tests.web.test_routes import SPEC, Fixture, _report, pick
+from tests.web.test_routes import LAB_LAYOUT, SPEC, Fixture, _report, pick
 from wired.observability.guard import CONTENT_SECURITY_POLICY
 from wired.observability.http import MAX_BODY_BYTES
 from wired.web import EditPolicy, edit_policy
@@ -99,6 +99,14 @@ async def test_the_rebinding_requests_of_the_issue_are_refused_and_change_nothin
     assert (cell.status, candidates.status, edit.status) == (403, 403, 403)
     assert served.page.digest not in await cell.text()
     assert served.unchanged()
+
+
+async def test_a_rebound_page_cannot_give_the_daemon_a_layout(served: Served) -> None:
+    """POST /api/layouts as a rebound browser sends it: 403, nothing kept (a page's own post
+    needs no token: see test_routes.py)."""
+    posted = await served.client.post("/api/layouts", json=LAB_LAYOUT, headers=served.rebinding())
+    assert posted.status == 403
+    assert len(served.page.layouts) == 0
 
 
 async def test_an_edit_on_loopback_without_the_token_or_with_a_wrong_one_is_refused(

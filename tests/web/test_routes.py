@@ -17,7 +17,15 @@ from wired.controller.reconciler import PassReport, Reconciler
 from wired.controller.retries import RetryBook
 from wired.observability.http import MAX_BODY_BYTES, ControlServer
 from wired.spec import load_spec
-from wired.web import CellSource, EditPolicy, EditSetupError, RecentEvents, edit_policy, page_routes
+from wired.web import (
+    CellSource,
+    EditPolicy,
+    EditSetupError,
+    LayoutStore,
+    RecentEvents,
+    edit_policy,
+    page_routes,
+)
 from wired.web.edit import digest_of
 
 SPEC = """\
@@ -66,13 +74,19 @@ class Fixture:
             generation=lambda: 1,
             recent=RecentEvents(),
         )
+        self.layouts = LayoutStore()
         self.control = ControlServer(
             registry=CollectorRegistry(),
             health=lambda: True,
             ready=lambda: True,
             status=lambda: {},
             routes=page_routes(
-                source=source, policy=policy, spec_path=spec, emit=self.emit, **page
+                source=source,
+                policy=policy,
+                spec_path=spec,
+                emit=self.emit,
+                layouts=self.layouts,
+                **page,
             ),
             allowed_hosts=allowed_hosts,
         )
@@ -355,3 +369,40 @@ def test_wired_run_with_allow_edit_off_loopback_and_no_token_is_one_line(tmp_pat
     assert done.stderr == (
         "wired run: --allow-edit on 0.0.0.0, which is not loopback, needs --edit-token-file\n"
     )
+
+
+LAB_LAYOUT = json.loads((Path(__file__).parent / "elk_lab_cell.json").read_text())
+"""ELK's layout of a lab cell, as a page posts it (see test_layouts.py)."""
+
+
+async def test_a_layout_a_page_computed_is_kept_and_served_to_the_next(reading: Any) -> None:
+    """POST /api/layouts keeps a layout that draws its graph (201, then 200: kept already),
+    without a token on a daemon that does not edit; GET ?keys= serves it by its key, and
+    names no shape it does not keep."""
+    page, client = reading
+    kept = await client.post("/api/layouts", json=LAB_LAYOUT)
+    assert kept.status == 201
+    key = (await kept.json())["key"]
+    assert (await client.post("/api/layouts", json=LAB_LAYOUT)).status == 200
+    found = await (await client.get(f"/api/layouts?keys=00000000,{key}")).json()
+    assert found == {"layouts": {key: LAB_LAYOUT}}
+    assert await (await client.get("/api/layouts")).json() == {"layouts": {}}
+    assert len(page.layouts) == 1
+
+
+async def test_a_layout_that_does_not_draw_its_graph_or_is_not_json_is_refused(
+    reading: Any,
+) -> None:
+    """A layout with a wire through a box is 422 saying so; a form post 415; a body without
+    a shape 400: nothing kept."""
+    page, client = reading
+    bad = json.loads(json.dumps(LAB_LAYOUT))
+    bad["layout"]["edges"]["e3"] = [[264, 345], [270, 345], [270, 100], [650, 100], [650, 345]]
+    bad["layout"]["edges"]["e3"].append([284, 345])
+    refused = await client.post("/api/layouts", json=bad)
+    assert refused.status == 422
+    assert "edge e3 passes through node n3" in await refused.text()
+    form = await client.post("/api/layouts", data={"shape": LAB_LAYOUT["shape"]})
+    assert form.status == 415
+    assert (await client.post("/api/layouts", json={"layout": {}})).status == 400
+    assert len(page.layouts) == 0

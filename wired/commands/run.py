@@ -65,6 +65,7 @@ from wired.web import (
     CellSource,
     EditSetupError,
     LatestPlan,
+    LayoutStore,
     RecentEvents,
     edit_policy,
     page_link,
@@ -384,6 +385,7 @@ async def run_daemon(options: RunOptions) -> int:
             policy=policy,
             spec_path=options.spec_path,
             emit=events.emit,
+            layouts=LayoutStore(),
         ),
     )
     try:

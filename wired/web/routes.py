@@ -11,7 +11,9 @@ many pages are open; the browser's EventSource reconnects by itself after ``retr
 milliseconds, naming the last number it got (``Last-Event-ID``): it gets the delta it missed
 if that is the latest, else the whole document. A page that read ``/api/cell`` first names
 its version (``?since=EPOCH.SEQ``, the ``X-Wired-Version`` of that answer) the same way.
-Assets carry an ``ETag`` (a browser's revalidation is a 304). At most
+Assets carry an ``ETag`` (a browser's revalidation is a 304). ``/api/layouts`` keeps the
+layouts pages computed (``GET ?keys=``, ``POST`` one: see ``wired.web.layouts``), so that a
+browser that has none draws without starting ELK. At most
 ``MAX_STREAMS`` streams are open at once (each holds a connection and a task): one more is
 429, so that a page opened in a loop cannot exhaust the daemon. Other sites' pages are
 refused before any of these routes run (``wired.observability.guard``).
@@ -38,6 +40,7 @@ from wired.web.auth import EditPolicy
 from wired.web.cell import CellSource, cell_document, short_type
 from wired.web.delta import Sequence, Step
 from wired.web.edit import Change, EditRefused, change, undo, write, write_undo
+from wired.web.layouts import LayoutRefused, LayoutStore
 from wired.web.ranking import ORDER, ranked
 
 STREAM_TICK = 0.2
@@ -57,6 +60,8 @@ ASSETS = {
     "ELK-LICENSE.md": "text/markdown",
 }
 NAME_LIMIT = 64
+LAYOUT_KEYS = 64
+"""Layouts asked for at most in one GET (a page asks for the shapes it lacks, in batches)."""
 
 Emit = Callable[..., object]
 
@@ -121,9 +126,11 @@ class Page:
         policy: EditPolicy,
         spec_path: Path,
         emit: Emit,
+        layouts: LayoutStore,
         max_streams: int = MAX_STREAMS,
     ) -> None:
         self.source = source
+        self.layouts = layouts
         self.policy = policy
         self.spec_path = spec_path
         self.emit = emit
@@ -232,6 +239,32 @@ class Page:
             except TimeoutError:
                 pass
         return response
+
+    async def kept_layouts(self, request: web.Request) -> web.Response:
+        """The layouts kept for the shapes ``?keys=K1,K2`` names (those kept; none is 200)."""
+        keys = [k for k in request.query.get("keys", "").split(",") if k][:LAYOUT_KEYS]
+        found = {k: entry for k in keys if (entry := self.layouts.get(k)) is not None}
+        return json_response({"layouts": found})
+
+    async def keep_layout(self, request: web.Request) -> web.Response:
+        """Keep the layout a page computed (``{"shape": ELK's graph as JSON text, "layout":
+        ...}``) if it draws its graph: 201 kept, 200 kept already, 422 saying why not."""
+        if request.content_type != "application/json":
+            raise web.HTTPUnsupportedMediaType(text="send the layout as application/json\n")
+        try:
+            body = await request.json()
+        except ValueError:
+            raise web.HTTPBadRequest(text="the body is not JSON\n") from None
+        if not isinstance(body, dict) or not isinstance(body.get("shape"), str):
+            raise web.HTTPBadRequest(text="shape: ELK's graph, as JSON text, is required\n")
+        layout = body.get("layout")
+        if not isinstance(layout, dict):
+            raise web.HTTPBadRequest(text="layout: ELK's answer, as the page keeps it\n")
+        try:
+            key, new = self.layouts.put(body["shape"], layout)
+        except LayoutRefused as refused:
+            return text(422, f"this layout is not kept: {refused}")
+        return json_response({"key": key}, status=201 if new else 200)
 
     async def candidates(self, request: web.Request) -> web.Response:
         """The compatible providers of a required capability, best first."""
@@ -397,11 +430,18 @@ def page_routes(
     policy: EditPolicy,
     spec_path: Path,
     emit: Emit,
+    layouts: LayoutStore | None = None,
     max_streams: int = MAX_STREAMS,
 ) -> list[Route]:
-    """The page's routes, for ``ControlServer(routes=...)``."""
+    """The page's routes, for ``ControlServer(routes=...)``; ``layouts``: where the pages'
+    layouts are kept (a new, empty store when not given)."""
     page = Page(
-        source=source, policy=policy, spec_path=spec_path, emit=emit, max_streams=max_streams
+        source=source,
+        policy=policy,
+        spec_path=spec_path,
+        emit=emit,
+        layouts=LayoutStore() if layouts is None else layouts,
+        max_streams=max_streams,
     )
     return [
         Route("GET", "/", page.index, "the operator's page: the cell, live"),
@@ -412,6 +452,18 @@ def page_routes(
             "/api/stream",
             page.stream,
             "Server-Sent Events: the cell, then a numbered delta on each change",
+        ),
+        Route(
+            "GET",
+            "/api/layouts",
+            page.kept_layouts,
+            "?keys=K1,K2: the layouts pages computed for these shapes, kept",
+        ),
+        Route(
+            "POST",
+            "/api/layouts",
+            page.keep_layout,
+            "keep a layout the page computed, if it draws its graph (no token: no spec change)",
         ),
         Route(
             "GET",
