@@ -3,6 +3,7 @@ checked on the geometry the browser computes (the wires' points, the boxes' rect
 
 from __future__ import annotations
 
+import asyncio
 import os
 from collections.abc import AsyncIterator
 from pathlib import Path
@@ -169,6 +170,34 @@ async def test_200_machines_are_drawn_in_groups_with_no_wire_out_or_through_a_bo
     assert len(groups) == 25
     assert all(inside for *_, inside in groups), [g for g in groups if not g[3]]
     assert len({round(x) for _, x, _, _ in groups}) > 1  # more than one column
+
+
+async def test_a_second_browser_draws_the_line_from_the_daemons_layout(
+    line: FleetPage, browser: Browser
+) -> None:
+    """A browser that keeps no layout lays the 200 machines out with ELK and gives the daemon
+    the layout of their one shape (the 25 cells alike); another that keeps none then draws
+    the same line without starting ELK: every machine where the first drew it, no wire out
+    of the drawing or through a box."""
+    await browser.open(line.url + "/")
+    await browser.js("localStorage.clear()")
+    await browser.open("about:blank")
+    await browser.open(line.url + "/")
+    await browser.until(drawn_ok(200, 200), within=30, what="200 machines laid out by ELK")
+    assert await browser.js("return window.WiredLayout.ready() !== null")  # ELK ran
+    for _ in range(100):  # the page's post, not waited for by its drawing
+        if len(line.layouts):
+            break
+        await asyncio.sleep(0.05)
+    assert len(line.layouts) == 1
+    first = await browser.js(POSITIONS)
+    await browser.js("localStorage.clear()")
+    await browser.open("about:blank")
+    await browser.open(line.url + "/")
+    await browser.until(drawn_ok(200, 200), within=20, what="200 machines from the daemon")
+    assert await browser.js("return window.WiredLayout.ready() === null")  # ELK not started
+    assert await browser.js(POSITIONS) == first
+    assert_clean(await browser.js(GEOMETRY))
 
 
 async def test_groups_collapse_to_one_box_with_their_wire_counts(

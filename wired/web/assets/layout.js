@@ -7,7 +7,11 @@
 // 25 cells tall. A block's layout is kept by its shape (sizes, ports, wires, names left
 // out): the identical cells of a line are laid out once.
 //
-// ELK runs in a Web Worker (layout-worker.js); every distinct shape is sent at once.
+// ELK runs in a Web Worker (layout-worker.js); every distinct shape is sent at once. A shape
+// is looked up first in the browser (localStorage), then on the daemon (/api/layouts: what
+// another browser's page computed and posted, see wired/web/layouts.py); ELK is started only
+// for the shapes neither keeps, and each layout it computes is posted to the daemon. ELK
+// costs about a second of CPU to compile and warm up, whatever the size of the cell.
 //
 // Hints: a group (the spec's `group`) is laid out as one box; a required capability named
 // after a compass side says where its provider stands (EAST_*: to the right, the line
@@ -39,8 +43,9 @@
   };
   const GROUP_PADDING = "[top=34,left=14,bottom=14,right=14]";
 
-  // ELK in its worker: started with the page when the browser keeps no layout (so that it
-  // compiles while the cell is read), else at the first shape it does not know.
+  // ELK in its worker: started at the first shape neither the browser nor the daemon keeps
+  // (not with the page: on a loaded two-core machine its compiling would slow the drawing of
+  // a layout the daemon kept).
   let worker = null;
   const waiting = new Map();
   let asked = 0;
@@ -104,7 +109,9 @@
       blocks.get(root).units.push(u);
     }
     for (const e of model.edges) blocks.get(find(parent, e.from.unit)).edges.push(e);
-    const laid = await Promise.all([...blocks.values()].map(layBlock));
+    const prepared = [...blocks.values()].map(prepare);
+    await askDaemon(prepared.map((p) => p.shape));
+    const laid = await Promise.all(prepared.map((p) => layoutOf(p.graph, p.shape).then(p.finish)));
     // A block stands where the first of its units with a position hint says.
     [...blocks.values()].forEach((b, i) => { laid[i].position = (b.units.find((u) => u.position) || {}).position || null; });
     return pack(laid);
@@ -160,9 +167,64 @@
     }
   }
 
+  // The layout of one shape: kept by this page, by the browser, or computed by ELK (then
+  // kept by the browser and posted to the daemon).
+  function layoutOf(graph, shape) {
+    if (!shapes.has(shape)) {
+      const known = stored.get(shape);
+      const asking = known ? Promise.resolve(known) : elkLayout(graph).then((result) => post(shape, keep(shape, compact(result))));
+      asking.catch(() => shapes.delete(shape));  // a failure is not kept: the next layout asks again
+      shapes.set(shape, asking);
+    }
+    return shapes.get(shape);
+  }
+
+  // The daemon's name of a shape (wired/web/layouts.py's shape_key): FNV-1a, 32 bits, of
+  // its UTF-8. Only an index: a layout is taken for the very shape it was kept for.
+  function shapeKey(shape) {
+    let h = 0x811c9dc5;
+    for (const byte of new TextEncoder().encode(shape)) h = Math.imul(h ^ byte, 0x01000193) >>> 0;
+    return h.toString(16).padStart(8, "0");
+  }
+  const LAYOUT_KEYS = 64;  // per GET, as wired/web/routes.py reads at most
+  const POST_LIMIT = 60 * 1024;  // the daemon takes bodies of 64 KiB at most
+
+  // The shapes neither this page nor the browser knows, asked of the daemon in one GET (per
+  // LAYOUT_KEYS); those it keeps are then kept by the browser too. An old daemon, or none
+  // kept: ELK lays them out.
+  async function askDaemon(wanted) {
+    const missing = new Map();
+    for (const shape of wanted) if (!shapes.has(shape) && !stored.has(shape)) missing.set(shapeKey(shape), shape);
+    const keys = [...missing.keys()];
+    for (let i = 0; i < keys.length; i += LAYOUT_KEYS) {
+      try {
+        const reply = await fetch(`/api/layouts?keys=${keys.slice(i, i + LAYOUT_KEYS).join(",")}`);
+        if (!reply.ok) return;
+        const found = (await reply.json()).layouts || {};
+        for (const [key, entry] of Object.entries(found)) {
+          const shape = missing.get(key);
+          if (shape === undefined || entry.shape !== shape || shapes.has(shape)) continue;
+          shapes.set(shape, Promise.resolve(keep(shape, entry.layout)));
+        }
+      } catch (_) {
+        return;  // the daemon unreachable: ELK lays the cell out
+      }
+    }
+  }
+
+  // A layout ELK computed, given to the daemon for the next browser (it checks that the
+  // layout draws its graph); not waited for.
+  function post(shape, laid) {
+    const body = JSON.stringify({ shape, layout: laid });
+    if (body.length <= POST_LIMIT) {
+      fetch("/api/layouts", { method: "POST", headers: { "Content-Type": "application/json" }, body }).catch(() => {});
+    }
+    return laid;
+  }
+
   // One block: ELK's graph with local names (n0, n1, ... in the block's order), so that
-  // blocks of the same shape share a layout.
-  async function layBlock(block) {
+  // blocks of the same shape share a layout; `finish` places ELK's answer for it.
+  function prepare(block) {
     const { stations, absorbed, inner } = stationsOf(block);
     const units = orderUnits(block).filter((u) => !absorbed.has(u.id));
     const local = new Map(units.map((u, i) => [u.id, `n${i}`]));
@@ -204,36 +266,32 @@
       } else children.push(node);
     }
     const graph = { id: "root", layoutOptions: OPTIONS, children, edges };
-    const shape = JSON.stringify(graph);
-    if (!shapes.has(shape)) {
-      const known = stored.get(shape);
-      const asking = known ? Promise.resolve(known) : elkLayout(graph).then((result) => keep(shape, compact(result)));
-      asking.catch(() => shapes.delete(shape));  // a failure is not kept: the next layout asks again
-      shapes.set(shape, asking);
+    return { graph, shape: JSON.stringify(graph), finish: place };
+    // ELK's answer (by local names) placed as the page draws it (by units and wires).
+    function place(laid) {
+      const out = { width: laid.width, height: laid.height, units: {}, groups: {}, edges: {} };
+      const byLocal = new Map(units.map((u) => [local.get(u.id), u.id]));
+      const groupOf = new Map(groups.map((g) => [groupName.get(g), g]));
+      const boxes = new Map();
+      for (const [id, [x, y, w, h]] of Object.entries(laid.nodes)) {
+        if (byLocal.has(id)) {
+          const unit = byLocal.get(id);
+          boxes.set(unit, { x, y, w, h });
+          if (stations.has(unit)) unfold(stations.get(unit), x, y, out);
+          else out.units[unit] = { x, y, w, h };
+        } else if (groupOf.has(id)) out.groups[groupOf.get(id)] = { x, y, w, h };
+      }
+      for (const [id, elkPoints] of Object.entries(laid.edges)) {
+        const original = block.edges[Number(id.slice(1))];
+        const [left, right] = ends.get(id);
+        const points = [...elkPoints];
+        // A wire of a station's consumer: from its box's side to the station's, at its row.
+        if (stations.has(left) && points.length) points.unshift([out.units[left].x + out.units[left].w, points[0][1]]);
+        if (stations.has(right) && points.length) points.push([out.units[right].x, points[points.length - 1][1]]);
+        out.edges[original.id] = original.reverse ? points.reverse() : points;
+      }
+      return out;
     }
-    const laid = await shapes.get(shape);
-    const out = { width: laid.width, height: laid.height, units: {}, groups: {}, edges: {} };
-    const byLocal = new Map(units.map((u) => [local.get(u.id), u.id]));
-    const groupOf = new Map(groups.map((g) => [groupName.get(g), g]));
-    const boxes = new Map();
-    for (const [id, [x, y, w, h]] of Object.entries(laid.nodes)) {
-      if (byLocal.has(id)) {
-        const unit = byLocal.get(id);
-        boxes.set(unit, { x, y, w, h });
-        if (stations.has(unit)) unfold(stations.get(unit), x, y, out);
-        else out.units[unit] = { x, y, w, h };
-      } else if (groupOf.has(id)) out.groups[groupOf.get(id)] = { x, y, w, h };
-    }
-    for (const [id, elkPoints] of Object.entries(laid.edges)) {
-      const original = block.edges[Number(id.slice(1))];
-      const [left, right] = ends.get(id);
-      const points = [...elkPoints];
-      // A wire of a station's consumer: from its box's side to the station's, at its row.
-      if (stations.has(left) && points.length) points.unshift([out.units[left].x + out.units[left].w, points[0][1]]);
-      if (stations.has(right) && points.length) points.push([out.units[right].x, points[points.length - 1][1]]);
-      out.edges[original.id] = original.reverse ? points.reverse() : points;
-    }
-    return out;
   }
 
   // What the page keeps of ELK's answer: each node's box and each edge's points, by the
@@ -353,6 +411,5 @@
     return all;
   }
 
-  if (!stored.size) start();
-  window.WiredLayout = { compute, compass, ready };
+  window.WiredLayout = { compute, compass, ready, shapeKey };
 })();
