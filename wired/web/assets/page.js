@@ -642,9 +642,16 @@
     if (query) highlight(false);
     return Promise.resolve();
   }
+  // The first document: the drawing first, the side's lists (drift, plan, events, 200
+  // machines in the filter) once it is on screen, so that their style and layout do not
+  // hold up the answer of /api/layouts and the drawing's frame (`sideAt`: when they are).
   function render(touched) {
     servers = new Set(cell.servers.map((s) => s.name));
     graph.dataset.seq = String(seq);
+    if (!drawing) {
+      const side = () => { drawSide(); if (!graph.dataset.sideAt) graph.dataset.sideAt = String(Math.round(performance.now())); };
+      return rerender(touched).then(side, (error) => { side(); throw error; });
+    }
     drawSide();
     return rerender(touched);
   }
