@@ -10,9 +10,12 @@ copy a ``group`` in the spec) ``wired run`` runs as deployed and, once Ready, th
    navigation's start to the drawing on screen (``data-drawn-at``: ``performance.now()`` at
    the frame after every machine was drawn, so the browser's style, layout and paint of it
    are in), and the layout's share (``data-layout-ms``); the median of ``--loads`` loads of
-   each kind: *cold*, the browser keeping no layout (its localStorage cleared before each:
-   ELK compiles in its worker and lays the cell out), and *warm*, a page opened again (the
-   layouts the browser kept from the previous load, ELK not started). Beside each, the CPU
+   each kind: *first*, neither the browser nor the daemon keeping a layout (its localStorage
+   cleared, and the daemon's ``/api/layouts`` store in the fake world: ELK compiles in its
+   worker and lays the cell out; with ``--world sim`` only the very first load is one),
+   *cold*, the browser keeping no layout (its localStorage cleared before each) but the
+   daemon keeping the one an earlier page posted (ELK not started), and *warm*, a page
+   opened again (the layouts the browser kept from the previous load). Beside each, the CPU
    time the page's renderer spent to get there (Chrome's ThreadTime and ProcessTime): on a
    machine shared with other work the wall time is mostly waiting for a CPU.
 3. A one-wire repair: a turntable side cleared behind the daemon's back (asyncua
@@ -58,6 +61,9 @@ class Result:
     copies: int
     servers: int = 0
     cell_bytes: int = 0
+    first: list[float] = field(default_factory=list)
+    first_layouts: list[float] = field(default_factory=list)
+    cpu_first: list[tuple[float, float]] = field(default_factory=list)
     draws: list[float] = field(default_factory=list)
     layouts: list[float] = field(default_factory=list)
     warm: list[float] = field(default_factory=list)
@@ -115,6 +121,8 @@ def renderer_cpu(driver: Any) -> tuple[float, float]:
     return values["ThreadTime"], values["ProcessTime"]
 
 
+POSTED = "return window.WiredLayout.posting() === 0"
+"""The page's layouts given to the daemon (answered), for the loads after it."""
 DRAWN = (
     "const g = document.getElementById('graph');"
     " return document.querySelectorAll('g.machine').length === arguments[0] && g.dataset.drawnAt"
@@ -185,7 +193,7 @@ async def measure(copies: int, *, loads: int, repairs: int, workdir: Path) -> Re
 
                 await page_figures(
                     driver, daemon.url, session, result, loads=loads, repairs=repairs,
-                    turntables=turntables, clear=clear,
+                    turntables=turntables, clear=clear, forget=None,
                 )  # fmt: skip
     finally:
         await asyncio.to_thread(driver.quit)
@@ -214,7 +222,7 @@ async def measure_fake(copies: int, *, loads: int, repairs: int, workdir: Path) 
             turntables = sorted(n for n in page.world.servers if "turntable" in n)
             await page_figures(
                 driver, page.url, session, result, loads=loads, repairs=repairs,
-                turntables=turntables, clear=clear,
+                turntables=turntables, clear=clear, forget=page.layouts.clear,
             )  # fmt: skip
     finally:
         await asyncio.to_thread(driver.quit)
@@ -231,26 +239,36 @@ async def page_figures(
     repairs: int,
     turntables: list[str],
     clear: Clear,
+    forget: Callable[[], None] | None,
 ) -> None:
-    """The document's bytes, cold and warm draws, and ``repairs`` one-wire repairs."""
+    """The document's bytes, first, cold and warm draws, and ``repairs`` one-wire repairs;
+    ``forget`` empties the daemon's layouts (None: it cannot, only the first load is one)."""
     async with session.get(url + "/api/cell") as reply:
         result.cell_bytes = len(await reply.read())
     drawn_script = DRAWN.replace("arguments[0]", str(result.servers))
     await asyncio.to_thread(driver.execute_cdp_cmd, "Performance.enable", {})
-    for kind in ("cold", "warm"):
-        for _ in range(loads):
+    for kind in ("first", "cold", "warm"):
+        for _ in range(loads if kind != "first" or forget is not None else 1):
+            if kind == "first" and forget is not None:
+                forget()
             await asyncio.to_thread(driver.get, "about:blank")
             await asyncio.to_thread(driver.get, url + "/")
             drawn, layout = await asyncio.to_thread(poll, driver, drawn_script, 60)
             cpu = await asyncio.to_thread(renderer_cpu, driver)
-            if kind == "cold":
-                await asyncio.to_thread(driver.execute_script, "localStorage.clear()")
+            if kind == "first":
+                await asyncio.to_thread(poll, driver, POSTED, 60)
+                result.first.append(drawn)
+                result.first_layouts.append(layout)
+                result.cpu_first.append(cpu)
+            elif kind == "cold":
                 result.draws.append(drawn)
                 result.layouts.append(layout)
                 result.cpu_cold.append(cpu)
             else:
                 result.warm.append(drawn)
                 result.cpu_warm.append(cpu)
+            if kind != "warm":
+                await asyncio.to_thread(driver.execute_script, "localStorage.clear()")
         if kind == "cold":  # a load that keeps its layouts for the warm ones
             await asyncio.to_thread(driver.get, url + "/")
             await asyncio.to_thread(poll, driver, drawn_script, 60)
@@ -308,7 +326,9 @@ def row(r: Result) -> str:
         return f"CPU {main:.0f} ms main thread, {process:.0f} ms in all"
 
     return (
-        f"| {r.servers} | {r.cell_bytes / 1024:.0f} KiB | {median(r.draws):.0f} ms"
+        f"| {r.servers} | {r.cell_bytes / 1024:.0f} KiB | {median(r.first):.0f} ms"
+        f" (layout {median(r.first_layouts):.0f} ms; {cpu(r.cpu_first)})"
+        f" | {median(r.draws):.0f} ms"
         f" (layout {median(r.layouts):.0f} ms; {cpu(r.cpu_cold)})"
         f" | {median(r.warm):.0f} ms ({cpu(r.cpu_warm)})"
         f" | {max(r.event_max) / 1024:.1f} KiB"
@@ -341,10 +361,10 @@ async def main() -> int:
             rows.append(row(result))
             print(rows[-1], flush=True)
     print(
-        "| machines | /api/cell | drawn, cold (median) | drawn, warm (median)"
-        " | largest event of a repair | redraw |"
+        "| machines | /api/cell | drawn, first (median) | drawn, cold (median)"
+        " | drawn, warm (median) | largest event of a repair | redraw |"
     )
-    print("|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     print("\n".join(rows))
     return 0
 

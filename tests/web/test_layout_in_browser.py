@@ -3,7 +3,6 @@ checked on the geometry the browser computes (the wires' points, the boxes' rect
 
 from __future__ import annotations
 
-import asyncio
 import os
 from collections.abc import AsyncIterator
 from pathlib import Path
@@ -185,10 +184,9 @@ async def test_a_second_browser_draws_the_line_from_the_daemons_layout(
     await browser.open(line.url + "/")
     await browser.until(drawn_ok(200, 200), within=30, what="200 machines laid out by ELK")
     assert await browser.js("return window.WiredLayout.ready() !== null")  # ELK ran
-    for _ in range(100):  # the page's post, not waited for by its drawing
-        if len(line.layouts):
-            break
-        await asyncio.sleep(0.05)
+    await browser.until(  # the page's post, not waited for by its drawing
+        "return window.WiredLayout.posting() === 0", within=10, what="the layout posted"
+    )
     assert len(line.layouts) == 1
     first = await browser.js(POSITIONS)
     await browser.js("localStorage.clear()")

@@ -214,10 +214,13 @@
 
   // A layout ELK computed, given to the daemon for the next browser (it checks that the
   // layout draws its graph); not waited for.
+  let posting = 0;  // posts not yet answered (for the tests and the benchmark)
   function post(shape, laid) {
     const body = JSON.stringify({ shape, layout: laid });
     if (body.length <= POST_LIMIT) {
-      fetch("/api/layouts", { method: "POST", headers: { "Content-Type": "application/json" }, body }).catch(() => {});
+      posting += 1;
+      fetch("/api/layouts", { method: "POST", headers: { "Content-Type": "application/json" }, body })
+        .catch(() => {}).then(() => { posting -= 1; });
     }
     return laid;
   }
@@ -411,5 +414,5 @@
     return all;
   }
 
-  window.WiredLayout = { compute, compass, ready, shapeKey };
+  window.WiredLayout = { compute, compass, ready, shapeKey, posting: () => posting };
 })();
