@@ -66,6 +66,7 @@ from wired.web import (
     CellSource,
     EditSetupError,
     LatestPlan,
+    LayoutStore,
     RecentEvents,
     edit_policy,
     page_link,
@@ -389,6 +390,7 @@ async def run_daemon(options: RunOptions) -> int:
             policy=policy,
             spec_path=options.spec_path,
             emit=events.emit,
+            layouts=LayoutStore(),
         ),
     )
     try:
