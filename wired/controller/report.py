@@ -8,20 +8,35 @@ gauges as a snapshot for the next scrape) and the status book (conditions).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from urllib.parse import urlsplit
 
 from wired.controller.locator import Asked
 from wired.controller.reconciler import PassReport, Step
 from wired.controller.status import StatusBook
-from wired.model.actual import Remote
+from wired.model.actual import Actual, Remote
+from wired.model.cell import Cell
 from wired.model.desired import Desired, Ref
 from wired.model.plan import DriftKind, Plan, capacity
-from wired.model.verdict import judge
+from wired.model.verdict import Verdict, judge
 from wired.observability.events import EventLog
 from wired.observability.metrics import Metrics, StateSnapshot
 from wired.spec import LoadedSpec, SpecRejected
 from wired.spec.placement import Placement
+
+
+@dataclass(frozen=True, slots=True)
+class JudgedReport(PassReport):
+    """A view of the cell whose verdict is made already (the status publisher folds it
+    from its components' verdicts): ``pass_done`` takes it instead of judging the cell."""
+
+    verdict: Verdict | None = None
+    changed: frozenset[Ref] | None = None
+    """The capabilities whose share of the view may differ from that of the view made of
+    ``since`` (those of the components made again); None: any."""
+    since: Actual | None = None
+    """The wiring of the view that ``changed`` is counted from."""
 
 
 class Reporter:
@@ -43,6 +58,9 @@ class Reporter:
         self._unresolved_keys: set[str] = set()
         self._desired: Desired | None = None
         """The spec in force: its server names name the far end of a call in events."""
+        self._state = _StateMemo()
+        self._servers_seen: tuple[Desired, Cell] | None = None
+        """The spec and the cell whose servers' events were last said."""
 
     # ------------------------------------------------------------------ spec
 
@@ -158,9 +176,22 @@ class Reporter:
         if not failed:
             self.metrics.last_success.set(self.wall())
         self._server_events(report, desired)
-        verdict = judge(desired, report.actual, report.plan)
+        verdict = (
+            report.verdict
+            if isinstance(report, JudgedReport) and report.verdict is not None
+            else judge(desired, report.actual, report.plan)
+        )
         self._unresolved_events(report)
-        self.status.record(report, desired, now=self.wall(), verdict=verdict, working=working or 0)
+        judged = report if isinstance(report, JudgedReport) else None
+        self.status.record(
+            report,
+            desired,
+            now=self.wall(),
+            verdict=verdict,
+            working=working or 0,
+            changed=judged.changed if judged is not None else None,
+            since=judged.since if judged is not None else None,
+        )
         self.metrics.holds.set(self._queue_depth(report))
         self.metrics.observe_state(self._snapshot(report, desired))
         self.metrics.ready.set(1)
@@ -290,9 +321,23 @@ class Reporter:
         self._unresolved_keys = keys
 
     def _server_events(self, report: PassReport, desired: Desired) -> None:
+        seen = self._servers_seen
+        names = list(desired.endpoints.items())
+        if seen is not None and seen[0] is desired and len(seen[1].servers) == len(names):
+            # The same spec: only the servers whose state is another object can have changed.
+            before = seen[1].servers
+            if seen[1] is report.cell:
+                return
+            servers = report.cell.servers
+            changed = {s.endpoint for i, s in enumerate(servers) if s is not before[i]}
+        else:
+            changed = None
+        self._servers_seen = (desired, report.cell)
         reachable = {s.endpoint: s for s in report.cell.servers}
-        for name, endpoint in sorted(desired.endpoints.items()):
+        for name, endpoint in sorted(names):
             server = reachable.get(endpoint)
+            if changed is not None and (server is None or server.endpoint not in changed):
+                continue
             up = bool(server and server.reachable)
             self.events.state(
                 "server.up" if up else "server.down",
@@ -318,51 +363,43 @@ class Reporter:
 
     def _snapshot(self, report: PassReport, desired: Desired) -> StateSnapshot:
         observed = report.actual
-        up: dict[str, bool] = {}
-        for server in report.cell.servers:  # indexed once: not a scan per server
-            up[server.endpoint] = up.get(server.endpoint, False) or server.reachable
+        cell = self._state.cell(report.cell, desired)
         drift_counts: dict[str, int] = {}
         for drift in report.plan.drift:
             drift_counts[str(drift.kind)] = drift_counts.get(str(drift.kind), 0) + 1
         kinds_by_ref: dict[Ref, set[DriftKind]] = {}
         for drift in report.plan.drift:
             kinds_by_ref.setdefault(drift.ref, set()).add(drift.kind)
-        wanted = [w for w in desired.wires if not w.suspended]
+        wanted = self._state.wanted(desired)  # consumer: its wires the spec does not suspend
         missing = sum(
-            1 for w in wanted if DriftKind.MISSING_WIRE in kinds_by_ref.get(w.consumer, set())
+            wanted.get(ref, 0)
+            for ref, kinds in kinds_by_ref.items()
+            if DriftKind.MISSING_WIRE in kinds
         )
         wrong = sum(
-            1
-            for w in wanted
-            if kinds_by_ref.get(w.consumer, set())
-            & {DriftKind.WRONG_WIRE, DriftKind.DANGLING_ENDPOINT}
+            wanted.get(ref, 0)
+            for ref, kinds in kinds_by_ref.items()
+            if kinds & {DriftKind.WRONG_WIRE, DriftKind.DANGLING_ENDPOINT}
         )
         extra = drift_counts.get(str(DriftKind.EXTRA_WIRE), 0)
-        actual_wires = sum(1 for w in wanted if not kinds_by_ref.get(w.consumer))
-        providers = sorted(
-            {w.provider for w in desired.wires}
-            | {
-                ref
-                for ref, facts in observed.capabilities.items()
-                if facts.provided and observed.consumers(ref)
-            }
-        )
-        misidentified = {s.endpoint for s in report.cell.servers if s.misidentified}
+        desired_wires = sum(wanted.values())
+        actual_wires = desired_wires - sum(wanted.get(ref, 0) for ref in kinds_by_ref)
+        changed = report.changed if isinstance(report, JudgedReport) else None
+        since = report.since if isinstance(report, JudgedReport) else None
+        consumers, capacities = self._state.providers(desired, observed, changed, since)
         return StateSnapshot(
-            servers_up={name: up.get(ep, False) for name, ep in desired.endpoints.items()},
-            servers_misidentified={
-                name: ep in misidentified for name, ep in desired.endpoints.items()
-            },
+            servers_up=cell[0],
+            servers_misidentified=cell[1],
             drift=drift_counts,
             wires={
-                "desired": len(wanted),
+                "desired": desired_wires,
                 "actual": actual_wires,
                 "missing": missing,
                 "wrong": wrong,
                 "extra": extra,
             },
-            provider_consumers={str(p): len(observed.consumers(p)) for p in providers},
-            provider_capacity={str(p): capacity(desired, observed, p) for p in providers},
+            provider_consumers=consumers,
+            provider_capacity=capacities,
         )
 
     def watch_unavailable(self, folder: str, reason: str) -> None:
@@ -387,3 +424,94 @@ class Reporter:
     def stopping(self) -> None:
         """The daemon is shutting down."""
         self.events.emit("daemon.stopping", key="daemon")
+
+
+class _StateMemo:
+    """What the state gauges keep from one view to the next: what the spec and the
+    servers give (made again when they change) and each provider's consumers and
+    capacity (made again for the capabilities of a view's ``changed``)."""
+
+    def __init__(self) -> None:
+        self._cell: tuple[Desired, Cell, dict[str, bool], dict[str, bool]] | None = None
+        self._wanted: tuple[Desired, dict[Ref, int]] | None = None
+        self._desired: Desired | None = None
+        self._actual: Actual | None = None
+        self._providers: dict[Ref, tuple[int, int | None]] = {}
+        """Each provider the gauges name: its consumers now and its capacity."""
+        self._named: set[Ref] = set()
+        """The providers of the spec's wires."""
+        self._output: tuple[dict[str, int], dict[str, int | None]] = ({}, {})
+
+    def cell(self, cell: Cell, desired: Desired) -> tuple[dict[str, bool], dict[str, bool]]:
+        """Whether each server of the spec is up, and misidentified."""
+        kept = self._cell
+        if kept is not None and kept[0] is desired and kept[1] is cell:
+            return kept[2], kept[3]
+        up: dict[str, bool] = {}
+        for server in cell.servers:  # indexed once: not a scan per server
+            up[server.endpoint] = up.get(server.endpoint, False) or server.reachable
+        misidentified = {s.endpoint for s in cell.servers if s.misidentified}
+        servers_up = {name: up.get(ep, False) for name, ep in desired.endpoints.items()}
+        wrong = {name: ep in misidentified for name, ep in desired.endpoints.items()}
+        self._cell = (desired, cell, servers_up, wrong)
+        return servers_up, wrong
+
+    def wanted(self, desired: Desired) -> dict[Ref, int]:
+        """Each consumer of the spec's wires that are not suspended, with how many."""
+        kept = self._wanted
+        if kept is not None and kept[0] is desired:
+            return kept[1]
+        wanted: dict[Ref, int] = {}
+        for wire in desired.wires:
+            if not wire.suspended:
+                wanted[wire.consumer] = wanted.get(wire.consumer, 0) + 1
+        self._wanted = (desired, wanted)
+        return wanted
+
+    def providers(
+        self,
+        desired: Desired,
+        actual: Actual,
+        changed: frozenset[Ref] | None,
+        since: Actual | None,
+    ) -> tuple[dict[str, int], dict[str, int | None]]:
+        """The consumers and capacity of every provider of the spec and every provider
+        that has consumers, in the order of their names; made again only for ``changed``
+        when the rest is the same as for ``since`` (whole components: a provider and its
+        consumers are in one)."""
+        found = self._providers
+        whole = changed is None or desired is not self._desired or since is not self._actual
+        changed = frozenset() if whole or changed is None else changed
+        if whole:
+            self._desired = desired
+            self._named = {w.provider for w in desired.wires}
+            found.clear()
+            refs: Iterable[Ref] = actual.capabilities
+            part = actual
+            had: set[Ref] | None = None
+        else:
+            refs = changed
+            part = actual.within(changed)  # a provider's consumers are in its component
+            had = {ref for ref in changed if found.pop(ref, None) is not None}
+        self._actual = actual
+        named = self._named
+        for ref in refs:
+            facts = actual.capabilities.get(ref)
+            if ref in named or (facts is not None and facts.provided):
+                users = len(part.consumers(ref))
+                if users or ref in named:
+                    found[ref] = (users, capacity(desired, actual, ref))
+        for ref in named if had is None else named & changed:
+            if ref not in found:  # not in the cell: no consumers
+                found[ref] = (len(part.consumers(ref)), capacity(desired, actual, ref))
+        if had is None or had != {ref for ref in changed if ref in found}:
+            order = tuple(sorted(found, key=lambda r: (r.server, r.capability)))
+            self._output = (
+                {str(p): found[p][0] for p in order},
+                {str(p): found[p][1] for p in order},
+            )
+        else:
+            consumers, capacities = self._output
+            for ref in had:
+                consumers[str(ref)], capacities[str(ref)] = found[ref]
+        return self._output

@@ -8,15 +8,15 @@ are dated correctly; ``document()`` is what ``/status`` serves.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
 from wired.controller.reconciler import PassReport, Step
 from wired.model.actual import Actual
-from wired.model.cell import IDENTITY_MISMATCH, Server
-from wired.model.desired import Desired, Ref
+from wired.model.cell import IDENTITY_MISMATCH, Cell, Server
+from wired.model.desired import Desired, DesiredWire, Ref
 from wired.model.plan import REPAIRABLE, DriftKind, name_of
 from wired.model.verdict import Reason, Verdict, judge
 
@@ -78,6 +78,8 @@ class StatusBook:
     spec_error: str | None = None
     _records: int = 0
     _cached: tuple[object, dict[str, Any]] | None = None
+    _kept: _Kept | None = None
+    """What the last record was made of, for the next to make again only what changed."""
 
     def set(
         self,
@@ -101,9 +103,14 @@ class StatusBook:
         now: float,
         verdict: Verdict | None = None,
         working: int = 0,
+        changed: frozenset[Ref] | None = None,
+        since: Actual | None = None,
     ) -> None:
         """Fold one view of the cell into the status (``verdict``: the plan's, else judged
-        here; ``working``: keys queued or worked on, which keep ``Ready`` False)."""
+        here; ``working``: keys queued or worked on, which keep ``Ready`` False;
+        ``changed``: the capabilities whose part of the view may differ from that of the
+        view of ``since``, when the last record was of it: only their rows, and those
+        whose step changed, are made again)."""
         verdict = verdict or judge(desired, report.actual, report.plan)
         self._records += 1
         by_ref: dict[Ref, list[tuple[DriftKind, str]]] = {}
@@ -111,10 +118,20 @@ class StatusBook:
             by_ref.setdefault(drift.ref, []).append((drift.kind, drift.message))
         steps = {s.action.target: s for s in report.steps}
         applied = {s.action.target for s in report.applied}
-        present = set()
         actual = report.after or report.actual
-        for wire in desired.wires:
-            present.add(wire.consumer)
+        kept = self._kept
+        rows = _rows(kept, changed, since, desired, self.generation, steps, applied)
+        if rows is None:  # every wire's condition, and every server's line, made again
+            wires: Iterable[DesiredWire] = desired.wires
+            present = {wire.consumer for wire in desired.wires}
+            gone: Iterable[Ref] = set(self.wires) - present
+        else:
+            present = kept.present if kept is not None else set()
+            wires = [
+                w for ref in sorted(rows) for w in desired.wires_naming(ref) if w.consumer == ref
+            ]
+            gone = [ref for ref in sorted(rows) if ref in self.wires and ref not in present]
+        for wire in wires:
             conditions = self.wires.setdefault(wire.consumer, {})
             status, reason, message = _wired(wire.consumer, by_ref, steps, applied)
             self.set(conditions, "Wired", status, reason, message, now)
@@ -122,24 +139,33 @@ class StatusBook:
                 "desired": str(wire.provider),
                 "actual": _uses(actual, wire.consumer),
             }
-        for gone in set(self.wires) - present:
+        for gone_ref in gone:
             # Taken out of the spec: shown while it is still wired (its capability exists
             # and uses a provider), gone once unwired: nothing of it is left to say.
-            uses = _uses(actual, gone) if gone in report.actual.capabilities else []
+            uses = _uses(actual, gone_ref) if gone_ref in report.actual.capabilities else []
             if not uses:
-                del self.wires[gone]
-                self.providers.pop(gone, None)
+                del self.wires[gone_ref]
+                self.providers.pop(gone_ref, None)
                 continue
             message = f"not in the spec; still wired to {', '.join(uses)}" + (
                 "" if desired.prune else " (prune is off: left alone)"
             )
-            self.set(self.wires[gone], "Wired", "False", "NotInSpec", message, now)
-            self.providers[gone] = {"desired": None, "actual": uses}
-        up = {s.endpoint: s for s in report.cell.servers}
-        self.servers = {
-            name: _server_status(endpoint, up.get(endpoint))
-            for name, endpoint in desired.endpoints.items()
-        }
+            self.set(self.wires[gone_ref], "Wired", "False", "NotInSpec", message, now)
+            self.providers[gone_ref] = {"desired": None, "actual": uses}
+        if rows is None or kept is None or kept.cell is not report.cell:
+            up = {s.endpoint: s for s in report.cell.servers}
+            self.servers = {
+                name: _server_status(endpoint, up.get(endpoint))
+                for name, endpoint in desired.endpoints.items()
+            }
+        if rows is None or kept is None:
+            pending_refs = {ref for ref in present if self.wires[ref]["Wired"].status != "True"}
+        else:
+            pending_refs = kept.pending - rows
+            pending_refs |= {r for r in rows & present if self.wires[r]["Wired"].status != "True"}
+        self._kept = _Kept(
+            desired, self.generation, report.actual, report.cell, present, steps, pending_refs
+        )
         failed = report.failed
         if failed:
             last = failed[-1]
@@ -149,11 +175,10 @@ class StatusBook:
                 f"{last.action.target}: {outcome.method} {outcome.status} {outcome.message}".strip()
             )
             self.last_error_time = now
-        governed = [self.wires[ref]["Wired"] for ref in present]
-        ready = verdict.matches and all(c.status == "True" for c in governed) and not working
+        ready = verdict.matches and not pending_refs and not working
         if not failed:
             self.last_success_time = now
-        pending = sum(1 for c in governed if c.status != "True")
+        pending = len(pending_refs)
         misidentified = [s for s in report.cell.servers if s.misidentified]
         if misidentified:
             # Before any other reason: the cell may be wired to the wrong machines.
@@ -310,3 +335,45 @@ def _server_status(endpoint: str, server: Server | None) -> dict[str, Any]:
     if server is not None and not server.reachable and server.error:
         line["error"] = server.error
     return line
+
+
+@dataclass(frozen=True, slots=True)
+class _Kept:
+    """What one record of a view was made of."""
+
+    desired: Desired
+    generation: int
+    actual: Actual
+    cell: Cell
+    present: set[Ref]
+    """The consumers of the spec's wires."""
+    steps: dict[Ref, Step]
+    pending: set[Ref]
+    """The consumers whose Wired condition is not True."""
+
+
+def _rows(
+    kept: _Kept | None,
+    changed: frozenset[Ref] | None,
+    since: Actual | None,
+    desired: Desired,
+    generation: int,
+    steps: dict[Ref, Step],
+    applied: set[Ref],
+) -> set[Ref] | None:
+    """The capabilities whose rows may differ from the last record's: those of the view's
+    ``changed`` and those whose step changed; None: every row (a new spec or generation,
+    a view that does not say what changed, or one not counted from the last record's)."""
+    if (
+        kept is None
+        or changed is None
+        or kept.desired is not desired
+        or kept.generation != generation
+        or since is not kept.actual
+    ):
+        return None
+    rows = set(changed) | applied
+    for ref in steps.keys() | kept.steps.keys():
+        if steps.get(ref) is not kept.steps.get(ref):
+            rows.add(ref)
+    return rows

@@ -1,0 +1,199 @@
+"""The status, the metrics and the events of views made from kept parts are those of views
+made from scratch: the publisher's view and a whole-cell pass side by side, over random
+histories of the cell, the spec and the workers' steps."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from prometheus_client import CollectorRegistry, generate_latest
+
+from tests.unit.test_controller_cache import SERVERS, endpoint, server
+from tests.unit.test_controller_view import SPECS, a_wire, assume
+from wired.controller.cache import CellCache
+from wired.controller.publisher import StatusPublisher, View
+from wired.controller.reconciler import PassReport, Step
+from wired.controller.report import Reporter
+from wired.controller.retries import Hold, RetryBook
+from wired.controller.status import StatusBook
+from wired.controller.workers import Controller
+from wired.controller.workqueue import WorkQueue
+from wired.model.cell import Server
+from wired.model.plan import DriftKind, plan
+from wired.observability.events import EventLog
+from wired.observability.metrics import Metrics
+from wired.opcua.actuator import CallOutcome
+
+
+class Lines:
+    """A logger that keeps the events it is given."""
+
+    def __init__(self) -> None:
+        self.lines: list[tuple[str, dict[str, Any]]] = []
+
+    def info(self, name: str, **fields: Any) -> None:
+        self.lines.append((name, fields))
+
+    warning = info
+
+
+class Side:
+    """A reporter with its own metrics, events and status, on a clock the test moves."""
+
+    def __init__(self, clock: list[float]) -> None:
+        self.registry = CollectorRegistry()
+        self.metrics = Metrics(registry=self.registry, drift_kinds=[str(k) for k in DriftKind])
+        self.log = Lines()
+        self.events = EventLog(log=self.log, clock=lambda: clock[0])  # type: ignore[arg-type]
+        self.status = StatusBook(name="cell")
+        self.reporter = Reporter(
+            metrics=self.metrics, events=self.events, status=self.status, wall=lambda: clock[0]
+        )
+
+    def said(self) -> tuple[object, ...]:
+        """Everything this side says: status, metrics, events (and their repeats)."""
+        lines = [
+            (n, {k: v for k, v in f.items() if k != "reconcile_id"}) for n, f in self.log.lines
+        ]
+        return (
+            self.status.document(),
+            [
+                m
+                for m in generate_latest(self.registry).decode().splitlines()
+                if "_created" not in m
+            ],
+            lines,
+            self.events.summary(),
+        )
+
+
+class Effector:
+    async def execute(self, action: object) -> CallOutcome:
+        raise AssertionError("no call is made here")
+
+
+steps_ops = st.tuples(st.sampled_from(("hold", "ok", "forget")), st.integers(0, 5))
+histories = st.lists(
+    st.one_of(
+        st.tuples(st.just("scan"), st.sampled_from(SERVERS), st.integers(0, 1), a_wire, a_wire),
+        st.tuples(st.just("down"), st.sampled_from(SERVERS)),
+        st.tuples(
+            st.just("assume"),
+            st.sampled_from(("t1", "t2")),
+            st.sampled_from(("NORTH", "SOUTH")),
+            st.one_of(st.none(), st.sampled_from(("p1", "p2", "p3"))),
+        ),
+        st.tuples(st.just("spec"), st.integers(0, len(SPECS) - 1)),
+        st.just(("refresh",)),
+        steps_ops,
+        st.just(("view",)),
+        st.just(("view",)),
+    ),
+    min_size=1,
+    max_size=30,
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(histories)
+def test_views_from_parts_say_what_views_from_scratch_say(
+    history: list[tuple[object, ...]],
+) -> None:
+    """After every view of a random history, the publisher's status document, metrics,
+    events and their repeat counts are those of a reporter given the whole cell's plan."""
+    clock = [1000.0]
+    cache = CellCache()
+    controller = Controller(
+        cache=cache,
+        effector=Effector(),  # type: ignore[arg-type]
+        retries=RetryBook(clock=time.monotonic),
+        queue=WorkQueue(clock=time.monotonic),
+    )
+    parts, scratch = Side(clock), Side(clock)
+    generation = [1]
+
+    def viewed(view: View) -> None:
+        assert cache.desired is not None
+        parts.reporter.pass_done(
+            view.report, cache.desired, generation=generation[0], trigger="view", working=0
+        )
+        report = view.report
+        whole = plan(cache.desired, report.actual)
+        scratch.reporter.planned(report.reconcile_id, whole)
+        again = PassReport(
+            reconcile_id=report.reconcile_id,
+            started=report.started,
+            duration=report.duration,
+            discovery_duration=0.0,
+            cell=cache.cell(),
+            actual=report.actual,
+            plan=whole,
+            steps=report.steps,
+            after=report.actual,
+        )
+        scratch.reporter.pass_done(
+            again, cache.desired, generation=generation[0], trigger="view", working=0
+        )
+
+    publisher = StatusPublisher(
+        cache=cache,
+        controller=controller,
+        on_view=viewed,
+        on_plan=lambda reconcile_id, the_plan: parts.reporter.planned(reconcile_id, the_plan),
+        clock=lambda: clock[0],
+        wall=lambda: clock[0],
+    )
+    controller.set_desired(SPECS[0], generation=1)
+    for name in SERVERS:
+        cache.update(name, server(name, 0, {}))
+    for side in (parts, scratch):
+        side.status.generation = 1
+
+    def view() -> None:
+        clock[0] += 1.0
+        made = publisher.publish()
+        assert made.report.cell == cache.cell()
+        assert parts.said() == scratch.said()
+
+    view()
+    for step in history:
+        match step:
+            case ("scan", str(name), int(array), north, south):
+                cache.update(name, server(name, array, {"NORTH": north, "SOUTH": south}))  # type: ignore[arg-type]
+            case ("down", str(name)):
+                cache.update(name, Server(endpoint=endpoint(name), reachable=False, error="x"))
+            case ("assume", str(name), str(side), target):
+                assume(cache, name, side, target)  # type: ignore[arg-type]
+            case ("spec", int(which)):
+                generation[0] += 1
+                controller.set_desired(SPECS[which], generation=generation[0])
+                for side_ in (parts, scratch):
+                    side_.status.generation = generation[0]
+            case ("refresh",):
+                cache.refresh()
+            case (str(kind), int(which)):
+                # A worker's step on one of the calls the cell needs: held, made, or gone.
+                desired = cache.desired
+                assert desired is not None
+                actions = plan(desired, cache.actual).actions
+                if not actions:
+                    continue
+                action = actions[which % len(actions)]
+                if kind == "hold":
+                    controller.steps[action.target] = Step(
+                        action, hold=Hold("BackingOff", f"retry {which}", until=clock[0] + 5)
+                    )
+                elif kind == "ok":
+                    controller.steps[action.target] = Step(
+                        action, outcome=CallOutcome(True, str(action.op), "Good")
+                    )
+                else:
+                    controller.steps.pop(action.target, None)
+            case ("view",):
+                view()
+    cache.refresh()
+    view()
+    view()
