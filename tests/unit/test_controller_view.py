@@ -3,7 +3,7 @@ kept from one view to the next, it is what planning and judging the whole cell g
 
 from __future__ import annotations
 
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from tests.unit.test_controller_cache import DESIRED, SERVERS, endpoint, server
@@ -139,12 +139,70 @@ assumes = st.tuples(
     st.sampled_from(("NORTH", "SOUTH")),
     st.one_of(st.none(), providers),
 )
+maybes = st.tuples(
+    st.just("maybe"),
+    st.sampled_from(("t1", "t2")),
+    st.sampled_from(("NORTH", "SOUTH")),
+    st.sampled_from(("p1", "p2", "p3")),
+)
 specs = st.tuples(st.just("spec"), st.integers(0, len(SPECS) - 1))
 refreshes = st.just(("refresh",))
 views = st.just(("view",))
 histories = st.lists(
-    st.one_of(scans, downs, assumes, specs, refreshes, views, views), min_size=1, max_size=40
+    st.one_of(scans, downs, assumes, maybes, specs, refreshes, views, views),
+    min_size=1,
+    max_size=40,
 )
+
+WIRED_T1 = ("scan", "t1", 0, ("p1", 0), None, False)
+DOWN_WHILE_A_CALL_IS_IN_FLIGHT = [
+    WIRED_T1,
+    ("refresh",),
+    ("view",),
+    ("down", "t1"),  # its session is lost while a call of ours on it is under way
+    ("assume", "t1", "SOUTH", "p2"),  # the call's Good answer lands after
+    ("maybe", "t1", "NORTH", "p3"),  # another got no answer
+    ("view",),
+    ("refresh",),
+    ("view",),
+]
+DOWN_AND_UP_WITHIN_ONE_DEBOUNCE = [
+    ("view",),
+    ("down", "p1"),
+    ("refresh",),  # keyed in between: the snapshot has p1 down
+    ("scan", "p1", 0, None, None, False),
+    ("view",),
+    ("down", "t2"),
+    ("scan", "t2", 1, ("p3", 1), None, False),
+    ("view",),
+    ("refresh",),
+    ("view",),
+]
+SCAN_FAILS_AFTER_A_CALL = [
+    ("refresh",),
+    ("view",),
+    ("assume", "t1", "NORTH", "p1"),
+    ("view",),
+    ("down", "t1"),  # the scan the call asked for fails
+    ("view",),
+    ("refresh",),
+    ("view",),
+    ("scan", "t1", 0, ("p1", 0), None, False),
+    ("refresh",),
+    ("view",),
+]
+
+
+def assume_maybe(cache: CellCache, name: str, side: str, target: str) -> None:
+    """A SetWiring of ours on ``name/side`` to ``target``'s provider got no answer."""
+    ref, provider = Ref(name, side), Ref(target, "Sync")
+    actual = cache.actual
+    if ref not in actual.capabilities or provider not in actual.capabilities:
+        return
+    facts = actual.capabilities[ref]
+    assert facts.rewire is not None
+    remote = actual.capabilities[provider].remote
+    cache.assume_maybe(Action(Op.SET, ref, remote, facts.rewire, "~", DriftKind.MISSING_WIRE, "t"))
 
 
 def assume(cache: CellCache, name: str, side: str, target: str | None) -> None:
@@ -163,9 +221,12 @@ def assume(cache: CellCache, name: str, side: str, target: str | None) -> None:
 
 @settings(max_examples=300, deadline=None)
 @given(histories)
+@example(DOWN_WHILE_A_CALL_IS_IN_FLIGHT)
+@example(DOWN_AND_UP_WITHIN_ONE_DEBOUNCE)
+@example(SCAN_FAILS_AFTER_A_CALL)
 def test_a_view_from_kept_parts_is_the_view_from_scratch(history: list[tuple[object, ...]]) -> None:
-    """After any history of scans, servers going down, calls assumed, spec changes and
-    refreshes, each view made from the parts kept since the last one is the plan and the
+    """After any history of scans, servers going down, calls assumed or unanswered, spec
+    changes and refreshes, each view made from the parts kept since the last one is the plan and the
     verdict of planning and judging the whole cell afresh; and views are made from parts."""
     cache = CellCache()
     cache.set_desired(DESIRED)
@@ -192,6 +253,8 @@ def test_a_view_from_kept_parts_is_the_view_from_scratch(history: list[tuple[obj
                 cache.update(name, Server(endpoint=endpoint(name), reachable=False, error="x"))
             case ("assume", str(name), str(side), target):
                 assume(cache, name, side, target)  # type: ignore[arg-type]
+            case ("maybe", str(name), str(side), str(target)):
+                assume_maybe(cache, name, side, target)
             case ("spec", int(which)):
                 cache.set_desired(SPECS[which])
             case ("refresh",):
