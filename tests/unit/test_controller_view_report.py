@@ -197,3 +197,57 @@ def test_views_from_parts_say_what_views_from_scratch_say(
     cache.refresh()
     view()
     view()
+
+
+def server_events(side: Side, name: str) -> list[tuple[str, object]]:
+    """The server.up and server.down lines of ``name``, with their reasons, in order."""
+    return [
+        (event, fields.get("reason"))
+        for event, fields in side.log.lines
+        if event in ("server.up", "server.down") and fields["server"] == name
+    ]
+
+
+def test_a_server_up_and_down_again_between_two_views_is_said_up_and_down() -> None:
+    """A turntable the first view says down (not connected yet) connects, is wired, and loses
+    its session before the next view: it is said up, then down (its server.down is not lost)."""
+    clock = [1000.0]
+    cache = CellCache()
+    side = Side(clock)
+    controller = Controller(
+        cache=cache,
+        effector=Effector(),  # type: ignore[arg-type]
+        retries=RetryBook(clock=lambda: clock[0]),
+        queue=WorkQueue(clock=lambda: clock[0]),
+        on_server=lambda name, seen: side.reporter.server_changed(name, seen, cache.desired),
+    )
+    publisher = StatusPublisher(
+        cache=cache,
+        controller=controller,
+        on_view=lambda view: side.reporter.pass_done(
+            view.report, SPECS[0], generation=1, trigger="view", working=view.working
+        ),
+        clock=lambda: clock[0],
+        wall=lambda: clock[0],
+    )
+    controller.on_change = publisher.poke
+    controller.set_desired(SPECS[0], generation=1)
+    for name in SERVERS:
+        if name != "t1":
+            controller.server_changed(name, server(name, 0, {}))
+    publisher.publish()  # the first view: t1 not connected yet
+    assert server_events(side, "t1") == [("server.down", "not connected yet")]
+    clock[0] += 0.05
+    controller.server_changed("t1", server("t1", 0, {}))
+    controller.key_changes()
+    assume(cache, "t1", "NORTH", "p1")  # its first call is made
+    clock[0] += 0.05
+    lost = "the link to the server was lost (network error: transport lost)"
+    controller.server_changed("t1", Server(endpoint=endpoint("t1"), reachable=False, error=lost))
+    clock[0] += 0.1
+    publisher.publish()  # the next view, a debounce later: t1 down again
+    assert server_events(side, "t1") == [
+        ("server.down", "not connected yet"),
+        ("server.up", None),
+        ("server.down", lost),
+    ]

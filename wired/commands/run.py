@@ -308,6 +308,7 @@ async def run_daemon(options: RunOptions) -> int:
         on_key=lambda result: reporter.key_done(
             result=result.result, duration=result.duration, failed=result.result != "success"
         ),
+        on_server=lambda name, server: reporter.server_changed(name, server, cache.desired),
     )
     latest = LatestPlan()
 

@@ -16,7 +16,7 @@ from wired.controller.locator import Asked
 from wired.controller.reconciler import PassReport, Step
 from wired.controller.status import StatusBook
 from wired.model.actual import Actual, Remote
-from wired.model.cell import Cell
+from wired.model.cell import Cell, Server
 from wired.model.desired import Desired, Ref
 from wired.model.plan import DriftKind, Plan, capacity
 from wired.model.verdict import Verdict, judge
@@ -196,6 +196,19 @@ class Reporter:
         self.metrics.observe_state(self._snapshot(report, desired))
         self.metrics.ready.set(1)
 
+    def server_changed(self, name: str, server: Server, desired: Desired | None) -> None:
+        """The cache took ``server`` as ``name``'s new state: server.up or server.down now.
+
+        Said as it happens, not at the next view: views are a debounce apart (up to a
+        second), and a server that comes up and goes down again in between (one the first
+        view said was not connected yet, wired, and lost) would otherwise never be said up,
+        nor then down again. The views still say the servers not seen yet and a new spec's.
+        """
+        endpoint = desired.endpoints.get(name) if desired is not None else None
+        if endpoint is None:
+            return
+        self._say_server(name, endpoint, server if server.endpoint == endpoint else None)
+
     def scanned(self, server: str, requests: int) -> None:
         """One server was browsed, with ``requests`` requests."""
         self.metrics.discovery_scans.labels(server).inc()
@@ -338,16 +351,23 @@ class Reporter:
             server = reachable.get(endpoint)
             if changed is not None and (server is None or server.endpoint not in changed):
                 continue
-            up = bool(server and server.reachable)
-            self.events.state(
-                "server.up" if up else "server.down",
-                f"server:{name}",
-                "up" if up else "down",
-                server=name,
-                endpoint=endpoint,
-                reason=(server.error if server and not up else None),
-                reconcile_id=report.reconcile_id,
-            )
+            self._say_server(name, endpoint, server, reconcile_id=report.reconcile_id)
+
+    def _say_server(
+        self, name: str, endpoint: str, server: Server | None, *, reconcile_id: str | None = None
+    ) -> None:
+        """server.up or server.down for ``name`` when that changed (``server``: its state at
+        the spec's ``endpoint``; None: none seen there)."""
+        up = bool(server and server.reachable)
+        self.events.state(
+            "server.up" if up else "server.down",
+            f"server:{name}",
+            "up" if up else "down",
+            server=name,
+            endpoint=endpoint,
+            reason=(server.error if server and not up else None),
+            reconcile_id=reconcile_id,
+        )
 
     def _name_of(self, remote: Remote | None) -> str | None:
         """``server/CapabilityId`` of a call's far end: the spec's name of its server, else

@@ -107,6 +107,9 @@ class Controller:
     """Told of each key's reconcile once it is done."""
     on_change: Callable[[], None] = field(default=lambda: None)
     """Told whenever the cache or the queue changed (the status publisher's trigger)."""
+    on_server: Callable[[str, Server], None] = field(default=lambda name, server: None)
+    """Told of each server's new state as the cache takes it (server.up and server.down
+    are said then: a view a debounce later would miss a server up and down in between)."""
     generation: int = 0
     steps: dict[Ref, Step] = field(default_factory=dict)
     """The latest step of each capability a plan named (the status shows its reason)."""
@@ -140,6 +143,7 @@ class Controller:
     def server_changed(self, name: str, server: Server) -> None:
         """The informer saw ``name`` anew: the keys of what it had or has are queued."""
         self._pending |= self.cache.update(name, server)
+        self.on_server(name, server)
         self._wake()
 
     def resync(self) -> None:
