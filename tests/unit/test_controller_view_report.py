@@ -7,12 +7,12 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from prometheus_client import CollectorRegistry, generate_latest
 
 from tests.unit.test_controller_cache import SERVERS, endpoint, server
-from tests.unit.test_controller_view import SPECS, a_wire, assume
+from tests.unit.test_controller_view import SPECS, a_wire, assume, assume_maybe
 from wired.controller.cache import CellCache
 from wired.controller.publisher import StatusPublisher, View
 from wired.controller.reconciler import PassReport, Step
@@ -86,6 +86,12 @@ histories = st.lists(
             st.sampled_from(("NORTH", "SOUTH")),
             st.one_of(st.none(), st.sampled_from(("p1", "p2", "p3"))),
         ),
+        st.tuples(
+            st.just("maybe"),
+            st.sampled_from(("t1", "t2")),
+            st.sampled_from(("NORTH", "SOUTH")),
+            st.sampled_from(("p1", "p2", "p3")),
+        ),
         st.tuples(st.just("spec"), st.integers(0, len(SPECS) - 1)),
         st.just(("refresh",)),
         steps_ops,
@@ -97,22 +103,73 @@ histories = st.lists(
 )
 
 
+WIRED_T1 = ("scan", "t1", 0, ("p1", 0), None)
+DOWN_WHILE_A_CALL_IS_IN_FLIGHT = [
+    WIRED_T1,
+    ("refresh",),
+    ("view",),
+    ("down", "t1"),  # its session is lost while a call of ours on it is under way
+    ("assume", "t1", "SOUTH", "p2"),  # the call's Good answer lands after
+    ("ok", 0),
+    ("maybe", "t1", "NORTH", "p3"),  # another got no answer
+    ("view",),
+    ("refresh",),
+    ("view",),
+]
+DOWN_AND_UP_WITHIN_ONE_DEBOUNCE = [
+    ("view",),
+    ("down", "p1"),
+    ("refresh",),  # keyed in between: the snapshot has p1 down
+    ("scan", "p1", 0, None, None),
+    ("view",),
+    ("down", "t2"),
+    ("scan", "t2", 1, ("p3", 1), None),
+    ("view",),
+    ("refresh",),
+    ("view",),
+]
+SCAN_FAILS_AFTER_A_CALL = [
+    ("refresh",),
+    ("view",),
+    ("assume", "t1", "NORTH", "p1"),
+    ("ok", 0),
+    ("view",),
+    ("down", "t1"),  # the scan the call asked for fails
+    ("view",),
+    ("refresh",),
+    ("view",),
+    ("scan", "t1", 0, ("p1", 0), None),
+    ("refresh",),
+    ("view",),
+]
+
+
 @settings(max_examples=150, deadline=None)
 @given(histories)
+@example(DOWN_WHILE_A_CALL_IS_IN_FLIGHT)
+@example(DOWN_AND_UP_WITHIN_ONE_DEBOUNCE)
+@example(SCAN_FAILS_AFTER_A_CALL)
 def test_views_from_parts_say_what_views_from_scratch_say(
     history: list[tuple[object, ...]],
 ) -> None:
     """After every view of a random history, the publisher's status document, metrics,
-    events and their repeat counts are those of a reporter given the whole cell's plan."""
+    events and their repeat counts are those of a reporter given the whole cell's plan
+    (each told of every server's change as the cache takes it, as ``wired run`` is)."""
     clock = [1000.0]
     cache = CellCache()
+    parts, scratch = Side(clock), Side(clock)
+
+    def server_changed(name: str, seen: Server) -> None:
+        for side in (parts, scratch):
+            side.reporter.server_changed(name, seen, cache.desired)
+
     controller = Controller(
         cache=cache,
         effector=Effector(),  # type: ignore[arg-type]
         retries=RetryBook(clock=time.monotonic),
         queue=WorkQueue(clock=time.monotonic),
+        on_server=server_changed,
     )
-    parts, scratch = Side(clock), Side(clock)
     generation = [1]
 
     def viewed(view: View) -> None:
@@ -148,7 +205,7 @@ def test_views_from_parts_say_what_views_from_scratch_say(
     )
     controller.set_desired(SPECS[0], generation=1)
     for name in SERVERS:
-        cache.update(name, server(name, 0, {}))
+        controller.server_changed(name, server(name, 0, {}))
     for side in (parts, scratch):
         side.status.generation = 1
 
@@ -162,11 +219,15 @@ def test_views_from_parts_say_what_views_from_scratch_say(
     for step in history:
         match step:
             case ("scan", str(name), int(array), north, south):
-                cache.update(name, server(name, array, {"NORTH": north, "SOUTH": south}))  # type: ignore[arg-type]
+                wires = {"NORTH": north, "SOUTH": south}
+                controller.server_changed(name, server(name, array, wires))  # type: ignore[arg-type]
             case ("down", str(name)):
-                cache.update(name, Server(endpoint=endpoint(name), reachable=False, error="x"))
+                down = Server(endpoint=endpoint(name), reachable=False, error="x")
+                controller.server_changed(name, down)
             case ("assume", str(name), str(side), target):
                 assume(cache, name, side, target)  # type: ignore[arg-type]
+            case ("maybe", str(name), str(side), str(target)):
+                assume_maybe(cache, name, side, target)
             case ("spec", int(which)):
                 generation[0] += 1
                 controller.set_desired(SPECS[which], generation=generation[0])
