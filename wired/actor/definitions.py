@@ -16,6 +16,7 @@ loads any other, checked as the schema says.
 from __future__ import annotations
 
 import enum
+import functools
 import json
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -253,8 +254,10 @@ def load_definition(path: Path) -> CapabilityDefinition:
     return parse_definition(data, where=str(path))
 
 
+@functools.cache
 def published_definitions() -> tuple[CapabilityDefinition, ...]:
-    """The capability types wired publishes (``wired/actor/types/*.capability.json``)."""
+    """The capability types wired publishes (``wired/actor/types/*.capability.json``), read
+    once per process (package data; the definitions are immutable)."""
     folder = resources.files(TYPES_PACKAGE).joinpath(TYPES_FOLDER)
     found = []
     for entry in sorted(folder.iterdir(), key=lambda e: e.name):
