@@ -112,9 +112,12 @@ def load_average() -> str:
 
 
 def per_server(metrics: str, name: str) -> dict[str, float]:
-    """A counter with a ``server`` label, by server."""
-    pattern = rf'^{name}\{{server="([^"]+)"\}} (\S+)$'
-    return {s: float(v) for s, v in re.findall(pattern, metrics, re.M)}
+    """A counter with a ``server`` label, by server: its other labels summed."""
+    pattern = rf'^{name}\{{(?:[^}}]*,)?server="([^"]+)"(?:,[^}}]*)?\}} (\S+)$'
+    totals: dict[str, float] = {}
+    for server, value in re.findall(pattern, metrics, re.M):
+        totals[server] = totals.get(server, 0.0) + float(value)
+    return totals
 
 
 def scalar(metrics: str, name: str) -> float:

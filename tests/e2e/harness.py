@@ -120,12 +120,21 @@ class Daemon:
 
     async def scans(self) -> dict[str, float]:
         """``wired_discovery_scans_total`` by server, scraped now: how often each was browsed."""
+        totals: dict[str, float] = {}
+        for (server, _), count in (await self.scans_by_cause()).items():
+            totals[server] = totals.get(server, 0.0) + count
+        return totals
+
+    async def scans_by_cause(self) -> dict[tuple[str, str], float]:
+        """``wired_discovery_scans_total`` by server and cause, scraped now."""
         code, metrics = await self.get("/metrics")
         assert code == 200, metrics
         found = re.findall(
-            r'^wired_discovery_scans_total\{server="([^"]+)"\} (\S+)$', metrics, re.M
+            r'^wired_discovery_scans_total\{cause="([^"]+)",server="([^"]+)"\} (\S+)$',
+            metrics,
+            re.M,
         )
-        return {server: float(value) for server, value in found}
+        return {(server, cause): float(value) for cause, server, value in found}
 
     async def ready(self, *, within: float, interval: float = 0.1) -> None:
         """Until the daemon's Ready condition is True (bounded), or AssertionError."""

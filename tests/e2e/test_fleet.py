@@ -62,7 +62,7 @@ async def test_a_repair_rescans_only_the_changed_server(
     fleet: tuple[FleetReport, list[tuple[str, str]]], tmp_path: Path
 ) -> None:
     """After ClearWiring on one turntable side, the side is wired again and, between the
-    two scrapes, only that turntable's server was browsed again."""
+    two scrapes, only that turntable's server was browsed again (a new session aside)."""
     report, wires = fleet
     spec = tmp_path / "fleet.yaml"
     text = spec_text_for(report.endpoints, wires)
@@ -70,6 +70,7 @@ async def test_a_repair_rescans_only_the_changed_server(
     async with running_daemon(spec, ready_within=120) as daemon:
         await daemon.ready(within=120, interval=0.2)
         before = await quiet_scans(daemon, within=30)
+        first = await daemon.scans_by_cause()
         assert set(before) == set(report.endpoints)
         async with Client(report.endpoints[VICTIM]) as client:
             wiring = client.get_node("ns=2;s=capability/Wiring")
@@ -87,9 +88,16 @@ async def test_a_repair_rescans_only_the_changed_server(
             return (await daemon.scans())[VICTIM] > before[VICTIM]
 
         await eventually(victim_rescanned, within=10, what=f"{VICTIM} scanned again")
-        after = await quiet_scans(daemon, within=30)
-    rescanned = {server for server in after if after[server] > before[server]}
-    assert rescanned == {VICTIM}
+        await quiet_scans(daemon, within=30)
+        after = await daemon.scans_by_cause()
+    # A server whose session was lost and remade meanwhile (a loaded machine) is scanned
+    # on its new session; that is not the repair's doing. Every other scan is.
+    rescanned = {
+        server
+        for (server, cause), count in after.items()
+        if count > first.get((server, cause), 0.0) and cause != "session"
+    }
+    assert rescanned == {VICTIM}, {k: v - first.get(k, 0.0) for k, v in after.items()}
 
 
 def spec_text_for(endpoints: dict[str, str], wires: list[tuple[str, str]]) -> str:

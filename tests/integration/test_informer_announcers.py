@@ -13,7 +13,7 @@ from wired.model.addressing import normalise_endpoint
 from wired.model.cell import Server, scanned_cell
 from wired.model.desired import Desired, DesiredWire, Ref
 from wired.model.plan import Op, plan
-from wired.opcua.informer import EVENT_GRACE, Informer
+from wired.opcua.informer import EVENT_GRACE, Informer, Scanned
 from wired.opcua.settings import ConnectionSettings
 
 
@@ -29,7 +29,7 @@ async def test_the_event_after_a_call_makes_its_server_an_announcer() -> None:
         scans: dict[str, int] = {}
         both = asyncio.Event()
 
-        def on_server(name: str, server: Server, requests: int) -> None:
+        def on_server(name: str, server: Server, scanned: Scanned) -> None:
             seen[name] = server
             scans[name] = scans.get(name, 0) + 1
             if len(seen) == 2 and all(s.reachable for s in seen.values()):

@@ -8,7 +8,7 @@ from urllib.parse import urlsplit
 
 from tests.integration.sdk_cell import gripper_server
 from wired.model.cell import Server
-from wired.opcua.informer import Informer
+from wired.opcua.informer import Informer, Scanned
 from wired.opcua.settings import ConnectionSettings
 from wired.sim.proxy import LatencyProxy
 
@@ -35,7 +35,7 @@ async def test_servers_slow_at_first_are_all_connected_once_in_the_end() -> None
         seen: dict[str, Server] = {}
         everyone = asyncio.Event()
 
-        def on_server(name: str, server: Server, requests: int) -> None:
+        def on_server(name: str, server: Server, scanned: Scanned) -> None:
             seen[name] = server
             if len(seen) == SERVERS and all(s.reachable for s in seen.values()):
                 everyone.set()

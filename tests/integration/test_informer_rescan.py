@@ -12,7 +12,7 @@ from wired.actor import Wire
 from wired.model.cell import Server
 from wired.model.interpret import interpret
 from wired.opcua import Discoverer
-from wired.opcua.informer import Informer
+from wired.opcua.informer import Informer, Scanned
 from wired.opcua.settings import ConnectionSettings
 
 
@@ -25,15 +25,17 @@ async def test_an_event_naming_a_capability_rescans_its_wires_only() -> None:
     """Wires set and cleared behind the informer's back are each announced by an event
     naming the capability: each is seen by a targeted rescan of a few requests, and the
     server it reports equals a whole scan's; an event naming nothing, or one that comes
-    with the resync, scans it whole."""
+    with the resync, scans it whole. Each scan says why: a new session, then events."""
     async with gripper_server() as gripper, robot_server() as robot:
         endpoints = {"robot": robot.url, "gripper": gripper.url}
         seen: dict[str, Server] = {}
         costs: dict[str, list[int]] = {"robot": [], "gripper": []}
+        causes: dict[str, list[str]] = {"robot": [], "gripper": []}
 
-        def on_server(name: str, server: Server, requests: int) -> None:
+        def on_server(name: str, server: Server, scanned: Scanned) -> None:
             seen[name] = server
-            costs[name].append(requests)
+            costs[name].append(scanned.requests)
+            causes[name].append(scanned.cause)
 
         informer = Informer(on_server=on_server)
         informer.follow(
@@ -48,6 +50,7 @@ async def test_an_event_naming_a_capability_rescans_its_wires_only() -> None:
                 within=20,
                 what="both servers scanned",
             )
+            assert causes == {"robot": ["session"], "gripper": ["session"]}
             wire = Wire("GripServer", gripper.url, gripper.capability.node_id, "")
             for change in ("set", "clear"):
                 rescans, scans = informer.rescans, len(costs["robot"])
@@ -68,6 +71,7 @@ async def test_an_event_naming_a_capability_rescans_its_wires_only() -> None:
                 )
                 assert informer.rescans > rescans, change
                 assert max(costs["robot"][scans:]) <= 4, change  # not the whole server
+                assert set(causes["robot"][scans:]) == {"event"}, change
             rescans, scans = informer.rescans, len(costs["robot"])
             informer.announced("robot")  # an event that names no node
             await eventually(
@@ -82,6 +86,13 @@ async def test_an_event_naming_a_capability_rescans_its_wires_only() -> None:
                 lambda: len(costs["robot"]) > scans, within=10, what="the robot resynced"
             )
             assert informer.rescans == rescans  # the resync's scan is whole
+            assert causes["robot"][scans:] == ["event"]  # counted under the stronger cause
+            await eventually(
+                lambda: causes["gripper"] == ["session", "resync"],
+                within=10,
+                what="the gripper scanned by the resync",
+                seen=lambda: causes["gripper"],
+            )
         finally:
             informer.stop()
             await asyncio.wait_for(running, 10)

@@ -57,7 +57,7 @@ from wired.observability.logging import configure_logging, get_logger
 from wired.observability.metrics import Metrics
 from wired.observability.sdnotify import Notifier
 from wired.opcua.actuator import Actuator
-from wired.opcua.informer import Informer
+from wired.opcua.informer import Informer, Scanned
 from wired.opcua.lds import ask_all as ask_discovery_servers
 from wired.spec import SpecRejected, load_spec, parse_duration
 from wired.spec.placement import Placement
@@ -352,9 +352,9 @@ async def run_daemon(options: RunOptions) -> int:
     controller.on_change = publisher.poke
     locator.on_change = daemon.relocated
 
-    def observed(name: str, server: CellServer, requests: int) -> None:
-        if requests:
-            reporter.scanned(name, requests)
+    def observed(name: str, server: CellServer, scanned: Scanned) -> None:
+        if scanned.requests:
+            reporter.scanned(name, scanned.requests, cause=scanned.cause)
         controller.server_changed(name, server)
         placement = daemon.placement
         if not server.reachable and placement is not None and name in placement.located:

@@ -168,7 +168,7 @@ class Reporter:
             self.metrics.reconcile_duration.observe(report.duration)
             self.metrics.discovery_duration.observe(report.discovery_duration)
             for server, requests in report.scanned.items():
-                self.scanned(server, requests)
+                self.scanned(server, requests, cause="pass")
             for batch in report.batches:
                 self.metrics.queue_adds.inc()
                 self.metrics.queue_duration.observe(batch.queued)
@@ -209,9 +209,9 @@ class Reporter:
             return
         self._say_server(name, endpoint, server if server.endpoint == endpoint else None)
 
-    def scanned(self, server: str, requests: int) -> None:
-        """One server was browsed, with ``requests`` requests."""
-        self.metrics.discovery_scans.labels(server).inc()
+    def scanned(self, server: str, requests: int, *, cause: str) -> None:
+        """One server was browsed, with ``requests`` requests, for ``cause``."""
+        self.metrics.discovery_scans.labels(server, cause).inc()
         self.metrics.discovery_requests.labels(server).inc(requests)
 
     # ------------------------------------------------------------------ the work queue

@@ -13,6 +13,11 @@ from dataclasses import dataclass, field
 
 from wired.contract import Dialect
 
+SCAN_CAUSES = ("session", "call", "event", "resync")
+"""Why the daemon scans a server, strongest first: a new session (first contact, a
+reconnect, a new spec's settings), a call of ours on it, a model-change event it sent, the
+periodic resync. A scan asked for by several is counted under the strongest."""
+
 Scalar = str | bool | int | float | None
 """A property value as Python sees it; NodeIds arrive as their string form."""
 

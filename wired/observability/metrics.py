@@ -20,6 +20,8 @@ from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
 from prometheus_client.metrics_core import GaugeMetricFamily, Metric
 from prometheus_client.registry import Collector
 
+from wired.model.scan import SCAN_CAUSES
+
 RECONCILE_RESULTS = ("success", "error", "partial")
 WIRING_METHODS = ("SetWiring", "ClearWiring", "SET_WIRING")
 WIRING_RESULTS = ("ok", "retryable", "permanent")
@@ -247,8 +249,9 @@ class Metrics:
         )
         self.discovery_scans = Counter(
             "wired_discovery_scans_total",
-            "Servers browsed, by server (a repair browses the changed server only).",
-            ["server"],
+            "Servers browsed, by server and cause: session, call, event or resync (a repair"
+            " browses the changed server only).",
+            ["server", "cause"],
             registry=registry,
         )
         self.discovery_requests = Counter(
@@ -360,7 +363,8 @@ class Metrics:
         """Replace the known servers (on a spec reload); servers no longer named disappear."""
         servers = tuple(names)
         for name in servers:  # known series start at 0
-            self.discovery_scans.labels(name)
+            for cause in SCAN_CAUSES:
+                self.discovery_scans.labels(name, cause)
             self.discovery_requests.labels(name)
         self._state.servers = servers
         self._state.snapshot = self._state.snapshot.only_servers(servers)

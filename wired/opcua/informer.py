@@ -13,7 +13,8 @@ every reason for a scan is an event that names the capabilities whose wires chan
 (IM-38's Affected), only those wire lists are browsed and read again, spliced into the
 server's last scan (``ServerBrowser.rescan``); anything else (an event that names nothing
 or a node that is no capability, a new session, a call whose event did not come, the
-resync, a namespace array that moved) scans the whole server.
+resync, a namespace array that moved) scans the whole server. Each scan is reported with
+the strongest of its causes (``SCAN_CAUSES``): an operator sees why a server is browsed.
 
 The resync is the safety net for a change no event announced. A server that has shown it
 announces its wiring changes (a model-change event came within ``PROOF_WINDOW`` of a call
@@ -30,13 +31,14 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import Callable, Collection, Container, Iterable, Mapping
+from dataclasses import dataclass
 
 from asyncua import Client
 
 from wired.model.cell import Server
 from wired.model.interpret import interpret
 from wired.model.plan import Action
-from wired.model.scan import ServerScan
+from wired.model.scan import SCAN_CAUSES, ServerScan
 from wired.opcua.actuator import Actuator, CallOutcome
 from wired.opcua.browser import ServerBrowser
 from wired.opcua.discovery import Discoverer
@@ -44,8 +46,21 @@ from wired.opcua.errors import describe
 from wired.opcua.pool import SessionPool
 from wired.opcua.settings import ConnectionSettings, DiscoveryOptions
 
-OnServer = Callable[[str, Server, int], None]
-"""Told of each server's new state: its spec name, what it is, the requests its scan cost."""
+
+@dataclass(frozen=True, slots=True)
+class Scanned:
+    """What a server's new state cost: the requests of its scan, and why it was made."""
+
+    requests: int
+    cause: str
+    """The strongest of ``SCAN_CAUSES`` among the reasons the scan was asked for."""
+
+
+NOT_SCANNED = Scanned(requests=0, cause="")
+"""Beside a server reported down without a scan (no session to scan it on)."""
+
+OnServer = Callable[[str, Server, Scanned], None]
+"""Told of each server's new state: its spec name, what it is, what its scan cost."""
 
 CONNECT_LIMIT = 32
 """Connection attempts under way at once. A handshake costs the daemon a few milliseconds
@@ -71,7 +86,7 @@ class Informer:
     def __init__(
         self,
         *,
-        on_server: OnServer = lambda name, server, requests: None,
+        on_server: OnServer = lambda name, server, scanned: None,
         subscribe: bool = True,
         client_name: str = "wired",
         connect_limit: int = CONNECT_LIMIT,
@@ -111,6 +126,8 @@ class Informer:
         self._whole: set[str] = set()
         """Dirty servers whose next scan must be whole (a reason other than a named change)."""
         self._affected: dict[str, set[str]] = {}
+        self._causes: dict[str, str] = {}
+        """Why each dirty server is to be scanned (the strongest of ``SCAN_CAUSES`` so far)."""
         """The nodes that model-change events named since each server's last scan began."""
         self.rescans = 0
         """Targeted rescans made (the wire lists an event named), beside the full scans."""
@@ -160,6 +177,8 @@ class Informer:
         self._resync &= set(self._endpoints)
         self._dirty |= changed
         self._whole |= changed
+        for name in changed:
+            self._cause(name, "session")  # dropped above: scanned on its new session
         memory = self.discoverer.limits  # what kept sessions taught: theirs, whatever the spec
         self.discoverer = Discoverer(
             options=DiscoveryOptions(timeout=max(timeouts.values(), default=DEFAULT_TIMEOUT)),
@@ -169,10 +188,11 @@ class Informer:
         self.discoverer.limits = memory
         self._wake.set()
 
-    def changed(self, name: str) -> None:
+    def changed(self, name: str, cause: str = "session") -> None:
         """Something of ``name`` may have changed (its session was lost, a call of ours
-        ended): scan it again, whole."""
+        ended: ``cause``): scan it again, whole."""
         if name in self._endpoints:
+            self._cause(name, cause)
             self._dirty.add(name)
             self._whole.add(name)
             self._wake.set()
@@ -193,8 +213,15 @@ class Informer:
             self._affected.setdefault(name, set()).update(affected)
         else:
             self._whole.add(name)
+        self._cause(name, "event")
         self._dirty.add(name)
         self._wake.set()
+
+    def _cause(self, name: str, cause: str) -> None:
+        """Note ``cause`` among the reasons to scan ``name``; the strongest is kept."""
+        held = self._causes.get(name)
+        if held is None or SCAN_CAUSES.index(cause) < SCAN_CAUSES.index(held):
+            self._causes[name] = cause
 
     def _await_event(self, name: str) -> None:
         """Scan ``name`` when its announcement of our call comes, or after ``EVENT_GRACE``."""
@@ -204,7 +231,7 @@ class Informer:
 
         def scan_anyway() -> None:
             self._awaiting.pop(name, None)
-            self.changed(name)
+            self.changed(name, "call")
 
         self._awaiting[name] = asyncio.get_running_loop().call_later(EVENT_GRACE, scan_anyway)
 
@@ -238,12 +265,14 @@ class Informer:
                         if name in self._resync:  # then the resync's scan, whole
                             self._resync.discard(name)
                             self._whole.add(name)
+                            self._cause(name, "resync")
                         self._start_scan(group, name)
                     for name in sorted(self._resync - self._scanning - self._connecting):
                         if len(self._scanning) >= RESYNC_AT_ONCE:
                             break
                         self._resync.discard(name)
                         self._whole.add(name)
+                        self._cause(name, "resync")
                         self._start_scan(group, name)
                     await self._sleep()
         finally:
@@ -253,12 +282,13 @@ class Informer:
         affected = self._affected.pop(name, set())
         whole = name in self._whole or not affected
         self._whole.discard(name)
+        cause = self._causes.pop(name, "session")
         client = self.pool.client(name)
         if client is None:
             self._report_down(name)
             return
         self._scanning.add(name)
-        group.create_task(self._scan(name, client, None if whole else affected))
+        group.create_task(self._scan(name, client, None if whole else affected, cause))
 
     def stop(self) -> None:
         """End ``run``: no new connection or scan is started."""
@@ -285,12 +315,13 @@ class Informer:
         if connected:
             self._dirty.add(name)  # a new session: see what the server holds now, whole
             self._whole.add(name)
+            self._cause(name, "session")
         elif name in self._endpoints:
             self._report_down(name)
 
-    async def _scan(self, name: str, client: Client, affected: set[str] | None) -> None:
-        """Scan ``name``: the wire lists ``affected`` names when it is given and they can
-        be followed, else the whole server."""
+    async def _scan(self, name: str, client: Client, affected: set[str] | None, cause: str) -> None:
+        """Scan ``name`` (asked for by ``cause``): the wire lists ``affected`` names when it
+        is given and they can be followed, else the whole server."""
         endpoint = self._endpoints.get(name, "")
         calls = self._calls.get(name, 0)
         scan: ServerScan | None = None
@@ -313,6 +344,7 @@ class Informer:
             # look at with it).
             if affected is not None:
                 self._affected.setdefault(name, set()).update(affected)
+            self._cause(name, cause)
             return
         server = interpret(scan).server
         if not server.reachable and self.pool.client(name) is client:
@@ -323,7 +355,7 @@ class Informer:
                 self.fixed.discard(name)
             else:
                 self.fixed.add(name)
-        self.on_server(name, server, scan.requests)
+        self.on_server(name, server, Scanned(requests=scan.requests, cause=cause))
 
     async def _rescan(
         self, endpoint: str, client: Client, affected: Collection[str]
@@ -344,7 +376,7 @@ class Informer:
     def _report_down(self, name: str) -> None:
         endpoint = self._endpoints[name]
         reason = self.pool.error(name) or "not connected yet"
-        self.on_server(name, Server(endpoint=endpoint, reachable=False, error=reason), 0)
+        self.on_server(name, Server(endpoint=endpoint, reachable=False, error=reason), NOT_SCANNED)
 
     # ------------------------------------------------------------------ calls
 
@@ -362,14 +394,14 @@ class Informer:
             outcome = await self.actuator.execute(client, action)
         except BaseException:
             self._calls[name] = self._calls.get(name, 0) + 1
-            self.changed(name)
+            self.changed(name, "call")
             raise
         self._calls[name] = self._calls.get(name, 0) + 1
         if outcome.ok and name in self.announcers and name in self._called:
             # Its model-change event is on its way: one scan when it comes, not two.
             self._await_event(name)
         else:
-            self.changed(name)  # (an event that came during the call scanned too early)
+            self.changed(name, "call")  # (an event that came during the call scanned too early)
         if outcome.status in {"Timeout", "ConnectionLost"}:
             self.actuator.forget(client)
             self.pool.lost(name, outcome.message)

@@ -149,6 +149,10 @@ class SideWorker:
             return await self._deliver()
         link = await self._current_link()
         if link is None:
+            if self.wire is None:
+                # A handover reserved on the old wire was finished on it after the wire
+                # was cleared, and said so: say again that the side waits for a wire.
+                await self._say(SideCondition.UNWIRED, "waiting for a wire")
             return None  # woken by the next wire change
         cooling = self._cool_until - asyncio.get_running_loop().time()
         if cooling > 0:
