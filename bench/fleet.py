@@ -22,12 +22,16 @@ policy (``prune: true, resync: 30s``), event subscriptions on. The cells start u
    scraped during the run (the daemon's worst lag of each 10 s window).
 
 Prints one markdown table at the end (and each size's row as soon as it is measured).
+With ``--profile DIR`` (py-spy on PATH), the daemon is sampled by py-spy from /readyz
+to Ready and during the spec edit, each written to DIR as collapsed stacks
+(``commissioning-N.txt``, ``edit-N.txt``; ``flamegraph.pl`` or speedscope draw them).
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import logging
 import os
 import random
@@ -37,8 +41,9 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass, field
+from datetime import datetime
 from pathlib import Path
 
 from asyncua import Client, ua
@@ -235,6 +240,7 @@ async def measure(
     sim_poll: float,
     workdir: Path,
     sim_nice: int = 10,
+    profile: Path | None = None,
 ) -> Result:
     rng = random.Random(seed)
     result = Result(copies)
@@ -272,7 +278,8 @@ async def measure(
             scraper = Scraper(daemon)
             sampler = asyncio.create_task(scraper.sample())
             try:
-                done = await ready(daemon, within=900)
+                async with sampled(pid, profile, f"commissioning-{copies}"):
+                    done = await ready(daemon, within=900)
                 result.readyz_to_ready = done - at_readyz
                 result.commissioning_cpu = cpu_seconds(pid)
                 print(
@@ -285,9 +292,10 @@ async def measure(
                 await asyncio.sleep(2.0)  # the confirming pass of the last calls
                 await idle(scraper, pid, result)
                 await repair(scraper, endpoints, turntables, rng, repairs, result)
-                await spec_edit(
-                    scraper, path, endpoints, wires, turntables, topologies, rng, result
-                )
+                async with sampled(pid, profile, f"edit-{copies}"):
+                    await spec_edit(
+                        scraper, path, endpoints, wires, turntables, topologies, rng, result
+                    )
                 await asyncio.sleep(1.0)
                 await scraper.metrics()
                 result.rss, result.hwm = memory(pid)
@@ -372,6 +380,41 @@ def _delta(before: str, after: str, name: str) -> dict[str, float]:
     return {s: v - old.get(s, 0.0) for s, v in new.items()}
 
 
+def timeline(events: list[dict[str, object]], since: float) -> str:
+    """When the daemon's events of a change came, in ms after ``since`` (a wall clock):
+    the first and the last of each name, and how many."""
+    times: dict[str, list[float]] = {}
+    for event in events:
+        stamp = event.get("timestamp")
+        if isinstance(stamp, str):
+            at = datetime.fromisoformat(stamp.replace("Z", "+00:00")).timestamp()
+            times.setdefault(str(event.get("event")), []).append((at - since) * 1000)
+    ordered = sorted(times.items(), key=lambda item: min(item[1]))
+    return "; ".join(f"{name} x{len(at)} {min(at):.0f}..{max(at):.0f} ms" for name, at in ordered)
+
+
+@contextlib.asynccontextmanager
+async def sampled(pid: int, folder: Path | None, name: str) -> AsyncIterator[None]:
+    """py-spy samples ``pid`` while the block runs (nothing when ``folder`` is None)."""
+    if folder is None:
+        yield
+        return
+    folder.mkdir(parents=True, exist_ok=True)
+    out = folder / f"{name}.txt"
+    spy = await asyncio.create_subprocess_exec(
+        "py-spy", "record", "--pid", str(pid), "--format", "raw", "--rate", "250",
+        "--nonblocking", "--output", str(out),
+        stdout=asyncio.subprocess.DEVNULL, stderr=asyncio.subprocess.DEVNULL,
+    )  # fmt: skip
+    await asyncio.sleep(0.5)  # attached
+    try:
+        yield
+    finally:
+        spy.send_signal(2)  # py-spy writes what it sampled on SIGINT
+        await asyncio.wait_for(spy.wait(), 30)
+        print(f"profile of {name}: {out}", flush=True)
+
+
 async def spec_edit(
     scraper: Scraper,
     path: Path,
@@ -408,6 +451,8 @@ async def spec_edit(
             assert now != list(expected[turntable].values())
         await scraper.metrics()
         scraper.quiet = True
+        seen = len(scraper.daemon.events)
+        wall = time.time()
         write_atomically(path, spec_text(endpoints, edited))
         began = time.perf_counter()
         pending = set(chosen)
@@ -425,6 +470,7 @@ async def spec_edit(
         await until(moved, within=120, poll=0.005)
         result.edit = time.perf_counter() - began
         scraper.quiet = False
+        print(f"[{result.copies}] spec edit: {timeline(scraper.daemon.events[seen:], wall)}")
     finally:
         for client in clients.values():
             await client.disconnect()
@@ -482,6 +528,9 @@ async def main() -> int:
     parser.add_argument("--processes", type=int, default=4, help="sim worker processes")
     parser.add_argument("--seed", type=int, default=11)
     parser.add_argument(
+        "--profile", type=Path, default=None, help="folder for py-spy samples of the daemon"
+    )
+    parser.add_argument(
         "--sim-nice",
         type=int,
         default=10,
@@ -515,6 +564,7 @@ async def main() -> int:
                 sim_poll=args.sim_poll,
                 sim_nice=args.sim_nice,
                 workdir=Path(folder),
+                profile=args.profile,
             )
             results.append(measured)
             print(HEADER.splitlines()[0], row(measured), sep="\n", flush=True)

@@ -122,13 +122,26 @@ async def test_readyz_follows_the_ready_callable(server: ControlServer, probes: 
     assert (await get(server.port, "/readyz")).status == 200
 
 
-async def test_status_is_sorted_indented_json(server: ControlServer, probes: Probes) -> None:
-    """/status is the status mapping as JSON with sorted keys and an indent of 2."""
+async def test_status_is_sorted_json_indented_for_people(
+    server: ControlServer, probes: Probes
+) -> None:
+    """/status is the status mapping as JSON with sorted keys: compact for a program,
+    indented by 2 for curl, wget or ``?pretty``, compact again for ``?pretty=false``."""
+    compact = json.dumps(probes.doc, sort_keys=True, separators=(",", ":")) + "\n"
+    indented = json.dumps(probes.doc, sort_keys=True, indent=2) + "\n"
     reply = await get(server.port, "/status")
     assert reply.status == 200
     assert reply.headers["content-type"] == "application/json"
     assert json.loads(reply.body) == probes.doc
-    assert reply.body.decode() == json.dumps(probes.doc, sort_keys=True, indent=2) + "\n"
+    assert reply.body.decode() == compact
+    for agent in ("curl/8.5.0", "Wget/1.21.4"):
+        head = (
+            f"GET /status HTTP/1.1\r\nHost: localhost:{server.port}\r\n"
+            f"User-Agent: {agent}\r\nConnection: close\r\n\r\n"
+        )
+        assert (await exchange(server.port, head.encode())).body.decode() == indented, agent
+    assert (await get(server.port, "/status?pretty")).body.decode() == indented
+    assert (await get(server.port, "/status?pretty=false")).body.decode() == compact
 
 
 async def test_query_strings_are_ignored(server: ControlServer) -> None:
