@@ -380,6 +380,23 @@ def _delta(before: str, after: str, name: str) -> dict[str, float]:
     return {s: v - old.get(s, 0.0) for s, v in new.items()}
 
 
+def call_times(before: str, after: str) -> str:
+    """How many wiring calls were made between two scrapes, and their mean time, by method."""
+    said = []
+
+    def series(metrics: str, name: str, method: str) -> float:
+        found = re.findall(rf'^{name}\{{method="{method}"\}} (\S+)$', metrics, re.M)
+        return float(found[0]) if found else 0.0
+
+    name = "wired_wiring_call_duration_seconds"
+    for method in ("ClearWiring", "SetWiring"):
+        count = series(after, f"{name}_count", method) - series(before, f"{name}_count", method)
+        took = series(after, f"{name}_sum", method) - series(before, f"{name}_sum", method)
+        if count:
+            said.append(f"{method} x{count:.0f}, mean {took / count * 1000:.0f} ms")
+    return "; ".join(said) or "none"
+
+
 def timeline(events: list[dict[str, object]], since: float) -> str:
     """When the daemon's events of a change came, in ms after ``since`` (a wall clock):
     the first and the last of each name, and how many."""
@@ -449,7 +466,7 @@ async def spec_edit(
             now = await remote_endpoints(client, list(expected[turntable]))
             assert all(now), f"{turntable} is not wired before the edit: {now}"
             assert now != list(expected[turntable].values())
-        await scraper.metrics()
+        before = await scraper.metrics()
         scraper.quiet = True
         seen = len(scraper.daemon.events)
         wall = time.time()
@@ -467,10 +484,11 @@ async def spec_edit(
             await asyncio.gather(*(check(t) for t in list(pending)))
             return not pending
 
-        await until(moved, within=120, poll=0.005)
+        await until(moved, within=120, poll=0.02)  # 25 reads a round: gently, on the sims
         result.edit = time.perf_counter() - began
         scraper.quiet = False
         print(f"[{result.copies}] spec edit: {timeline(scraper.daemon.events[seen:], wall)}")
+        print(f"[{result.copies}] spec edit's calls: {call_times(before, await scraper.metrics())}")
     finally:
         for client in clients.values():
             await client.disconnect()

@@ -14,6 +14,7 @@ from importlib import resources
 from typing import Any
 
 from asyncua import Node, Server, ua
+from asyncua.common.manage_nodes import delete_nodes
 
 from wired.contract import (
     NODESET_FILE,
@@ -143,13 +144,50 @@ async def add_property(
     )
 
 
+async def delete_children(server: Server, parent: Node) -> None:
+    """Delete every child of ``parent`` with everything below it.
+
+    asyncua's DeleteNodes with DeleteTargetReferences looks at every reference of every
+    node of the address space for each node deleted: 25 ms a wire list on a lab server,
+    and over a second under load on a box that serves fifty machines. The only references
+    into a child's subtree from outside it are ``parent``'s to the child (asyncua keeps
+    no inverse of a HasTypeDefinition): those are deleted here, both ways, and then the
+    subtree's nodes, with their own references only.
+    """
+    children = await parent.get_children_descriptions()
+    if not children:
+        return
+    session = server.iserver.isession
+    unlinks = []
+    for child in children:
+        unlink = ua.DeleteReferencesItem()
+        unlink.SourceNodeId = parent.nodeid
+        unlink.ReferenceTypeId = child.ReferenceTypeId
+        unlink.IsForward = True
+        unlink.TargetNodeId = child.NodeId
+        unlink.DeleteBidirectional = True
+        unlinks.append(unlink)
+    subtree: list[Node] = []
+    for child in children:
+        subtree += await _below_and_self(server.get_node(child.NodeId))
+    for status in await session.delete_references(unlinks):
+        status.check()
+    await delete_nodes(session, subtree, recursive=False, delete_target_references=False)
+
+
+async def _below_and_self(node: Node) -> list[Node]:
+    """``node``'s hierarchical descendants, deepest first, then ``node``."""
+    found: list[Node] = []
+    for child in await node.get_children():
+        found += await _below_and_self(child)
+    return [*found, node]
+
+
 async def replace_native_wires(
     server: Server, ns: int, nodes: NativeNodes, capability_id: str, wires: Sequence[Sequence[str]]
 ) -> None:
     """Make the Wirings folder list exactly ``wires`` (each: the four wire properties)."""
-    old = await nodes.wirings.get_children()
-    if old:
-        await server.delete_nodes(old, recursive=True)
+    await delete_children(server, nodes.wirings)
     for index, values in enumerate(wires, start=1):
         base = ("capability", capability_id, Native.WIRINGS, str(index))
         wire = await add_typed_object(
