@@ -110,3 +110,24 @@ async def test_an_allowed_host_is_answered_and_others_are_not(
         status, body = await request(daemon, "GET", "/metrics", Host="other.example")
         assert status == 403
         assert "--allowed-host" in body
+
+
+async def test_a_layout_kept_in_the_state_dir_is_served_after_a_restart(
+    cell: SimulatedCell, tmp_path: Path
+) -> None:
+    """``wired run --state-dir``: a layout a page posted is on disk, and the next daemon
+    serves it under the same key before any page posted it again."""
+    layout = json.loads((Path(__file__).parents[1] / "web" / "elk_lab_cell.json").read_text())
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(spec_text(cell, wires_of(cell)))
+    state = tmp_path / "state"
+    state.mkdir()
+    async with running_daemon(spec, "--state-dir", str(state)) as first:
+        code, body = await request(first, "POST", "/api/layouts", body=layout)
+        assert code == 201, body
+        key = json.loads(body)["key"]
+    assert (state / "layouts.json").is_file()
+    async with running_daemon(spec, "--state-dir", str(state)) as second:
+        code, body = await request(second, "GET", f"/api/layouts?keys={key}")
+        assert code == 200, body
+        assert json.loads(body) == {"layouts": {key: layout}}

@@ -63,9 +63,11 @@ from wired.spec import SpecRejected, load_spec, parse_duration
 from wired.spec.placement import Placement
 from wired.spec.schema import WiringSpec
 from wired.web import (
+    LAYOUTS_FILE,
     CellSource,
     EditSetupError,
     LatestPlan,
+    LayoutFile,
     LayoutStore,
     RecentEvents,
     edit_policy,
@@ -367,6 +369,10 @@ async def run_daemon(options: RunOptions) -> int:
     metrics.queue_depth.set_function(lambda: len(controller.queue))
     metrics.queue_delayed.set_function(controller.queue.delayed)
     metrics.unfinished_work.set_function(controller.queue.unfinished_work)
+    layouts, layout_file = LayoutStore(), None
+    if options.state_dir is not None:  # the pages' layouts outlive a restart
+        layout_file = LayoutFile(options.state_dir / LAYOUTS_FILE, log=log)
+        layout_file.load_into(layouts)
     control = ControlServer(
         registry=registry,
         health=daemon.healthy,
@@ -391,7 +397,8 @@ async def run_daemon(options: RunOptions) -> int:
             policy=policy,
             spec_path=options.spec_path,
             emit=events.emit,
-            layouts=LayoutStore(),
+            layouts=layouts,
+            layout_file=layout_file,
         ),
     )
     try:

@@ -185,7 +185,7 @@ class LayoutRefused(ValueError):
 
 class LayoutStore:
     """The layouts kept, by shape key, the oldest dropped beyond ``max_layouts`` or
-    ``max_bytes``; in memory (a daemon started again is told them again by its pages)."""
+    ``max_bytes``; in memory (``wired.web.layout_file`` keeps them across restarts)."""
 
     def __init__(self, *, max_layouts: int = MAX_LAYOUTS, max_bytes: int = MAX_BYTES) -> None:
         self.max_layouts = max_layouts
@@ -228,6 +228,11 @@ class LayoutStore:
             _, (_, _, dropped) = self._kept.popitem(last=False)
             self._bytes -= dropped
         return key, True
+
+    def entries(self) -> list[dict[str, Any]]:
+        """Every layout kept, ``{"shape", "layout"}``, the least recently used first (put
+        back in this order, they are kept in it)."""
+        return [{"shape": shape, "layout": layout} for shape, layout, _ in self._kept.values()]
 
     def clear(self) -> None:
         """Forget every layout (the benchmark's load of a first browser ever)."""

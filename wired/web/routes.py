@@ -40,6 +40,7 @@ from wired.web.auth import EditPolicy
 from wired.web.cell import CellSource, cell_document, short_type
 from wired.web.delta import Sequence, Step
 from wired.web.edit import Change, EditRefused, change, undo, write, write_undo
+from wired.web.layout_file import LayoutFile
 from wired.web.layouts import LayoutRefused, LayoutStore
 from wired.web.ranking import ORDER, ranked
 
@@ -127,10 +128,12 @@ class Page:
         spec_path: Path,
         emit: Emit,
         layouts: LayoutStore,
+        layout_file: LayoutFile | None = None,
         max_streams: int = MAX_STREAMS,
     ) -> None:
         self.source = source
         self.layouts = layouts
+        self.layout_file = layout_file
         self.policy = policy
         self.spec_path = spec_path
         self.emit = emit
@@ -264,6 +267,8 @@ class Page:
             key, new = self.layouts.put(body["shape"], layout)
         except LayoutRefused as refused:
             return text(422, f"this layout is not kept: {refused}")
+        if new and self.layout_file is not None:
+            await self.layout_file.save(self.layouts)
         return json_response({"key": key}, status=201 if new else 200)
 
     async def candidates(self, request: web.Request) -> web.Response:
@@ -431,16 +436,19 @@ def page_routes(
     spec_path: Path,
     emit: Emit,
     layouts: LayoutStore | None = None,
+    layout_file: LayoutFile | None = None,
     max_streams: int = MAX_STREAMS,
 ) -> list[Route]:
     """The page's routes, for ``ControlServer(routes=...)``; ``layouts``: where the pages'
-    layouts are kept (a new, empty store when not given)."""
+    layouts are kept (a new, empty store when not given), ``layout_file``: where they are
+    saved as they come (none: in memory only)."""
     page = Page(
         source=source,
         policy=policy,
         spec_path=spec_path,
         emit=emit,
         layouts=LayoutStore() if layouts is None else layouts,
+        layout_file=layout_file,
         max_streams=max_streams,
     )
     return [
