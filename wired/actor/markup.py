@@ -148,8 +148,8 @@ async def delete_children(server: Server, parent: Node) -> None:
     """Delete every child of ``parent`` with everything below it.
 
     asyncua's DeleteNodes with DeleteTargetReferences looks at every reference of every
-    node of the address space for each node deleted: 25 ms a wire list on a lab server,
-    and over a second under load on a box that serves fifty machines. The only references
+    node of the address space for each node deleted: 26 ms a wire list on an idle lab
+    server, many times that on a box that serves fifty machines. The only references
     into a child's subtree from outside it are ``parent``'s to the child (asyncua keeps
     no inverse of a HasTypeDefinition): those are deleted here, both ways, and then the
     subtree's nodes, with their own references only.

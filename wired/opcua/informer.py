@@ -126,9 +126,9 @@ class Informer:
         self._whole: set[str] = set()
         """Dirty servers whose next scan must be whole (a reason other than a named change)."""
         self._affected: dict[str, set[str]] = {}
+        """The nodes that model-change events named since each server's last scan began."""
         self._causes: dict[str, str] = {}
         """Why each dirty server is to be scanned (the strongest of ``SCAN_CAUSES`` so far)."""
-        """The nodes that model-change events named since each server's last scan began."""
         self.rescans = 0
         """Targeted rescans made (the wire lists an event named), beside the full scans."""
         self._resync: set[str] = set()
