@@ -372,7 +372,8 @@ async def run_daemon(options: RunOptions) -> int:
     layouts, layout_file = LayoutStore(), None
     if options.state_dir is not None:  # the pages' layouts outlive a restart
         layout_file = LayoutFile(options.state_dir / LAYOUTS_FILE, log=log)
-        layout_file.load_into(layouts)
+        # up to 256 layouts, each checked again: off the loop, as the spec is read
+        await asyncio.to_thread(layout_file.load_into, layouts)
     control = ControlServer(
         registry=registry,
         health=daemon.healthy,

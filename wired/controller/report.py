@@ -210,7 +210,9 @@ class Reporter:
         self._say_server(name, endpoint, server if server.endpoint == endpoint else None)
 
     def scanned(self, server: str, requests: int, *, cause: str) -> None:
-        """One server was browsed, with ``requests`` requests, for ``cause``."""
+        """One server was browsed, with ``requests`` requests, for ``cause`` (one of
+        ``SCAN_CAUSES``; ``pass`` for a whole-cell pass of its own, the one-pass
+        reconciler's, which the daemon does not run)."""
         self.metrics.discovery_scans.labels(server, cause).inc()
         self.metrics.discovery_requests.labels(server).inc(requests)
 

@@ -86,8 +86,8 @@ TERMINAL_CLIENTS = ("curl/", "wget/", "httpie/")
 def wants_pretty(request: web.BaseRequest) -> bool:
     """Whether a large document is indented for its reader: asked for (``?pretty``, not
     ``=false`` or ``=0``) or a person's terminal tool asks, as the Kubernetes API server
-    does. Programs polling get compact JSON: indenting a cell's status costs the daemon
-    about 20 ms a request at 200 servers, compact 4 ms."""
+    does. Programs polling get compact JSON: a document of a 200-server status's shape
+    took 20 ms to indent on the development machine, 4 ms compact."""
     if "pretty" in request.query:
         return request.query["pretty"].lower() not in {"0", "false", "no"}
     agent = request.headers.get("User-Agent", "").lower()
