@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 O6_VENV  := .venv-o6
 O6_STAMP := $(O6_VENV)/.installed
 
-.PHONY: install o6 demo test lint typecheck layers unit clean bench-sdk bench-discovery bench-daemon bench-fleet bench-planner bench-neighbours
+.PHONY: install o6 demo test lint typecheck layers unit clean bench-sdk bench-discovery bench-daemon bench-fleet bench-planner bench-neighbours node
 
 install: $(STAMP)
 
@@ -41,8 +41,20 @@ layers: install
 unit: install
 	$(BIN)/pytest tests/unit -q
 
-test: lint typecheck layers o6
+test: lint typecheck layers o6 node
 	$(BIN)/pytest -q
+
+# The second OPC UA stack (node-opcua) and its discovery server, from their lock files, so
+# that `make test` on a fresh clone runs the cross-stack tests too (.ci/run installs Node.js).
+NODE_DIRS := examples/node_opcua tests/discovery_server
+node:
+	@if command -v npm >/dev/null; then \
+	  for d in $(NODE_DIRS); do \
+	    if [ ! $$d/node_modules/.installed -nt $$d/package-lock.json ]; then \
+	      npm ci --prefix $$d --no-audit --no-fund --loglevel=error && touch $$d/node_modules/.installed || exit 1; \
+	    fi; \
+	  done; \
+	else echo "npm not found: the node-opcua tests skip"; fi
 
 bench-sdk: install
 	PYTHONPATH=. $(BIN)/python bench/sdk.py
